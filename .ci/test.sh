@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Every test of semmap: format, lints, unit, integration and golden tests,
+# and the benches' smoke runs. Does its own set-up (see setup.sh).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source .ci/setup.sh
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy --all-targets -- -D warnings"
+cargo clippy --all-targets --locked -- -D warnings
+echo "== cargo test --all-targets (benches run once each, as smoke tests)"
+cargo test --all-targets --locked
+echo "== cargo test --doc"
+cargo test --doc --locked

@@ -1,0 +1,16 @@
+//! semmap: semantic topological localization and mapping.
+//!
+//! A walker reports what she sees ("a bakery") and how far she walked; semmap
+//! keeps a topological map of places and localizes her on it by Markov
+//! localization, with observation likelihoods from an environment ontology
+//! (Sarsembayev & Sgorbissa, *Semantics in Human Localization and Mapping*).
+//!
+//! * [`semantics`]: class relations and likelihood models over plain data.
+//! * [`ontology`]: ontologies on an oxigraph store, labels, the relation index.
+//! * [`mapping`]: the topological map and the localization step, pure.
+
+#![warn(missing_docs)]
+
+pub mod mapping;
+pub mod ontology;
+pub mod semantics;

@@ -1,0 +1,350 @@
+//! One localization step: prediction (eq. 1), observation update (eq. 2),
+//! and the decision between a known place and a new one.
+
+use std::collections::HashMap;
+
+use nalgebra::{Point2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use super::{Belief, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap};
+use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, Relation};
+
+/// A session's whole localization state.
+#[derive(Clone, Debug, Default)]
+pub struct MapState {
+    /// The map built so far.
+    pub map: TopoMap,
+    /// The belief after the last step.
+    pub belief: Belief,
+    /// The place the last step ended at.
+    pub current: Option<PlaceId>,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+impl MapState {
+    /// An empty map, no belief.
+    pub fn new() -> Self {
+        MapState { map: TopoMap::new(), ..Default::default() }
+    }
+}
+
+/// One thing the walker says she sees.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObservedLabel {
+    /// The class it resolved to.
+    pub class: ClassId,
+    /// The words as said.
+    pub word: String,
+}
+
+/// The input of a step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepInput {
+    /// Dead reckoning since the last place.
+    pub odometry: Odometry,
+    /// What is seen here (at least one).
+    pub labels: Vec<ObservedLabel>,
+}
+
+/// Why a step was refused. A refused step changes nothing.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StepError {
+    /// Engine parameters are invalid.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// The odometry is unusable.
+    #[error(transparent)]
+    Odometry(#[from] OdometryError),
+    /// No label was given: the method updates only when something is seen.
+    #[error("labels is empty: a step needs at least one observed label")]
+    NoLabels,
+    /// A class id outside the ontology.
+    #[error("labels[{index}].class = {class} is not a class of the ontology (it has {class_count})")]
+    UnknownClass {
+        /// Position in `labels`.
+        index: usize,
+        /// The id given.
+        class: u32,
+        /// Number of classes.
+        class_count: usize,
+    },
+}
+
+/// How one observed label scored at a place.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LabelMatch {
+    /// The observed class.
+    pub observed: ClassId,
+    /// The class seen at the place that gave the best likelihood.
+    pub matched: Option<ClassId>,
+    /// What the observed class is to the matched one.
+    pub relation: Relation,
+    /// Its likelihood.
+    pub likelihood: f64,
+}
+
+/// One place's share of the posterior.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hypothesis {
+    /// The place.
+    pub place: PlaceId,
+    /// P(place | everything so far).
+    pub posterior: f64,
+    /// The predicted prior P̄(place), from the motion model.
+    pub motion_factor: f64,
+    /// P(observation | place).
+    pub observation_factor: f64,
+    /// The match behind the observation factor, per observed label.
+    pub matches: Vec<LabelMatch>,
+}
+
+/// What a step found.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepOutcome {
+    /// Where the walker is now.
+    pub place: PlaceId,
+    /// Its position, metres, map frame.
+    pub position_in_map: Point2<f64>,
+    /// Whether the place was added by this step.
+    pub created: bool,
+    /// Whether a known place other than the previous one was recognised.
+    pub loop_closed: bool,
+    /// Posterior of the "not yet mapped" hypothesis.
+    pub new_place_probability: f64,
+    /// The most probable existing places, best first (ties by id).
+    pub top: Vec<Hypothesis>,
+}
+
+/// The predicted prior: mass per existing place and for "not yet mapped".
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction {
+    /// P̄(i), sorted by id, zero entries omitted.
+    pub existing: Vec<(PlaceId, f64)>,
+    /// P̄(new).
+    pub new_place: f64,
+}
+
+fn spread(params: &EngineParams, path_length_m: f64) -> f64 {
+    params.sigma0_m + params.sigma_per_m * path_length_m
+}
+
+/// Eq. 1 with the gate: P̄(i) = Σⱼ P(j) wᵢⱼ / Zⱼ with wᵢⱼ = exp(−dᵢⱼ²/2σ²),
+/// dᵢⱼ = |Xᵢ − (Xⱼ + A)|, over the places i within `gate_sigmas`·σ of Xⱼ + A
+/// only (an R-tree query), and Zⱼ = Σᵢ wᵢⱼ + w₀ where w₀ = exp(−gate²/2) is
+/// the "not yet mapped" weight, which gets P(j) w₀ / Zⱼ. Cost O(|belief| · k)
+/// for k places per gate.
+///
+/// The truncation drops, for each origin j, only places with wᵢⱼ < w₀, so at
+/// most (N − 1)·w₀ / Zⱼ of that origin's mass moves between hypotheses.
+pub fn predict_sparse(
+    map: &TopoMap,
+    belief: &Belief,
+    a: Vector2<f64>,
+    path_length_m: f64,
+    params: &EngineParams,
+) -> Prediction {
+    let sigma = spread(params, path_length_m);
+    let radius = params.gate_sigmas * sigma;
+    let w0 = params.gate_weight();
+    predict_with(map, belief, a, sigma, w0, |q| map.places_within(q, radius))
+}
+
+/// Eq. 1 without the gate: every place contributes (O(|belief| · N)); the
+/// "not yet mapped" weight is the same w₀. The reference for
+/// [`predict_sparse`].
+pub fn predict_dense(
+    map: &TopoMap,
+    belief: &Belief,
+    a: Vector2<f64>,
+    path_length_m: f64,
+    params: &EngineParams,
+) -> Prediction {
+    let sigma = spread(params, path_length_m);
+    let all: Vec<PlaceId> = map.places().map(|p| p.id).collect();
+    predict_with(map, belief, a, sigma, params.gate_weight(), |_| all.clone())
+}
+
+fn predict_with(
+    map: &TopoMap,
+    belief: &Belief,
+    a: Vector2<f64>,
+    sigma: f64,
+    w0: f64,
+    candidates: impl Fn(Point2<f64>) -> Vec<PlaceId>,
+) -> Prediction {
+    if belief.is_empty() || map.is_empty() {
+        return Prediction { existing: Vec::new(), new_place: 1.0 };
+    }
+    let inv_two_var = 1.0 / (2.0 * sigma * sigma);
+    // Sums into each entry happen in belief order (sorted ids), so the result
+    // is bit-identical whatever the hash map's iteration order.
+    let mut acc: HashMap<PlaceId, f64> = HashMap::new();
+    let mut new_place = 0.0;
+    let mut weights = Vec::new();
+    for &(j, pj) in belief.entries() {
+        let Some(origin) = map.place(j) else { continue };
+        let q = origin.position_in_map + a;
+        weights.clear();
+        for i in candidates(q) {
+            let d2 = (map.place(i).expect("indexed place exists").position_in_map - q).norm_squared();
+            weights.push((i, (-d2 * inv_two_var).exp()));
+        }
+        let z: f64 = weights.iter().map(|w| w.1).sum::<f64>() + w0;
+        for &(i, w) in &weights {
+            *acc.entry(i).or_insert(0.0) += pj * w / z;
+        }
+        new_place += pj * w0 / z;
+    }
+    let mut existing: Vec<(PlaceId, f64)> = acc.into_iter().filter(|e| e.1 > 0.0).collect();
+    existing.sort_unstable_by_key(|e| e.0);
+    Prediction { existing, new_place }
+}
+
+/// P(O | place) for the observed labels: the product over labels of the best
+/// likelihood between the label's class and any class seen at the place
+/// (paper: {Pizzeria, Pizzeria, Clinic} observed as "Pizzeria" gives 1.0).
+/// In non-semantic mode every factor is 1 (the relation is still reported).
+pub fn observation_likelihood<R: ClassRelations>(
+    place: &Place,
+    labels: &[ObservedLabel],
+    relations: &R,
+    params: &EngineParams,
+) -> (f64, Vec<LabelMatch>) {
+    let mut product = 1.0;
+    let mut matches = Vec::with_capacity(labels.len());
+    for label in labels {
+        let mut best = LabelMatch {
+            observed: label.class,
+            matched: None,
+            relation: Relation::Unrelated,
+            likelihood: params.likelihoods.unrelated(),
+        };
+        for &seen in place.classes.keys() {
+            let relation = relations.relate(label.class, seen);
+            let l = params.likelihoods.likelihood(relation);
+            if best.matched.is_none() || l > best.likelihood {
+                best = LabelMatch { observed: label.class, matched: Some(seen), relation, likelihood: l };
+            }
+        }
+        if !params.semantic {
+            best.likelihood = 1.0;
+        }
+        product *= best.likelihood;
+        matches.push(best);
+    }
+    (product, matches)
+}
+
+/// One step of Markov localization and mapping. Validates everything first:
+/// on error `state` is unchanged; on success the whole step is applied.
+///
+/// 1. Prediction ([`predict_sparse`]).
+/// 2. Update: P(i) ∝ P(O | i) P̄(i), and P(new) ∝ Lₙᵉʷ^m P̄(new) for m labels,
+///    with Lₙᵉʷ the new-place likelihood (the unrelated value by default).
+/// 3. Decision: a new place at Xⱼ* + A (j* the most probable previous place,
+///    the origin for the first step) if the map is empty or the rule's
+///    posterior is below τ; else the most probable existing place.
+/// 4. The chosen place records the labels, the words and a visit, and the
+///    edge from the previous place records A. After a new place the belief
+///    is certain of it; after recognition it is the existing posterior,
+///    renormalised without the "new" mass.
+pub fn localize<R: ClassRelations>(
+    params: &EngineParams,
+    relations: &R,
+    state: &mut MapState,
+    input: &StepInput,
+) -> Result<StepOutcome, StepError> {
+    params.validate()?;
+    input.odometry.validate()?;
+    if input.labels.is_empty() {
+        return Err(StepError::NoLabels);
+    }
+    let class_count = relations.class_count();
+    for (index, l) in input.labels.iter().enumerate() {
+        if l.class.index() >= class_count {
+            return Err(StepError::UnknownClass { index, class: l.class.0, class_count });
+        }
+    }
+
+    let a = input.odometry.displacement_in_map();
+    let prior = predict_sparse(&state.map, &state.belief, a, input.odometry.path_length_m(), params);
+
+    let mut posterior: Vec<(PlaceId, f64, f64, f64, Vec<LabelMatch>)> = Vec::with_capacity(prior.existing.len());
+    for &(i, p) in &prior.existing {
+        let place = state.map.place(i).expect("predicted place exists");
+        let (l, matches) = observation_likelihood(place, &input.labels, relations, params);
+        posterior.push((i, l * p, p, l, matches));
+    }
+    let new_weight = params.new_place_likelihood().powi(input.labels.len() as i32) * prior.new_place;
+    let z: f64 = posterior.iter().map(|h| h.1).sum::<f64>() + new_weight;
+    for h in &mut posterior {
+        h.1 /= z;
+    }
+    let new_place_probability = new_weight / z;
+    let existing_mass: f64 = posterior.iter().map(|h| h.1).sum();
+    let best = posterior.iter().fold(None::<&(PlaceId, f64, f64, f64, Vec<LabelMatch>)>, |b, h| match b {
+        Some(b) if b.1 >= h.1 => Some(b),
+        _ => Some(h),
+    });
+
+    let create = match best {
+        None => true,
+        Some(b) => match params.rule {
+            DecisionRule::BestPlace => b.1 < params.threshold,
+            DecisionRule::ExistingMass => existing_mass < params.threshold,
+        },
+    };
+
+    let previous = state.current;
+    let place = if create {
+        let origin = state
+            .belief
+            .argmax()
+            .and_then(|j| state.map.place(j))
+            .map(|p| p.position_in_map)
+            .unwrap_or_else(Point2::origin);
+        let id = state.map.add_place(origin + a);
+        state.belief = Belief::certain(id);
+        id
+    } else {
+        let id = best.expect("not creating means a best place").0;
+        state.belief = Belief::from_weights(posterior.iter().map(|h| (h.0, h.1)).collect(), params.prune_below);
+        id
+    };
+
+    let p = state.map.place_mut(place).expect("chosen place exists");
+    for l in &input.labels {
+        *p.classes.entry(l.class).or_insert(0) += 1;
+        *p.words.entry(l.word.clone()).or_insert(0) += 1;
+    }
+    p.visits += 1;
+    let position_in_map = p.position_in_map;
+    if let Some(prev) = previous {
+        state.map.record_transition(prev, place, a);
+    }
+    state.current = Some(place);
+    state.steps += 1;
+
+    posterior.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    let top = posterior
+        .into_iter()
+        .take(params.top_k)
+        .map(|(place, posterior, motion_factor, observation_factor, matches)| Hypothesis {
+            place,
+            posterior,
+            motion_factor,
+            observation_factor,
+            matches,
+        })
+        .collect();
+    Ok(StepOutcome {
+        place,
+        position_in_map,
+        created: create,
+        loop_closed: !create && previous != Some(place),
+        new_place_probability,
+        top,
+    })
+}

@@ -1,0 +1,188 @@
+//! Engine parameters: one serde struct with documented defaults.
+
+use serde::{Deserialize, Serialize};
+
+use crate::semantics::{LikelihoodError, LikelihoodModel, Likelihoods};
+
+/// When to add a new place instead of recognising a known one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecisionRule {
+    /// The paper's rule: a new place when the most probable existing place's
+    /// posterior is below τ.
+    #[default]
+    BestPlace,
+    /// A new place when the total posterior of all existing places is below
+    /// τ (i.e. the "not yet mapped" hypothesis has more than 1 − τ).
+    ExistingMass,
+}
+
+/// Everything that tunes localization. Defaults in brackets.
+///
+/// Motion model: the walker, last at place j, reports displacement A; the
+/// probability of now being at place i is a Gaussian in
+/// d = |Xᵢ − (Xⱼ + A)| with σ = `sigma0_m` + `sigma_per_m` · (distance
+/// walked), truncated at `gate_sigmas` · σ. The "not yet mapped" hypothesis
+/// gets the weight of a place at the gate, exp(−gate²/2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EngineParams {
+    /// Use the ontology likelihoods [true]; false gives every hypothesis the
+    /// same likelihood (the paper's non-semantic baseline).
+    pub semantic: bool,
+    /// Base spread of the motion model, metres [3.0].
+    pub sigma0_m: f64,
+    /// Growth of the spread per metre walked [0.1].
+    pub sigma_per_m: f64,
+    /// Gate of the truncated Gaussian, in σ [3.0].
+    pub gate_sigmas: f64,
+    /// τ, the decision threshold in (0, 1) [0.5].
+    pub threshold: f64,
+    /// Which posterior τ is compared with [best_place].
+    pub rule: DecisionRule,
+    /// Observation likelihoods by relation [the paper's table].
+    pub likelihoods: Likelihoods,
+    /// Observation likelihood of the "not yet mapped" hypothesis, at most
+    /// the unrelated likelihood [None: equal to it]. Semantic mode only.
+    pub new_place_likelihood: Option<f64>,
+    /// How many hypotheses a step reports [5].
+    pub top_k: usize,
+    /// Belief entries whose share is below this are dropped [1e-9].
+    pub prune_below: f64,
+}
+
+impl Default for EngineParams {
+    fn default() -> Self {
+        EngineParams {
+            semantic: true,
+            sigma0_m: 3.0,
+            sigma_per_m: 0.1,
+            gate_sigmas: 3.0,
+            threshold: 0.5,
+            rule: DecisionRule::BestPlace,
+            likelihoods: Likelihoods::default(),
+            new_place_likelihood: None,
+            top_k: 5,
+            prune_below: 1e-9,
+        }
+    }
+}
+
+/// An invalid parameter; the message names it and its value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParamError {
+    /// A number outside its range.
+    #[error("parameter {field} = {value} is out of range: {expected}")]
+    OutOfRange {
+        /// The parameter.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        expected: String,
+    },
+    /// A likelihood is invalid.
+    #[error(transparent)]
+    Likelihood(#[from] LikelihoodError),
+}
+
+impl EngineParams {
+    /// exp(−gate²/2): the motion weight of a place at the gate, given to the
+    /// "not yet mapped" hypothesis.
+    pub fn gate_weight(&self) -> f64 {
+        (-0.5 * self.gate_sigmas * self.gate_sigmas).exp()
+    }
+
+    /// Observation likelihood of the "not yet mapped" hypothesis for one label.
+    pub fn new_place_likelihood(&self) -> f64 {
+        if self.semantic { self.new_place_likelihood.unwrap_or(self.likelihoods.unrelated()) } else { 1.0 }
+    }
+
+    /// The largest usable τ: with one existing place exactly where predicted
+    /// and observed as the same class, its posterior is 1 / (1 + w) with w
+    /// the new-place weight (gate weight × new-place likelihood). A τ at or
+    /// above that creates a place at every step.
+    pub fn threshold_bound(&self) -> f64 {
+        1.0 / (1.0 + self.gate_weight() * self.new_place_likelihood())
+    }
+
+    /// Check every value; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let range = |field: &'static str, value: f64, ok: bool, expected: &str| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(ParamError::OutOfRange { field, value, expected: expected.to_string() })
+            }
+        };
+        range("sigma0_m", self.sigma0_m, self.sigma0_m > 0.0, "a finite number > 0")?;
+        range("sigma_per_m", self.sigma_per_m, self.sigma_per_m >= 0.0, "a finite number >= 0")?;
+        range(
+            "gate_sigmas",
+            self.gate_sigmas,
+            self.gate_sigmas > 0.0 && self.gate_sigmas <= 10.0,
+            "a number in (0, 10]",
+        )?;
+        self.likelihoods.validate()?;
+        if let Some(l) = self.new_place_likelihood {
+            let max = self.likelihoods.unrelated();
+            range(
+                "new_place_likelihood",
+                l,
+                l > 0.0 && l <= max,
+                &format!("a number in (0, {max}] (at most the unrelated likelihood)"),
+            )?;
+        }
+        range("threshold", self.threshold, self.threshold > 0.0 && self.threshold < 1.0, "a number in (0, 1)")?;
+        let bound = self.threshold_bound();
+        range(
+            "threshold",
+            self.threshold,
+            self.threshold < bound,
+            &format!("below 1/(1 + new-place weight) = {bound:.6}, or every step creates a place"),
+        )?;
+        range("top_k", self.top_k as f64, (1..=100).contains(&self.top_k), "an integer in [1, 100]")?;
+        range("prune_below", self.prune_below, (0.0..=0.01).contains(&self.prune_below), "a number in [0, 0.01]")?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        EngineParams::default().validate().unwrap();
+        EngineParams { semantic: false, ..Default::default() }.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let cases = [
+            EngineParams { sigma0_m: f64::NAN, ..Default::default() },
+            EngineParams { sigma0_m: -1.0, ..Default::default() },
+            EngineParams { threshold: 1.0, ..Default::default() },
+            EngineParams { threshold: 0.0, ..Default::default() },
+            EngineParams { threshold: 0.9999, gate_sigmas: 1.0, ..Default::default() },
+            EngineParams { new_place_likelihood: Some(0.5), ..Default::default() },
+            EngineParams { top_k: 0, ..Default::default() },
+        ];
+        let names = ["sigma0_m", "sigma0_m", "threshold", "threshold", "threshold", "new_place_likelihood", "top_k"];
+        for (p, name) in cases.iter().zip(names) {
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(name), "{e}");
+        }
+    }
+
+    #[test]
+    fn parameters_round_trip_through_json() {
+        let p = EngineParams { threshold: 0.3, rule: DecisionRule::ExistingMass, ..Default::default() };
+        let back: EngineParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert_eq!(p, back);
+        let partial: EngineParams = serde_json::from_str(r#"{"threshold": 0.4}"#).unwrap();
+        assert_eq!(partial.sigma0_m, 3.0);
+        assert!(serde_json::from_str::<EngineParams>(r#"{"thresold": 0.4}"#).is_err());
+    }
+}

@@ -1,0 +1,368 @@
+//! The localization core: hand-computed steps, loop closure and new places,
+//! the semantic/non-semantic difference, invariants on random walks,
+//! sparse = dense prediction, refusal without change, and a golden walk.
+
+use std::path::Path;
+
+use nalgebra::{Point2, Vector2};
+use oxigraph::model::NamedNode;
+use oxigraph::store::Store;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use semmap::mapping::{
+    Belief, EngineParams, Leg, MapState, ObservedLabel, Odometry, PlaceId, StepError, StepInput, StepOutcome, TopoMap,
+    localize, predict_dense, predict_sparse,
+};
+use semmap::ontology::Ontology;
+use semmap::semantics::{ClassId, RelationTable};
+
+/// 0 root; 1 Shop, 2 Worship under 0... with a non-root level: 0 root,
+/// 1 Amenity; 2 Shop, 3 Worship under 1; 4 Bakery, 5 Supermarket under 2;
+/// 6 Church under 3.
+fn toy() -> RelationTable {
+    let e = |c: u32, p: u32| (ClassId(c), ClassId(p));
+    let edges = [e(1, 0), e(2, 1), e(3, 1), e(4, 2), e(5, 2), e(6, 3)];
+    let closure = [
+        e(1, 0),
+        e(2, 1),
+        e(2, 0),
+        e(3, 1),
+        e(3, 0),
+        e(4, 2),
+        e(4, 1),
+        e(4, 0),
+        e(5, 2),
+        e(5, 1),
+        e(5, 0),
+        e(6, 3),
+        e(6, 1),
+        e(6, 0),
+    ];
+    RelationTable::new(7, &edges, &closure)
+}
+const BAKERY: ClassId = ClassId(4);
+const SUPERMARKET: ClassId = ClassId(5);
+const CHURCH: ClassId = ClassId(6);
+
+fn step(dx: f64, dy: f64, class: ClassId) -> StepInput {
+    StepInput {
+        odometry: Odometry::Displacement { dx_m: dx, dy_m: dy },
+        labels: vec![ObservedLabel { class, word: format!("c{}", class.0) }],
+    }
+}
+
+fn run(params: &EngineParams, state: &mut MapState, input: &StepInput) -> StepOutcome {
+    localize(params, &toy(), state, input).unwrap()
+}
+
+#[test]
+fn a_revisit_closes_the_loop_with_the_hand_computed_posterior() {
+    let p = EngineParams::default();
+    let mut s = MapState::new();
+    let first = run(&p, &mut s, &step(0.0, 0.0, BAKERY));
+    assert!(first.created && !first.loop_closed);
+    assert_eq!(first.place, PlaceId(1));
+    assert_eq!(first.position_in_map, Point2::new(0.0, 0.0));
+
+    // 30 m east: p1 is 30 m from the prediction, beyond the 3σ gate (σ = 6 m).
+    let second = run(&p, &mut s, &step(30.0, 0.0, CHURCH));
+    assert!(second.created && !second.loop_closed);
+    assert_eq!(second.position_in_map, Point2::new(30.0, 0.0));
+    assert_eq!(second.new_place_probability, 1.0);
+
+    // Back to (1, 0.5), a bakery again: p1 is recognised.
+    let back = run(&p, &mut s, &step(-29.0, 0.5, BAKERY));
+    let path = (29.0f64 * 29.0 + 0.25).sqrt();
+    let sigma = 3.0 + 0.1 * path;
+    let w1 = (-1.25 / (2.0 * sigma * sigma)).exp();
+    let w0 = (-4.5f64).exp();
+    let (prior1, prior_new) = (w1 / (w1 + w0), w0 / (w1 + w0));
+    let posterior1 = prior1 * 1.0 / (prior1 * 1.0 + prior_new * 0.05);
+    assert_eq!(back.place, PlaceId(1));
+    assert!(!back.created && back.loop_closed);
+    let h = &back.top[0];
+    assert!((h.motion_factor - prior1).abs() < 1e-12, "{} vs {prior1}", h.motion_factor);
+    assert_eq!(h.observation_factor, 1.0);
+    assert!((h.posterior - posterior1).abs() < 1e-12);
+    assert!((back.new_place_probability - (1.0 - posterior1)).abs() < 1e-12);
+    assert_eq!(h.matches[0].matched, Some(BAKERY));
+
+    // The map recorded it all: two visits at p1, edges p1→p2 and p2→p1.
+    assert_eq!(s.map.place(PlaceId(1)).unwrap().visits, 2);
+    assert_eq!(s.map.place(PlaceId(1)).unwrap().classes[&BAKERY], 2);
+    assert_eq!(s.map.transitions().len(), 2);
+    assert_eq!(s.map.transition(PlaceId(2), PlaceId(1)).unwrap().displacement_in_map, Vector2::new(-29.0, 0.5));
+    assert_eq!(s.steps, 3);
+}
+
+#[test]
+fn staying_at_the_same_place_is_not_a_loop_closure() {
+    let p = EngineParams::default();
+    let mut s = MapState::new();
+    run(&p, &mut s, &step(0.0, 0.0, BAKERY));
+    let again = run(&p, &mut s, &step(0.5, 0.0, SUPERMARKET));
+    assert!(!again.created && !again.loop_closed);
+    assert_eq!(again.top[0].matches[0].relation, semmap::semantics::Relation::Sibling);
+}
+
+/// Two places 15 m apart; the walker comes back between them and says
+/// "church". Semantics picks the church; without it the two split the
+/// belief, neither passes τ = 0.5, and a spurious place is added.
+#[test]
+fn semantics_resolves_what_motion_alone_cannot() {
+    // p1 bakery at 0, p2 church at 15 m, p3 supermarket at 40 m (each beyond
+    // the gate of the last), then back to 7.5 m: equidistant from p1 and p2.
+    let walk =
+        [step(0.0, 0.0, BAKERY), step(15.0, 0.0, CHURCH), step(25.0, 0.0, SUPERMARKET), step(-32.5, 0.3, CHURCH)];
+    let last = |semantic| {
+        let p = EngineParams { semantic, ..Default::default() };
+        let mut s = MapState::new();
+        let outs: Vec<StepOutcome> = walk.iter().map(|i| run(&p, &mut s, i)).collect();
+        (outs.last().unwrap().clone(), s.map.len())
+    };
+    let (sem, sem_places) = last(true);
+    assert_eq!(sem.place, PlaceId(2));
+    assert!(sem.loop_closed);
+    let (plain, plain_places) = last(false);
+    assert!(plain.created, "{plain:?}");
+    assert_eq!((sem_places, plain_places), (3, 4));
+}
+
+fn random_walk(seed: u64, steps: usize, params: &EngineParams) -> (Vec<StepOutcome>, MapState) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let spots: Vec<(Point2<f64>, ClassId)> = (0..15)
+        .map(|_| {
+            (Point2::new(rng.random_range(0.0..300.0), rng.random_range(0.0..300.0)), ClassId(rng.random_range(2..7)))
+        })
+        .collect();
+    let mut at = 0usize;
+    let mut s = MapState::new();
+    let mut outs = Vec::new();
+    for _ in 0..steps {
+        let next = rng.random_range(0..spots.len());
+        let d = spots[next].0 - spots[at].0;
+        let noise: Vector2<f64> = Vector2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+        let input = StepInput {
+            odometry: Odometry::Legs(vec![
+                Leg {
+                    heading_rad: if d.x >= 0.0 { 0.0 } else { std::f64::consts::PI },
+                    distance_m: d.x.abs() + noise.x.abs(),
+                },
+                Leg { heading_rad: std::f64::consts::FRAC_PI_2 * d.y.signum(), distance_m: d.y.abs() + noise.y.abs() },
+            ]),
+            labels: vec![ObservedLabel { class: spots[next].1, word: "w".into() }],
+        };
+        outs.push(localize(params, &toy(), &mut s, &input).unwrap());
+        at = next;
+    }
+    (outs, s)
+}
+
+#[test]
+fn the_belief_sums_to_one_after_every_step() {
+    for semantic in [true, false] {
+        let p = EngineParams { semantic, top_k: 100, ..Default::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut s = MapState::new();
+        for k in 0..300 {
+            let input =
+                step(rng.random_range(-40.0..40.0), rng.random_range(-40.0..40.0), ClassId(rng.random_range(0..7)));
+            let out = localize(&p, &toy(), &mut s, &input).unwrap();
+            assert!((s.belief.total() - 1.0).abs() < 1e-9, "step {k}: {}", s.belief.total());
+            let shown: f64 = out.top.iter().map(|h| h.posterior).sum::<f64>() + out.new_place_probability;
+            assert!((shown - 1.0).abs() < 1e-9 || out.top.len() == 100, "step {k}: {shown}");
+        }
+    }
+}
+
+#[test]
+fn the_same_inputs_give_bit_identical_outputs() {
+    let p = EngineParams::default();
+    let (a, sa) = random_walk(42, 200, &p);
+    let (b, sb) = random_walk(42, 200, &p);
+    assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
+    for (x, y) in a.iter().zip(&b) {
+        for (hx, hy) in x.top.iter().zip(&y.top) {
+            assert_eq!(hx.posterior.to_bits(), hy.posterior.to_bits());
+        }
+    }
+    assert_eq!(sa.belief, sb.belief);
+    assert!(sa.map.len() < 200, "a walk over 15 spots must recognise places: {}", sa.map.len());
+}
+
+#[test]
+fn sparse_and_dense_prediction_agree_within_the_truncation_bound() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut truncated_somewhere = false;
+    for trial in 0..20 {
+        let mut map = TopoMap::new();
+        for _ in 0..200 {
+            map.add_place(Point2::new(rng.random_range(0.0..400.0), rng.random_range(0.0..400.0)));
+        }
+        let weights: Vec<(PlaceId, f64)> =
+            (0..10).map(|_| (PlaceId(rng.random_range(1..=200)), rng.random_range(0.1..1.0))).collect();
+        let belief = Belief::from_weights(weights, 0.0);
+        let a = Vector2::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
+        let path = a.norm();
+        let params = EngineParams { sigma0_m: rng.random_range(2.0..15.0), ..Default::default() };
+        let sparse = predict_sparse(&map, &belief, a, path, &params);
+        let dense = predict_dense(&map, &belief, a, path, &params);
+
+        // The documented bound, computed from geometry alone: for each origin
+        // j the gate drops weight Dⱼ = Σ_{dᵢⱼ > r} wᵢⱼ, which moves at most
+        // 2·Dⱼ / Zⱼ(dense) of total variation.
+        let sigma = params.sigma0_m + params.sigma_per_m * path;
+        let r = params.gate_sigmas * sigma;
+        let mut bound = 0.0;
+        for &(j, pj) in belief.entries() {
+            let q = map.place(j).unwrap().position_in_map + a;
+            let (mut dropped, mut z) = (0.0, params.gate_weight());
+            for pl in map.places() {
+                let d = (pl.position_in_map - q).norm();
+                let w = (-d * d / (2.0 * sigma * sigma)).exp();
+                z += w;
+                if d > r {
+                    dropped += w;
+                }
+            }
+            bound += pj * 2.0 * dropped / z;
+        }
+        let get = |v: &[(PlaceId, f64)], id: PlaceId| v.iter().find(|e| e.0 == id).map(|e| e.1).unwrap_or(0.0);
+        let mut tv = (sparse.new_place - dense.new_place).abs();
+        for pl in map.places() {
+            tv += (get(&sparse.existing, pl.id) - get(&dense.existing, pl.id)).abs();
+        }
+        assert!(tv <= bound + 1e-12, "trial {trial}: tv {tv} > bound {bound}");
+        let total: f64 = sparse.existing.iter().map(|e| e.1).sum::<f64>() + sparse.new_place;
+        assert!((total - 1.0).abs() < 1e-12);
+        truncated_somewhere |= tv > 0.0;
+    }
+    assert!(truncated_somewhere, "the test must exercise the truncation");
+}
+
+fn snapshot(s: &MapState) -> String {
+    let places: Vec<_> = s.map.places().collect();
+    let edges = s.map.transitions();
+    serde_json::to_string(&(places, edges, &s.belief, s.current, s.steps)).unwrap()
+}
+
+#[test]
+fn a_refused_step_changes_nothing() {
+    let p = EngineParams::default();
+    let mut s = MapState::new();
+    run(&p, &mut s, &step(0.0, 0.0, BAKERY));
+    run(&p, &mut s, &step(10.0, 0.0, CHURCH));
+    let before = snapshot(&s);
+    let bad = [
+        (step(f64::NAN, 0.0, BAKERY), "dx_m"),
+        (step(0.0, f64::INFINITY, BAKERY), "dy_m"),
+        (StepInput { odometry: Odometry::Displacement { dx_m: 1.0, dy_m: 1.0 }, labels: vec![] }, "labels"),
+        (step(1.0, 1.0, ClassId(99)), "labels[0].class = 99"),
+        (
+            StepInput {
+                odometry: Odometry::Legs(vec![Leg { heading_rad: 0.0, distance_m: -5.0 }]),
+                labels: vec![ObservedLabel { class: BAKERY, word: "b".into() }],
+            },
+            "legs[0].distance_m",
+        ),
+    ];
+    for (input, field) in &bad {
+        let err = localize(&p, &toy(), &mut s, input).unwrap_err();
+        assert!(err.to_string().contains(field), "{err}");
+        assert_eq!(snapshot(&s), before);
+    }
+    let bad_params = EngineParams { threshold: 1.5, ..Default::default() };
+    assert!(matches!(localize(&bad_params, &toy(), &mut s, &step(1.0, 0.0, BAKERY)), Err(StepError::Params(_))));
+    assert_eq!(snapshot(&s), before);
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Golden {
+    description: String,
+    ontology: String,
+    params: EngineParams,
+    steps: Vec<GoldenStep>,
+    expected: Option<Vec<GoldenExpected>>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct GoldenStep {
+    legs: Vec<(f64, f64)>,
+    labels: Vec<String>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize, Debug)]
+struct GoldenExpected {
+    place: u64,
+    created: bool,
+    loop_closed: bool,
+    position: (f64, f64),
+    new_place_probability: f64,
+    /// (place, posterior, motion factor, observation factor, relation)
+    top: Vec<(u64, f64, f64, f64, String)>,
+}
+
+/// The committed walk gives the committed places and probabilities.
+#[test]
+fn golden_trajectory_on_urban() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = root.join("tests/golden/urban_walk.json");
+    let mut golden: Golden = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let store = Store::new().unwrap();
+    let o = Ontology::load_file(
+        &store,
+        NamedNode::new("urn:semmap:test:urban").unwrap(),
+        &root.join(&golden.ontology),
+        None,
+    )
+    .unwrap();
+    let mut s = MapState::new();
+    let mut got = Vec::new();
+    for st in &golden.steps {
+        let input = StepInput {
+            odometry: Odometry::Legs(st.legs.iter().map(|&(h, d)| Leg { heading_rad: h, distance_m: d }).collect()),
+            labels: st
+                .labels
+                .iter()
+                .map(|w| ObservedLabel { class: o.resolve_one(w, Some("en")).unwrap(), word: w.clone() })
+                .collect(),
+        };
+        let out = localize(&golden.params, o.relations(), &mut s, &input).unwrap();
+        got.push(GoldenExpected {
+            place: out.place.0,
+            created: out.created,
+            loop_closed: out.loop_closed,
+            position: (out.position_in_map.x, out.position_in_map.y),
+            new_place_probability: out.new_place_probability,
+            top: out
+                .top
+                .iter()
+                .map(|h| {
+                    (h.place.0, h.posterior, h.motion_factor, h.observation_factor, h.matches[0].relation.to_string())
+                })
+                .collect(),
+        });
+    }
+    if std::env::var_os("SEMMAP_BLESS").is_some() {
+        golden.expected = Some(got);
+        std::fs::write(&file, serde_json::to_string_pretty(&golden).unwrap() + "\n").unwrap();
+        return;
+    }
+    let expected = golden.expected.expect("golden file has expected values (bless with SEMMAP_BLESS=1)");
+    assert_eq!(expected.len(), got.len());
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+    for (k, (e, g)) in expected.iter().zip(&got).enumerate() {
+        assert_eq!((e.place, e.created, e.loop_closed), (g.place, g.created, g.loop_closed), "step {k}");
+        assert!(close(e.position.0, g.position.0) && close(e.position.1, g.position.1), "step {k}: {g:?}");
+        assert!(close(e.new_place_probability, g.new_place_probability), "step {k}: {g:?}");
+        assert_eq!(e.top.len(), g.top.len(), "step {k}");
+        for (he, hg) in e.top.iter().zip(&g.top) {
+            assert_eq!((he.0, &he.4), (hg.0, &hg.4), "step {k}");
+            assert!(close(he.1, hg.1) && close(he.2, hg.2) && close(he.3, hg.3), "step {k}: {hg:?} vs {he:?}");
+        }
+    }
+    // What the walk is about, independent of the numbers: 5 places, the
+    // second lap recognises all four corners.
+    assert_eq!(s.map.len(), 5);
+    assert_eq!(got.iter().filter(|g| g.loop_closed).count(), 5);
+}
