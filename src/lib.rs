@@ -8,9 +8,11 @@
 //! * [`semantics`]: class relations and likelihood models over plain data.
 //! * [`ontology`]: ontologies on an oxigraph store, labels, the relation index.
 //! * [`mapping`]: the topological map and the localization step, pure.
+//! * [`sim`]: the simulation framework that reproduces the paper's Table 1.
 
 #![warn(missing_docs)]
 
 pub mod mapping;
 pub mod ontology;
 pub mod semantics;
+pub mod sim;

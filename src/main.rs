@@ -25,6 +25,8 @@ enum Command {
         #[command(subcommand)]
         command: OntologyCommand,
     },
+    /// Run the paper's simulation (Table 1) or your own worlds.
+    Simulate(semmap::sim::cli::SimulateArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -87,6 +89,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Simulate(args) => semmap::sim::cli::run(args)?,
         Command::Ontology { command: OntologyCommand::Check { file, format } } => {
             let (o, secs) = load(&file, format.as_deref())?;
             let n = o.class_count();

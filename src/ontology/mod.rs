@@ -30,6 +30,9 @@ pub struct ClassInfo {
     pub iris: Vec<String>,
     /// `(text, language)` of its `rdfs:label`s, sorted.
     pub labels: Vec<(String, String)>,
+    /// `(text, language)` of its `skos:prefLabel`s and `skos:altLabel`s
+    /// (synonyms), sorted.
+    pub synonyms: Vec<(String, String)>,
 }
 
 /// A loaded, validated ontology: its classes, labels and relation index.
@@ -182,7 +185,7 @@ impl Ontology {
             for iri in &group {
                 by_iri.insert(iri.clone(), ClassId(id as u32));
             }
-            classes.push(ClassInfo { iris: group, labels: Vec::new() });
+            classes.push(ClassInfo { iris: group, labels: Vec::new(), synonyms: Vec::new() });
         }
         let id_of = |iri: &str| by_iri.get(iri).copied();
 
@@ -219,13 +222,18 @@ impl Ontology {
                 _ => LabelKind::AltLabel,
             };
             let lang = lit.language().unwrap_or("").to_ascii_lowercase();
+            let pair = (lit.value().to_string(), lang.clone());
             if kind == LabelKind::Label {
-                classes[class.index()].labels.push((lit.value().to_string(), lang.clone()));
+                classes[class.index()].labels.push(pair);
+            } else {
+                classes[class.index()].synonyms.push(pair);
             }
             entries.push(LabelEntry { class, text: lit.value().to_string(), lang, kind });
         }
         for (id, c) in classes.iter_mut().enumerate() {
             c.labels.sort();
+            c.synonyms.sort();
+            c.synonyms.dedup();
             for iri in &c.iris {
                 entries.push(LabelEntry {
                     class: ClassId(id as u32),

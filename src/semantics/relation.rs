@@ -235,6 +235,14 @@ impl RelationTable {
         &self.parents[class.index()]
     }
 
+    /// Direct children of `class`, sorted (computed; O(N)).
+    pub fn children(&self, class: ClassId) -> Vec<ClassId> {
+        (0..self.parents.len())
+            .map(|i| ClassId(i as u32))
+            .filter(|c| self.parents[c.index()].binary_search(&class).is_ok())
+            .collect()
+    }
+
     /// Whether `class` has no direct parent.
     pub fn is_root(&self, class: ClassId) -> bool {
         self.is_root[class.index()]

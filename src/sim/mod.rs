@@ -1,0 +1,3 @@
+//! The simulation framework (issue: simulator). Owned by the simulator work.
+
+pub mod cli;
