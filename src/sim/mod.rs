@@ -1,3 +1,32 @@
-//! The simulation framework (issue: simulator). Owned by the simulator work.
+//! The simulation framework that reproduces the paper's Table 1 (§3) and
+//! lets anyone test the engine on their own worlds.
+//!
+//! * [`world`]: true places, streets, the 18 built-in worlds, JSON files.
+//! * [`walk`]: the next-place rule, Manhattan legs, odometry noise.
+//! * [`user`]: how the simulated user words what she sees.
+//! * [`mapper`]: the [`Mapper`] trait the runner drives, and the in-process
+//!   engine behind it.
+//! * [`metrics`]: the paper's ratio, purity, pairwise precision/recall.
+//! * [`experiment`]: the parallel, deterministic runner.
+//! * [`report`]: Table 1 beside the paper's figures; CSV.
+//! * [`plot`]: SVG figures.
+//! * [`cli`]: `semmap simulate`.
+//!
+//! `docs/simulation.md` explains the choices and the results.
 
 pub mod cli;
+pub mod experiment;
+pub mod mapper;
+pub mod metrics;
+pub mod plot;
+pub mod report;
+pub mod user;
+pub mod walk;
+pub mod world;
+
+pub use experiment::{Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, run_experiment};
+pub use mapper::{LocalMapper, Mapper, MapperError, MapperStep};
+pub use metrics::{MeanStd, RunMetrics, score};
+pub use user::{UserModel, feature_classes};
+pub use walk::{HeadingNoise, OdometryNoise};
+pub use world::{Difficulty, GeneratorParams, World, WorldError, builtin_worlds};
