@@ -1,0 +1,233 @@
+//! The simulation framework: deterministic worlds and their file format, the
+//! odometry noise's distribution, a perfect map without noise, the paper's
+//! semantic < non-semantic ordering, and thread-count independence.
+
+use std::path::Path;
+
+use oxigraph::model::NamedNode;
+use oxigraph::store::Store;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use semmap::ontology::Ontology;
+use semmap::sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, stream_rng};
+use semmap::sim::walk::{NoiseDraws, WalkStep, noisy_legs, random_walk};
+use semmap::sim::world::{Difficulty, GeneratorParams, TruePlace, WORLD_FORMAT, generate};
+use semmap::sim::{HeadingNoise, OdometryNoise, World, builtin_worlds, feature_classes, score};
+
+fn urban() -> Ontology {
+    let store = Store::new().unwrap();
+    Ontology::load_file(&store, NamedNode::new("urn:test:urban").unwrap(), Path::new("ontologies/urban.ttl"), None)
+        .unwrap()
+}
+
+fn default_variant() -> Variant {
+    Variant::preset("default").unwrap()
+}
+
+#[test]
+fn worlds_are_deterministic_per_seed_and_differ_across_seeds() {
+    let f = feature_classes(&urban());
+    let p = GeneratorParams::for_difficulty(Difficulty::Hard);
+    let a = generate("w", Difficulty::Hard, &p, &f, 7).unwrap();
+    let b = generate("w", Difficulty::Hard, &p, &f, 7).unwrap();
+    let c = generate("w", Difficulty::Hard, &p, &f, 8).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a.places, c.places);
+    assert_eq!(a.places.len(), 40);
+    // Spacing and feature rules of the generator hold.
+    for (i, p) in a.places.iter().enumerate() {
+        assert!((1..=3).contains(&p.features.len()));
+        for j in 0..i {
+            assert!(a.distance(i, j) >= 18.0 * 0.9f64.powi(3), "places {i} and {j} too close");
+        }
+    }
+    let all = builtin_worlds(&f).unwrap();
+    assert_eq!(all.len(), 18);
+    assert_eq!(all.iter().filter(|w| w.difficulty == Difficulty::Simple).count(), 6);
+    assert_eq!(all, builtin_worlds(&f).unwrap());
+}
+
+#[test]
+fn worlds_round_trip_through_their_file_format() {
+    let f = feature_classes(&urban());
+    let dir = tempfile::tempdir().unwrap();
+    for w in builtin_worlds(&f).unwrap() {
+        let path = dir.path().join(format!("{}.json", w.name));
+        w.save(&path).unwrap();
+        assert_eq!(World::load(&path).unwrap(), w);
+    }
+    // A broken file is refused with the rule it breaks.
+    let mut w = builtin_worlds(&f).unwrap().remove(0);
+    w.streets.retain(|s| s[0] != 0 && s[1] != 0);
+    let e = World::from_json(&w.to_json(), "x.json").unwrap_err().to_string();
+    assert!(e.contains("not connected"), "{e}");
+    let e = World::from_json(r#"{"format": "semmap-world/1", "name": "x"}"#, "x.json").unwrap_err().to_string();
+    assert!(e.contains("x.json"), "{e}");
+}
+
+fn straight_walk(legs: usize) -> Vec<WalkStep> {
+    let leg = semmap::mapping::Leg { heading_rad: 0.0, distance_m: 10.0 };
+    vec![WalkStep { place: 0, legs: vec![leg; legs] }]
+}
+
+#[test]
+fn odometry_noise_has_the_configured_distribution() {
+    let n = 40_000;
+    let walk = straight_walk(n);
+    for (shape, e) in [(HeadingNoise::Uniform, 3.0), (HeadingNoise::Gaussian, 3.0)] {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let draws = NoiseDraws::draw(shape, n, &mut rng);
+        let noise = OdometryNoise { heading: shape, length_sd: 0.02 };
+        let legs = &noisy_legs(&walk, &draws, e, &noise)[0];
+        // The bias is the running sum: its increments are the per-leg errors.
+        let mut prev = 0.0;
+        let eps: Vec<f64> = legs
+            .iter()
+            .map(|l| {
+                let d = l.heading_rad.to_degrees() - prev;
+                prev = l.heading_rad.to_degrees();
+                d
+            })
+            .collect();
+        let mean = eps.iter().sum::<f64>() / n as f64;
+        let sd = (eps.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+        let want = shape.std_rad(e).to_degrees();
+        assert!(mean.abs() < 4.0 * want / (n as f64).sqrt(), "{shape:?} mean {mean}");
+        assert!((sd / want - 1.0).abs() < 0.02, "{shape:?} sd {sd} vs {want}");
+        let within_1sd = eps.iter().filter(|x| x.abs() <= want).count() as f64 / n as f64;
+        match shape {
+            HeadingNoise::Uniform => {
+                assert!(eps.iter().all(|x| x.abs() <= e + 1e-9));
+                assert!((within_1sd - 1.0 / 3f64.sqrt()).abs() < 0.01, "{within_1sd}");
+            }
+            HeadingNoise::Gaussian => assert!((within_1sd - 0.6827).abs() < 0.01, "{within_1sd}"),
+        }
+        // Length: 10 m × (1 + N(0, 0.02²)).
+        let lm = legs.iter().map(|l| l.distance_m).sum::<f64>() / n as f64;
+        let ls = (legs.iter().map(|l| (l.distance_m - lm).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+        assert!((lm - 10.0).abs() < 0.01 && (ls / 0.2 - 1.0).abs() < 0.03, "{lm} {ls}");
+    }
+}
+
+/// A 4 × 4 grid, 80 m apart, streets between grid neighbours.
+fn grid_world(ontology: &Ontology) -> World {
+    let f = feature_classes(ontology);
+    let mut places = Vec::new();
+    for i in 0..16 {
+        places.push(TruePlace {
+            id: i,
+            x_m: 80.0 * (i % 4) as f64,
+            y_m: 80.0 * (i / 4) as f64,
+            features: vec![f[(i * 7) % f.len()].clone()],
+        });
+    }
+    let mut streets = Vec::new();
+    for i in 0..16 {
+        if i % 4 < 3 {
+            streets.push([i, i + 1]);
+        }
+        if i < 12 {
+            streets.push([i, i + 4]);
+        }
+    }
+    let w = World {
+        format: WORLD_FORMAT.into(),
+        name: "grid".into(),
+        difficulty: Difficulty::Custom,
+        seed: None,
+        places,
+        streets,
+    };
+    w.validate().unwrap();
+    w
+}
+
+#[test]
+fn without_noise_both_modes_build_a_perfect_map() {
+    let o = urban();
+    let world = grid_world(&o);
+    let sim = SimParams {
+        runs_per_world: 3,
+        error_levels_deg: vec![0.0],
+        noise: OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.0 },
+        ..SimParams::default()
+    };
+    let out = run_experiment(&o, std::slice::from_ref(&world), &[default_variant()], &sim, &|| {}).unwrap();
+    assert_eq!(out.runs.len(), 6);
+    for r in &out.runs {
+        assert_eq!(r.steps, 80);
+        assert_eq!(r.metrics.ratio, 1.0, "{r:?}");
+        assert_eq!(r.metrics.purity, 1.0, "{r:?}");
+        assert_eq!((r.metrics.precision, r.metrics.recall), (1.0, 1.0), "{r:?}");
+        assert!(r.metrics.final_error_m < 1e-6, "{r:?}");
+    }
+}
+
+#[test]
+fn semantic_beats_non_semantic_on_a_fixed_seed() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds: Vec<World> = builtin_worlds(&f).unwrap().into_iter().filter(|w| w.name.ends_with("-1")).collect();
+    let sim = SimParams { runs_per_world: 4, error_levels_deg: vec![3.0, 7.0], seed: 99, ..SimParams::default() };
+    let out = run_experiment(&o, &worlds, &[default_variant()], &sim, &|| {}).unwrap();
+    let mean = |semantic: bool, e: f64| {
+        let v: Vec<f64> =
+            out.runs.iter().filter(|r| r.semantic == semantic && r.error_deg == e).map(|r| r.metrics.ratio).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    for e in [3.0, 7.0] {
+        assert!(mean(true, e) < mean(false, e), "{e}°: {} vs {}", mean(true, e), mean(false, e));
+    }
+    assert!(mean(true, 7.0) > mean(true, 3.0), "the ratio grows with the error");
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds: Vec<World> = builtin_worlds(&f).unwrap().into_iter().step_by(5).collect();
+    let sim = SimParams { runs_per_world: 3, error_levels_deg: vec![5.0], ..SimParams::default() };
+    let variants =
+        [default_variant(), Variant { sigma: SigmaMode::Matched { horizon_legs: 4.0 }, ..default_variant() }];
+    let with = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap())
+    };
+    let one = with(1);
+    assert_eq!(one, with(2));
+    assert_eq!(one, with(3));
+}
+
+#[test]
+fn walks_cover_the_world_and_streams_are_independent() {
+    let o = urban();
+    let w = builtin_worlds(&feature_classes(&o)).unwrap().remove(0);
+    let walk = random_walk(&w, 5 * w.places.len(), &mut stream_rng(1, &w.name, 0, 1));
+    assert_eq!(walk.len(), 5 * w.places.len() + 1);
+    let mut seen: Vec<usize> = walk.iter().map(|s| s.place).collect();
+    seen.sort();
+    seen.dedup();
+    assert!(seen.len() as f64 >= 0.8 * w.places.len() as f64, "{} of {}", seen.len(), w.places.len());
+    // Each step follows a street, as Manhattan legs (horizontal first).
+    let adj = w.adjacency();
+    for pair in walk.windows(2) {
+        assert!(adj[pair[0].place].contains(&pair[1].place));
+        assert!(pair[1].legs.len() <= 2);
+    }
+    assert_ne!(walk, random_walk(&w, 5 * w.places.len(), &mut stream_rng(1, &w.name, 1, 1)));
+}
+
+#[test]
+fn metrics_by_hand() {
+    // Places 0,0,1,1 on nodes 1,1,1,2: node 1 holds {0,0,1}, node 2 {1}.
+    let m = score(&[(0, 1), (0, 1), (1, 1), (1, 2)], 0.0);
+    assert_eq!((m.nodes, m.true_places), (2, 2));
+    assert_eq!(m.ratio, 1.0);
+    assert_eq!(m.purity, 0.75);
+    // Pairs on one node: 3, of which same place: 1; pairs at one place: 2.
+    assert!((m.precision - 1.0 / 3.0).abs() < 1e-12);
+    assert_eq!(m.recall, 0.5);
+}
