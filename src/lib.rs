@@ -12,7 +12,10 @@
 
 #![warn(missing_docs)]
 
+pub mod hub;
 pub mod mapping;
 pub mod ontology;
 pub mod semantics;
+pub mod service;
 pub mod sim;
+pub mod storage;

@@ -25,8 +25,48 @@ enum Command {
         #[command(subcommand)]
         command: OntologyCommand,
     },
+    /// Run the gRPC service.
+    Serve(ServeArgs),
     /// Run the paper's simulation (Table 1) or your own worlds.
-    Simulate(semmap::sim::cli::SimulateArgs),
+    Simulate(Box<semmap::sim::cli::SimulateArgs>),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LogFormat {
+    /// Human-readable lines.
+    Human,
+    /// One JSON object per line.
+    Json,
+}
+
+/// `semmap serve`: every flag also reads a SEMMAP_* environment variable.
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// Address to listen on (loopback by default).
+    #[arg(long, env = "SEMMAP_LISTEN", default_value = "127.0.0.1:50051")]
+    listen: std::net::SocketAddr,
+    /// Directory of the RocksDB store.
+    #[arg(long, env = "SEMMAP_DATA_DIR", default_value = "./semmap-data")]
+    data_dir: PathBuf,
+    /// Ontologies to load at start, as NAME=FILE (repeatable). The bundled
+    /// `urban` and `indoor` are always available unless --no-bundled.
+    #[arg(long = "preload", env = "SEMMAP_PRELOAD", value_delimiter = ',')]
+    preload: Vec<String>,
+    /// Do not load the bundled ontologies.
+    #[arg(long, env = "SEMMAP_NO_BUNDLED")]
+    no_bundled: bool,
+    /// Default and maximum SPARQL timeout, milliseconds.
+    #[arg(long, env = "SEMMAP_QUERY_TIMEOUT_MS", default_value_t = 10_000)]
+    query_timeout_ms: u64,
+    /// Default and maximum rows of a SPARQL result.
+    #[arg(long, env = "SEMMAP_ROW_LIMIT", default_value_t = 10_000)]
+    row_limit: usize,
+    /// Largest gRPC message, bytes.
+    #[arg(long, env = "SEMMAP_MAX_MESSAGE_BYTES", default_value_t = 16 * 1024 * 1024)]
+    max_message_bytes: usize,
+    /// Log format.
+    #[arg(long, env = "SEMMAP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Human)]
+    log_format: LogFormat,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -89,7 +129,8 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Simulate(args) => semmap::sim::cli::run(args)?,
+        Command::Simulate(args) => semmap::sim::cli::run(*args)?,
+        Command::Serve(args) => serve(args)?,
         Command::Ontology { command: OntologyCommand::Check { file, format } } => {
             let (o, secs) = load(&file, format.as_deref())?;
             let n = o.class_count();
@@ -141,4 +182,57 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    use std::sync::Arc;
+    use tracing_subscriber::EnvFilter;
+
+    let filter = EnvFilter::try_from_env("SEMMAP_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
+    match args.log_format {
+        LogFormat::Human => tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init(),
+        LogFormat::Json => tracing_subscriber::fmt().json().with_env_filter(filter).with_writer(std::io::stderr).init(),
+    }
+    let storage = semmap::storage::Storage::open(&args.data_dir)
+        .with_context(|| format!("opening the store in {}", args.data_dir.display()))?;
+    let config = semmap::hub::HubConfig {
+        query_timeout: std::time::Duration::from_millis(args.query_timeout_ms),
+        row_limit: args.row_limit,
+    };
+    let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
+    if !args.no_bundled {
+        semmap::service::preload_bundled(&hub)?;
+    }
+    for spec in &args.preload {
+        let (name, file) = spec.split_once('=').with_context(|| format!("--preload {spec:?}: expected NAME=FILE"))?;
+        let format = format_from_name(file)?;
+        let bytes = std::fs::read(file).with_context(|| format!("reading {file}"))?;
+        hub.load_ontology(name, &bytes, format).with_context(|| format!("loading {file} as {name}"))?;
+    }
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(async move {
+        let listener = semmap::service::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;
+        let addr = listener.local_addr()?;
+        tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
+        // Printed for scripts and tests that start the server on port 0.
+        println!("listening on {addr}");
+        let shutdown = async {
+            let mut term =
+                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+            tokio::select! {
+                _ = tokio::signal::ctrl_c() => {},
+                _ = term.recv() => {},
+            }
+            tracing::info!("shutting down: finishing in-flight calls");
+        };
+        semmap::service::serve(
+            hub,
+            listener,
+            semmap::service::ServiceConfig { max_message_bytes: args.max_message_bytes },
+            shutdown,
+        )
+        .await?;
+        tracing::info!("stopped");
+        anyhow::Ok(())
+    })
 }

@@ -1,0 +1,750 @@
+//! The application core behind the service: ontologies and sessions in
+//! memory, made durable through [`crate::storage`]. Blocking and synchronous;
+//! the gRPC layer calls it from blocking threads. It knows no protobuf.
+//!
+//! Concurrency: the registry is behind one `RwLock` held only to look things
+//! up or insert them; each session has its own `Mutex`, held for the whole
+//! step (engine + commit), so steps on one session are serialised and
+//! different sessions run in parallel.
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, RwLock};
+use std::time::{Duration, SystemTime};
+
+use oxigraph::io::{JsonLdProfileSet, RdfFormat};
+use oxigraph::model::NamedNode;
+use oxigraph::sparql::CancellationToken;
+use sha2::{Digest, Sha256};
+
+use crate::mapping::{
+    Belief, EngineParams, MapState, ObservedLabel, Odometry, PlaceId, StepError, StepInput, StepOutcome,
+};
+use crate::ontology::{Ontology, OntologyError, parse};
+use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, PaperTable, Relation};
+use crate::storage::query::{self, QueryError, QueryOutput, ResultFormat};
+use crate::storage::rdf::{self, MapReadError, SessionMeta};
+use crate::storage::{OntologyRecord, Storage, StorageError};
+
+/// Everything the hub can refuse or fail with. The gRPC layer maps each
+/// variant to one status in one function.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum HubError {
+    /// A field has a bad value.
+    #[error("{field}: {message}")]
+    InvalidArgument {
+        /// The field.
+        field: String,
+        /// What is wrong, with the value.
+        message: String,
+    },
+    /// An ontology problem (labels, syntax, cycles...).
+    #[error("{field}: {source}")]
+    Ontology {
+        /// The field it came from.
+        field: String,
+        /// The cause.
+        source: OntologyError,
+    },
+    /// A step was refused.
+    #[error(transparent)]
+    Step(#[from] StepError),
+    /// Unknown session or ontology.
+    #[error("{kind} {name:?} not found")]
+    NotFound {
+        /// "session" or "ontology".
+        kind: &'static str,
+        /// Its name.
+        name: String,
+    },
+    /// The id is taken.
+    #[error("{kind} {name:?} already exists")]
+    AlreadyExists {
+        /// "session".
+        kind: &'static str,
+        /// Its id.
+        name: String,
+    },
+    /// The operation does not fit the current state.
+    #[error("{0}")]
+    FailedPrecondition(String),
+    /// A query was refused or failed.
+    #[error(transparent)]
+    Query(#[from] QueryError),
+    /// A stored map could not be read (import, restore).
+    #[error(transparent)]
+    Map(#[from] MapReadError),
+    /// The store failed.
+    #[error(transparent)]
+    Storage(#[from] StorageError),
+}
+
+fn invalid(field: &str, message: impl Into<String>) -> HubError {
+    HubError::InvalidArgument { field: field.to_string(), message: message.into() }
+}
+
+/// Limits and defaults of the hub.
+#[derive(Clone, Debug)]
+pub struct HubConfig {
+    /// Default and maximum SPARQL timeout.
+    pub query_timeout: Duration,
+    /// Default and maximum rows of a query result.
+    pub row_limit: usize,
+}
+
+impl Default for HubConfig {
+    fn default() -> Self {
+        HubConfig { query_timeout: Duration::from_secs(10), row_limit: 10_000 }
+    }
+}
+
+/// A loaded ontology version.
+#[derive(Debug)]
+pub struct LoadedOntology {
+    /// The registry record.
+    pub record: OntologyRecord,
+    /// The index.
+    pub ontology: Ontology,
+}
+
+/// Summary of an ontology version for callers.
+#[derive(Clone, Debug)]
+pub struct OntologySummary {
+    /// The loaded version.
+    pub loaded: Arc<LoadedOntology>,
+    /// Sessions using any version of the name.
+    pub session_count: usize,
+}
+
+struct Session {
+    meta: SessionMeta,
+    ontology: Arc<LoadedOntology>,
+    state: MapState,
+    deleted: bool,
+}
+
+/// A session's description.
+#[derive(Clone, Debug)]
+pub struct SessionSummary {
+    /// Stored metadata.
+    pub meta: SessionMeta,
+    /// Steps taken.
+    pub steps: u64,
+    /// Places on the map.
+    pub places: usize,
+}
+
+/// A step's result with what callers need to name classes.
+#[derive(Clone, Debug)]
+pub struct StepReport {
+    /// The engine's outcome.
+    pub outcome: StepOutcome,
+    /// Step number.
+    pub step: u64,
+    /// The ontology, to turn class ids into IRIs and labels.
+    pub ontology: Arc<LoadedOntology>,
+    /// The session's language.
+    pub language: String,
+}
+
+/// A session's map, copied out.
+#[derive(Clone, Debug)]
+pub struct MapSnapshot {
+    /// The state.
+    pub state: MapState,
+    /// The ontology.
+    pub ontology: Arc<LoadedOntology>,
+    /// The session's language.
+    pub language: String,
+}
+
+/// What a new session is made of.
+#[derive(Clone, Debug)]
+pub struct SessionSpec<'a> {
+    /// Ontology name (latest version).
+    pub ontology: &'a str,
+    /// Engine parameters.
+    pub params: EngineParams,
+    /// Requested id; empty to generate one.
+    pub id: &'a str,
+    /// Preferred label language; empty for English.
+    pub language: &'a str,
+}
+
+/// Map export formats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapFormat {
+    /// Turtle.
+    Turtle,
+    /// JSON-LD.
+    JsonLd,
+    /// GeoJSON in local metres.
+    GeoJson,
+}
+
+#[derive(Default)]
+struct Registry {
+    ontologies: BTreeMap<String, Vec<Arc<LoadedOntology>>>,
+    sessions: BTreeMap<String, Arc<Mutex<Session>>>,
+}
+
+/// The hub.
+pub struct Hub {
+    storage: Storage,
+    registry: RwLock<Registry>,
+    config: HubConfig,
+}
+
+/// A name or id: 1–64 characters of `[A-Za-z0-9_.-]` (they become IRIs).
+pub fn validate_name(field: &str, value: &str) -> Result<(), HubError> {
+    let ok = !value.is_empty()
+        && value.len() <= 64
+        && value.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-'));
+    if ok { Ok(()) } else { Err(invalid(field, format!("{value:?} must be 1-64 characters of [A-Za-z0-9_.-]"))) }
+}
+
+fn now_rfc3339() -> String {
+    humantime::format_rfc3339_millis(SystemTime::now()).to_string()
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // A panic in another step must not wedge the session forever; the state
+    // is only mutated after validation, and reloaded on a failed commit.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Hub {
+    /// Open a hub over a storage, restoring every ontology and session.
+    pub fn open(storage: Storage, config: HubConfig) -> Result<Hub, HubError> {
+        let hub = Hub { storage, registry: RwLock::new(Registry::default()), config };
+        let records = hub.storage.ontology_records()?;
+        {
+            let mut reg = hub.registry.write().expect("registry lock");
+            for record in records {
+                let ontology = hub.storage.read_ontology(&record.name, record.version)?;
+                reg.ontologies
+                    .entry(record.name.clone())
+                    .or_default()
+                    .push(Arc::new(LoadedOntology { record, ontology }));
+            }
+        }
+        for id in hub.storage.session_ids()? {
+            let session = hub.read_session(&id)?;
+            hub.registry.write().expect("registry lock").sessions.insert(id, Arc::new(Mutex::new(session)));
+        }
+        Ok(hub)
+    }
+
+    fn read_session(&self, id: &str) -> Result<Session, HubError> {
+        let subjects = self.storage.session_subjects(id)?;
+        let node = rdf::session_iri(id);
+        let name = subjects
+            .get(node.as_str())
+            .and_then(|p| p.iter().find(|(k, _)| k.ends_with("#ontologyName")))
+            .map(|(_, o)| match o {
+                oxigraph::model::Term::Literal(l) => l.value().to_string(),
+                other => other.to_string(),
+            })
+            .ok_or_else(|| StorageError::Corrupt(format!("session {id} has no ontology")))?;
+        let version = subjects
+            .get(node.as_str())
+            .and_then(|p| p.iter().find(|(k, _)| k.ends_with("#ontologyVersion")))
+            .and_then(|(_, o)| match o {
+                oxigraph::model::Term::Literal(l) => l.value().parse::<u32>().ok(),
+                _ => None,
+            })
+            .ok_or_else(|| StorageError::Corrupt(format!("session {id} has no ontology version")))?;
+        let ontology = self.ontology_version(&name, version)?;
+        let (meta, state) = rdf::read_session(id, &subjects, &ontology.ontology)?;
+        Ok(Session { meta, ontology, state, deleted: false })
+    }
+
+    /// The storage (for the query layer and tests).
+    pub fn storage(&self) -> &Storage {
+        &self.storage
+    }
+
+    // ----- ontologies -----
+
+    fn ontology_version(&self, name: &str, version: u32) -> Result<Arc<LoadedOntology>, HubError> {
+        let reg = self.registry.read().expect("registry lock");
+        let versions =
+            reg.ontologies.get(name).ok_or_else(|| HubError::NotFound { kind: "ontology", name: name.into() })?;
+        let found = if version == 0 { versions.last() } else { versions.iter().find(|o| o.record.version == version) };
+        found.cloned().ok_or_else(|| HubError::NotFound { kind: "ontology", name: format!("{name} v{version}") })
+    }
+
+    /// The latest version of an ontology.
+    pub fn ontology(&self, name: &str) -> Result<Arc<LoadedOntology>, HubError> {
+        self.ontology_version(name, 0)
+    }
+
+    /// Load an ontology under `name` as a new version. If the latest version
+    /// has the same content hash, nothing is loaded and it is returned.
+    pub fn load_ontology(&self, name: &str, content: &[u8], format: RdfFormat) -> Result<OntologySummary, HubError> {
+        validate_name("name", name)?;
+        let hash = hex(&Sha256::digest(content));
+        // Loads of the same name are serialised by the write lock below;
+        // parsing and validation happen before it.
+        let next_version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
+        let graph = rdf::ontology_iri(name, next_version);
+        let quads =
+            parse(content, format, &graph).map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        let staging = oxigraph::store::Store::new().map_err(|e| StorageError::Store(e.to_string()))?;
+        staging.extend(quads.iter().cloned()).map_err(|e| StorageError::Store(e.to_string()))?;
+        let ontology = Ontology::from_store(&staging, graph)
+            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        let mut reg = self.registry.write().expect("registry lock");
+        let versions = reg.ontologies.entry(name.to_string()).or_default();
+        if let Some(last) = versions.last()
+            && last.record.hash == hash
+        {
+            let loaded = last.clone();
+            drop(reg);
+            return Ok(self.summary(loaded));
+        }
+        let version = versions.last().map(|o| o.record.version + 1).unwrap_or(1);
+        if version != next_version {
+            return Err(HubError::FailedPrecondition(format!("ontology {name:?} was reloaded concurrently; retry")));
+        }
+        let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
+        self.storage.save_ontology(&record, &quads)?;
+        let loaded = Arc::new(LoadedOntology { record, ontology });
+        versions.push(loaded.clone());
+        drop(reg);
+        Ok(self.summary(loaded))
+    }
+
+    fn summary(&self, loaded: Arc<LoadedOntology>) -> OntologySummary {
+        let session_count = self.sessions_using(&loaded.record.name);
+        OntologySummary { loaded, session_count }
+    }
+
+    fn sessions_using(&self, name: &str) -> usize {
+        let sessions: Vec<Arc<Mutex<Session>>> =
+            self.registry.read().expect("registry lock").sessions.values().cloned().collect();
+        sessions.iter().filter(|s| lock(s).meta.ontology_name == name).count()
+    }
+
+    /// Latest version of every ontology, by name.
+    pub fn list_ontologies(&self) -> Vec<OntologySummary> {
+        let latest: Vec<Arc<LoadedOntology>> = self
+            .registry
+            .read()
+            .expect("registry lock")
+            .ontologies
+            .values()
+            .filter_map(|v| v.last().cloned())
+            .collect();
+        latest.into_iter().map(|l| self.summary(l)).collect()
+    }
+
+    /// One ontology version (0 = latest).
+    pub fn get_ontology(&self, name: &str, version: u32) -> Result<OntologySummary, HubError> {
+        Ok(self.summary(self.ontology_version(name, version)?))
+    }
+
+    /// Delete every version of an ontology; refused while a session uses it.
+    pub fn delete_ontology(&self, name: &str) -> Result<usize, HubError> {
+        let mut reg = self.registry.write().expect("registry lock");
+        let Some(versions) = reg.ontologies.get(name) else {
+            return Err(HubError::NotFound { kind: "ontology", name: name.into() });
+        };
+        let users: Vec<String> =
+            reg.sessions.iter().filter(|(_, s)| lock(s).meta.ontology_name == name).map(|(id, _)| id.clone()).collect();
+        if !users.is_empty() {
+            return Err(HubError::FailedPrecondition(format!(
+                "ontology {name:?} is used by {} session(s) ({}); delete them first",
+                users.len(),
+                users.iter().take(5).cloned().collect::<Vec<_>>().join(", ")
+            )));
+        }
+        let vs: Vec<u32> = versions.iter().map(|o| o.record.version).collect();
+        self.storage.delete_ontology(name, &vs)?;
+        reg.ontologies.remove(name);
+        Ok(vs.len())
+    }
+
+    /// Resolve a label in the latest version of an ontology.
+    pub fn resolve(
+        &self,
+        ontology: &str,
+        label: &str,
+        lang: &str,
+    ) -> Result<(Arc<LoadedOntology>, Vec<ClassId>), HubError> {
+        let o = self.ontology(ontology)?;
+        let classes = o
+            .ontology
+            .resolve(label, lang_opt(lang))
+            .map_err(|source| HubError::Ontology { field: "label".into(), source })?;
+        Ok((o, classes))
+    }
+
+    /// Relation and paper likelihood between two labels.
+    pub fn relate(
+        &self,
+        ontology: &str,
+        a: &str,
+        b: &str,
+        lang: &str,
+    ) -> Result<(Arc<LoadedOntology>, ClassId, ClassId, Relation, f64), HubError> {
+        let o = self.ontology(ontology)?;
+        let r = |field: &str, l: &str| {
+            o.ontology
+                .resolve_one(l, lang_opt(lang))
+                .map_err(|source| HubError::Ontology { field: field.into(), source })
+        };
+        let (ca, cb) = (r("a", a)?, r("b", b)?);
+        let relation = o.ontology.relate(ca, cb);
+        Ok((o.clone(), ca, cb, relation, PaperTable::default().likelihood(relation)))
+    }
+
+    /// The observation factor of one label against the classes seen at a
+    /// place (paper table): best likelihood, the class giving it, and each.
+    #[allow(clippy::type_complexity)]
+    pub fn likelihood(
+        &self,
+        ontology: &str,
+        observed: &str,
+        seen: &[String],
+        lang: &str,
+    ) -> Result<(Arc<LoadedOntology>, Option<(ClassId, Relation, f64)>, Vec<f64>), HubError> {
+        if seen.is_empty() {
+            return Err(invalid("seen", "is empty: give at least one class seen at the place"));
+        }
+        let o = self.ontology(ontology)?;
+        let obs = o
+            .ontology
+            .resolve_one(observed, lang_opt(lang))
+            .map_err(|source| HubError::Ontology { field: "observed".into(), source })?;
+        let table = PaperTable::default();
+        let mut best: Option<(ClassId, Relation, f64)> = None;
+        let mut each = Vec::with_capacity(seen.len());
+        for (i, s) in seen.iter().enumerate() {
+            let c = o
+                .ontology
+                .resolve_one(s, lang_opt(lang))
+                .map_err(|source| HubError::Ontology { field: format!("seen[{i}]"), source })?;
+            let rel = o.ontology.relate(obs, c);
+            let l = table.likelihood(rel);
+            each.push(l);
+            if best.is_none_or(|b| l > b.2) {
+                best = Some((c, rel, l));
+            }
+        }
+        Ok((o.clone(), best, each))
+    }
+
+    // ----- sessions -----
+
+    fn session(&self, id: &str) -> Result<Arc<Mutex<Session>>, HubError> {
+        self.registry
+            .read()
+            .expect("registry lock")
+            .sessions
+            .get(id)
+            .cloned()
+            .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })
+    }
+
+    fn new_session_meta(
+        &self,
+        ontology: &str,
+        params: EngineParams,
+        id: &str,
+        language: &str,
+    ) -> Result<(SessionMeta, Arc<LoadedOntology>), HubError> {
+        let o = self.ontology(ontology).map_err(|e| match e {
+            HubError::NotFound { .. } => HubError::NotFound { kind: "ontology", name: ontology.to_string() },
+            other => other,
+        })?;
+        params.validate().map_err(|e| invalid("params", e.to_string()))?;
+        let id = if id.is_empty() {
+            use rand::Rng;
+            format!("s-{:016x}", rand::rng().random::<u64>())
+        } else {
+            validate_name("session_id", id)?;
+            id.to_string()
+        };
+        // Empty means English; otherwise a BCP 47-looking tag.
+        let tag_ok = language.len() <= 16 && language.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if !tag_ok {
+            return Err(invalid("language", format!("{language:?} is not a language tag")));
+        }
+        let meta = SessionMeta {
+            id,
+            ontology_name: o.record.name.clone(),
+            ontology_version: o.record.version,
+            ontology_hash: o.record.hash.clone(),
+            params,
+            language: if language.is_empty() { "en".into() } else { language.to_ascii_lowercase() },
+            created_at: now_rfc3339(),
+        };
+        Ok((meta, o))
+    }
+
+    fn insert_session(
+        &self,
+        meta: SessionMeta,
+        ontology: Arc<LoadedOntology>,
+        state: MapState,
+    ) -> Result<SessionSummary, HubError> {
+        let mut reg = self.registry.write().expect("registry lock");
+        if reg.sessions.contains_key(&meta.id) {
+            return Err(HubError::AlreadyExists { kind: "session", name: meta.id });
+        }
+        if !reg.ontologies.get(&meta.ontology_name).is_some_and(|v| v.iter().any(|o| Arc::ptr_eq(o, &ontology))) {
+            return Err(HubError::NotFound { kind: "ontology", name: meta.ontology_name });
+        }
+        self.storage.create_session(&meta, &state, &ontology.ontology)?;
+        let summary = SessionSummary { meta: meta.clone(), steps: state.steps, places: state.map.len() };
+        reg.sessions.insert(meta.id.clone(), Arc::new(Mutex::new(Session { meta, ontology, state, deleted: false })));
+        Ok(summary)
+    }
+
+    /// Create a session on the latest version of an ontology.
+    pub fn create_session(
+        &self,
+        ontology: &str,
+        params: EngineParams,
+        id: &str,
+        language: &str,
+    ) -> Result<SessionSummary, HubError> {
+        let (meta, o) = self.new_session_meta(ontology, params, id, language)?;
+        self.insert_session(meta, o, MapState::new())
+    }
+
+    /// Describe a session.
+    pub fn get_session(&self, id: &str) -> Result<SessionSummary, HubError> {
+        let s = self.session(id)?;
+        let s = lock(&s);
+        Ok(SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() })
+    }
+
+    /// A page of sessions with ids after `after`, and whether more follow.
+    pub fn list_sessions(&self, after: &str, page_size: usize) -> (Vec<SessionSummary>, Option<String>) {
+        let page: Vec<(String, Arc<Mutex<Session>>)> = {
+            let reg = self.registry.read().expect("registry lock");
+            reg.sessions
+                .range::<str, _>((std::ops::Bound::Excluded(after), std::ops::Bound::Unbounded))
+                .take(page_size + 1)
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect()
+        };
+        let more = page.len() > page_size;
+        let items: Vec<SessionSummary> = page
+            .iter()
+            .take(page_size)
+            .map(|(_, s)| {
+                let s = lock(s);
+                SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() }
+            })
+            .collect();
+        let next = if more { items.last().map(|s| s.meta.id.clone()) } else { None };
+        (items, next)
+    }
+
+    /// Delete a session and its map.
+    pub fn delete_session(&self, id: &str) -> Result<(), HubError> {
+        let s = self.session(id)?;
+        let mut s = lock(&s);
+        if s.deleted {
+            return Err(HubError::NotFound { kind: "session", name: id.to_string() });
+        }
+        self.storage.delete_session(id)?;
+        s.deleted = true;
+        self.registry.write().expect("registry lock").sessions.remove(id);
+        Ok(())
+    }
+
+    /// One localization step, committed before it returns.
+    pub fn localize(&self, id: &str, odometry: Odometry, labels: &[String]) -> Result<StepReport, HubError> {
+        let s = self.session(id)?;
+        let mut s = lock(&s);
+        if s.deleted {
+            return Err(HubError::NotFound { kind: "session", name: id.to_string() });
+        }
+        if labels.is_empty() {
+            return Err(HubError::Step(StepError::NoLabels));
+        }
+        let lang = s.meta.language.clone();
+        let mut observed = Vec::with_capacity(labels.len());
+        for (i, word) in labels.iter().enumerate() {
+            if word.len() > 256 {
+                return Err(invalid(&format!("labels[{i}]"), format!("is {} bytes long; at most 256", word.len())));
+            }
+            let class = s
+                .ontology
+                .ontology
+                .resolve_one(word, Some(&lang))
+                .map_err(|source| HubError::Ontology { field: format!("labels[{i}]"), source })?;
+            observed.push(ObservedLabel { class, word: word.trim().to_string() });
+        }
+        let input = StepInput { odometry, labels: observed };
+        let session = &mut *s;
+        let previous = session.state.current;
+        let outcome = crate::mapping::localize(
+            &session.meta.params,
+            session.ontology.ontology.relations(),
+            &mut session.state,
+            &input,
+        )?;
+        let transition = previous.map(|p| (p, outcome.place));
+        if let Err(e) =
+            self.storage.commit_step(id, &session.state, outcome.place, transition, &session.ontology.ontology)
+        {
+            // Nothing was stored: put the in-memory state back as stored.
+            if let Ok(fresh) = self.read_session(id) {
+                session.state = fresh.state;
+            }
+            return Err(e.into());
+        }
+        Ok(StepReport { outcome, step: session.state.steps, ontology: session.ontology.clone(), language: lang })
+    }
+
+    /// A copy of a session's map and belief.
+    pub fn get_map(&self, id: &str) -> Result<MapSnapshot, HubError> {
+        let s = self.session(id)?;
+        let s = lock(&s);
+        Ok(MapSnapshot { state: s.state.clone(), ontology: s.ontology.clone(), language: s.meta.language.clone() })
+    }
+
+    /// Export a session's map: its graph as Turtle or JSON-LD, or GeoJSON.
+    pub fn export_map(&self, id: &str, format: MapFormat) -> Result<(Vec<u8>, &'static str), HubError> {
+        let s = self.session(id)?;
+        let s = lock(&s);
+        Ok(match format {
+            MapFormat::Turtle => (self.storage.dump_session(id, RdfFormat::Turtle)?, "text/turtle"),
+            MapFormat::JsonLd => (
+                self.storage.dump_session(id, RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() })?,
+                "application/ld+json",
+            ),
+            MapFormat::GeoJson => {
+                (geojson(&s.meta, &s.state, &s.ontology.ontology).into_bytes(), "application/geo+json")
+            }
+        })
+    }
+
+    /// Create a session from an exported map (Turtle or JSON-LD). The walker
+    /// starts at `start` or, if none, anywhere (uniform belief).
+    pub fn import_map(
+        &self,
+        content: &[u8],
+        format: MapFormat,
+        spec: SessionSpec<'_>,
+        start: Option<PlaceId>,
+    ) -> Result<SessionSummary, HubError> {
+        let rdf_format = match format {
+            MapFormat::Turtle => RdfFormat::Turtle,
+            MapFormat::JsonLd => RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() },
+            MapFormat::GeoJson => return Err(invalid("format", "GeoJSON cannot be imported: use Turtle or JSON-LD")),
+        };
+        let (meta, o) = self.new_session_meta(spec.ontology, spec.params, spec.id, spec.language)?;
+        let scratch = NamedNode::new_unchecked("urn:semmap:import");
+        let quads = parse(content, rdf_format, &scratch)
+            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        let subjects = rdf::group_by_subject(quads);
+        let (map, _) = rdf::read_map(&subjects, &o.ontology)?;
+        if map.is_empty() {
+            return Err(invalid("content", "holds no smm:Place"));
+        }
+        let belief = match start {
+            Some(p) => {
+                if map.place(p).is_none() {
+                    return Err(invalid("start_place_id", format!("{} is not a place of the map", p.0)));
+                }
+                Belief::certain(p)
+            }
+            None => Belief::from_weights(map.places().map(|p| (p.id, 1.0)).collect(), 0.0),
+        };
+        let state = MapState { current: start, map, belief, steps: 0 };
+        self.insert_session(meta, o, state)
+    }
+
+    // ----- queries -----
+
+    /// The graphs a query may see: the named sessions' and ontologies'
+    /// (latest versions), and the vocabulary.
+    pub fn query_graphs(&self, sessions: &[String], ontologies: &[String]) -> Result<Vec<NamedNode>, HubError> {
+        let mut graphs = vec![NamedNode::new_unchecked(rdf::VOCABULARY_GRAPH)];
+        for id in sessions {
+            self.session(id)?;
+            graphs.push(rdf::session_iri(id));
+        }
+        for name in ontologies {
+            let o = self.ontology(name)?;
+            graphs.push(rdf::ontology_iri(name, o.record.version));
+        }
+        Ok(graphs)
+    }
+
+    /// Effective timeout and row limit for a request (0 = default; capped).
+    pub fn query_limits(&self, timeout_ms: u32, row_limit: u32) -> (Duration, usize) {
+        let t = if timeout_ms == 0 {
+            self.config.query_timeout
+        } else {
+            Duration::from_millis(timeout_ms.into()).min(self.config.query_timeout)
+        };
+        let r = if row_limit == 0 { self.config.row_limit } else { (row_limit as usize).min(self.config.row_limit) };
+        (t, r)
+    }
+
+    /// Run a read-only query (blocking; cancel through `cancel`).
+    pub fn query(
+        &self,
+        text: &str,
+        graphs: &[NamedNode],
+        format: Option<ResultFormat>,
+        row_limit: usize,
+        timeout: Duration,
+        cancel: CancellationToken,
+    ) -> Result<QueryOutput, HubError> {
+        Ok(query::run(self.storage.store(), text, graphs, format, row_limit, timeout, cancel)?)
+    }
+}
+
+fn lang_opt(lang: &str) -> Option<&str> {
+    if lang.is_empty() { None } else { Some(lang) }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// GeoJSON of a map: places as Points, transitions as LineStrings.
+/// Coordinates are metres in the session's local frame (x east, y north),
+/// not WGS 84; the collection says so in its `properties.frame`.
+fn geojson(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> String {
+    use serde_json::json;
+    let mut features = Vec::new();
+    for p in state.map.places() {
+        let classes: Vec<_> = p
+            .classes
+            .iter()
+            .map(|(c, n)| json!({"iri": ontology.class_iri(*c), "label": ontology.display_label(*c, Some(&meta.language)), "count": n}))
+            .collect();
+        features.push(json!({
+            "type": "Feature",
+            "id": p.id.0,
+            "geometry": {"type": "Point", "coordinates": [p.position_in_map.x, p.position_in_map.y]},
+            "properties": {"kind": "place", "classes": classes, "words": p.words, "visits": p.visits,
+                           "belief": state.belief.probability(p.id)},
+        }));
+    }
+    for (f, t, tr) in state.map.transitions() {
+        let (a, b) = (state.map.place(f).expect("edge end"), state.map.place(t).expect("edge end"));
+        features.push(json!({
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": [[a.position_in_map.x, a.position_in_map.y], [b.position_in_map.x, b.position_in_map.y]]},
+            "properties": {"kind": "transition", "from": f.0, "to": t.0, "count": tr.count,
+                           "dx_m": tr.displacement_in_map.x, "dy_m": tr.displacement_in_map.y},
+        }));
+    }
+    json!({
+        "type": "FeatureCollection",
+        "properties": {"session": meta.id, "frame": "local metres: x east, y north, origin at the session start; not WGS 84",
+                       "current_place": state.current.map(|c| c.0)},
+        "features": features,
+    })
+    .to_string()
+}

@@ -1,0 +1,316 @@
+//! Thin handlers: validate, convert, call the hub on a blocking thread,
+//! convert back.
+
+use std::pin::Pin;
+use std::sync::Arc;
+
+use tokio_stream::Stream;
+use tokio_util::sync::CancellationToken as Shutdown;
+use tonic::{Request, Response, Status, Streaming};
+
+use super::convert::{self, class};
+use super::pb;
+use super::status::{invalid, to_status};
+use crate::hub::{Hub, HubError, SessionSpec};
+use crate::mapping::{EngineParams, Odometry, PlaceId};
+
+/// Run blocking hub work off the async threads.
+async fn blocking<T: Send + 'static>(
+    hub: &Arc<Hub>,
+    f: impl FnOnce(&Hub) -> Result<T, HubError> + Send + 'static,
+) -> Result<T, Status> {
+    let hub = hub.clone();
+    tokio::task::spawn_blocking(move || f(&hub))
+        .await
+        .map_err(|e| Status::internal(format!("worker failed: {e}")))?
+        .map_err(to_status)
+}
+
+/// OntologyService.
+pub struct OntologyApi {
+    /// The hub.
+    pub hub: Arc<Hub>,
+}
+
+#[tonic::async_trait]
+impl pb::ontology_service_server::OntologyService for OntologyApi {
+    async fn load_ontology(
+        &self,
+        req: Request<pb::LoadOntologyRequest>,
+    ) -> Result<Response<pb::LoadOntologyResponse>, Status> {
+        let r = req.into_inner();
+        let format = convert::rdf_format(r.format, &r.file_name)?;
+        let s = blocking(&self.hub, move |h| h.load_ontology(&r.name, &r.content, format)).await?;
+        Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()) }))
+    }
+
+    async fn list_ontologies(
+        &self,
+        _: Request<pb::ListOntologiesRequest>,
+    ) -> Result<Response<pb::ListOntologiesResponse>, Status> {
+        let list = blocking(&self.hub, |h| Ok(h.list_ontologies())).await?;
+        Ok(Response::new(pb::ListOntologiesResponse { ontologies: list.iter().map(Into::into).collect() }))
+    }
+
+    async fn get_ontology(
+        &self,
+        req: Request<pb::GetOntologyRequest>,
+    ) -> Result<Response<pb::GetOntologyResponse>, Status> {
+        let r = req.into_inner();
+        let s = blocking(&self.hub, move |h| h.get_ontology(&r.name, r.version)).await?;
+        Ok(Response::new(pb::GetOntologyResponse { ontology: Some((&s).into()) }))
+    }
+
+    async fn delete_ontology(
+        &self,
+        req: Request<pb::DeleteOntologyRequest>,
+    ) -> Result<Response<pb::DeleteOntologyResponse>, Status> {
+        let r = req.into_inner();
+        let n = blocking(&self.hub, move |h| h.delete_ontology(&r.name)).await?;
+        Ok(Response::new(pb::DeleteOntologyResponse { versions_deleted: n as u32 }))
+    }
+
+    async fn resolve_label(
+        &self,
+        req: Request<pb::ResolveLabelRequest>,
+    ) -> Result<Response<pb::ResolveLabelResponse>, Status> {
+        let r = req.into_inner();
+        let lang = r.language.clone();
+        let (o, classes) = blocking(&self.hub, move |h| h.resolve(&r.ontology, &r.label, &r.language)).await?;
+        Ok(Response::new(pb::ResolveLabelResponse { classes: classes.iter().map(|&c| class(&o, c, &lang)).collect() }))
+    }
+
+    async fn relate(&self, req: Request<pb::RelateRequest>) -> Result<Response<pb::RelateResponse>, Status> {
+        let r = req.into_inner();
+        let lang = r.language.clone();
+        let (o, a, b, rel, l) = blocking(&self.hub, move |h| h.relate(&r.ontology, &r.a, &r.b, &r.language)).await?;
+        Ok(Response::new(pb::RelateResponse {
+            a: Some(class(&o, a, &lang)),
+            b: Some(class(&o, b, &lang)),
+            relation: Some(rel.into()),
+            likelihood: l,
+        }))
+    }
+
+    async fn likelihood(
+        &self,
+        req: Request<pb::LikelihoodRequest>,
+    ) -> Result<Response<pb::LikelihoodResponse>, Status> {
+        let r = req.into_inner();
+        let lang = r.language.clone();
+        let (o, best, each) =
+            blocking(&self.hub, move |h| h.likelihood(&r.ontology, &r.observed, &r.seen, &r.language)).await?;
+        let (matched, relation, likelihood) = match best {
+            Some((c, rel, l)) => (Some(class(&o, c, &lang)), Some(rel.into()), l),
+            None => (None, None, 0.0),
+        };
+        Ok(Response::new(pb::LikelihoodResponse { likelihood, matched, relation, per_class: each }))
+    }
+}
+
+/// SessionService.
+pub struct SessionApi {
+    /// The hub.
+    pub hub: Arc<Hub>,
+    /// Cancelled when the server shuts down: open Walk streams end.
+    pub shutdown: Shutdown,
+}
+
+type WalkStream = Pin<Box<dyn Stream<Item = Result<pb::WalkResponse, Status>> + Send>>;
+
+#[tonic::async_trait]
+impl pb::session_service_server::SessionService for SessionApi {
+    async fn create_session(
+        &self,
+        req: Request<pb::CreateSessionRequest>,
+    ) -> Result<Response<pb::CreateSessionResponse>, Status> {
+        let r = req.into_inner();
+        let params = EngineParams::try_from(r.params)?;
+        let s = blocking(&self.hub, move |h| h.create_session(&r.ontology, params, &r.session_id, &r.language)).await?;
+        Ok(Response::new(pb::CreateSessionResponse { session: Some((&s).into()) }))
+    }
+
+    async fn get_session(
+        &self,
+        req: Request<pb::GetSessionRequest>,
+    ) -> Result<Response<pb::GetSessionResponse>, Status> {
+        let r = req.into_inner();
+        let s = blocking(&self.hub, move |h| h.get_session(&r.session_id)).await?;
+        Ok(Response::new(pb::GetSessionResponse { session: Some((&s).into()) }))
+    }
+
+    async fn list_sessions(
+        &self,
+        req: Request<pb::ListSessionsRequest>,
+    ) -> Result<Response<pb::ListSessionsResponse>, Status> {
+        let r = req.into_inner();
+        let size = match r.page_size {
+            0 => 100,
+            n @ 1..=1000 => n as usize,
+            n => return Err(invalid("page_size", format!("{n} is not in 1..=1000"))),
+        };
+        let (items, next) = blocking(&self.hub, move |h| Ok(h.list_sessions(&r.page_token, size))).await?;
+        Ok(Response::new(pb::ListSessionsResponse {
+            sessions: items.iter().map(Into::into).collect(),
+            next_page_token: next.unwrap_or_default(),
+        }))
+    }
+
+    async fn delete_session(
+        &self,
+        req: Request<pb::DeleteSessionRequest>,
+    ) -> Result<Response<pb::DeleteSessionResponse>, Status> {
+        let r = req.into_inner();
+        blocking(&self.hub, move |h| h.delete_session(&r.session_id)).await?;
+        Ok(Response::new(pb::DeleteSessionResponse {}))
+    }
+
+    async fn localize(&self, req: Request<pb::LocalizeRequest>) -> Result<Response<pb::LocalizeResponse>, Status> {
+        let r = req.into_inner();
+        let odometry = Odometry::try_from(r.odometry)?;
+        let report = blocking(&self.hub, move |h| h.localize(&r.session_id, odometry, &r.labels)).await?;
+        Ok(Response::new((&report).into()))
+    }
+
+    type WalkStream = WalkStream;
+
+    async fn walk(&self, req: Request<Streaming<pb::WalkRequest>>) -> Result<Response<WalkStream>, Status> {
+        let mut inbound = req.into_inner();
+        let hub = self.hub.clone();
+        let shutdown = self.shutdown.clone();
+        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        tokio::spawn(async move {
+            let mut session: Option<String> = None;
+            loop {
+                let msg = tokio::select! {
+                    _ = shutdown.cancelled() => break,
+                    m = inbound.message() => m,
+                };
+                let r = match msg {
+                    Ok(Some(r)) => r,
+                    Ok(None) => break,
+                    Err(e) => {
+                        let _ = tx.send(Err(e)).await;
+                        break;
+                    }
+                };
+                if let Some(id) = &session
+                    && *id != r.session_id
+                {
+                    let _ = tx
+                        .send(Err(invalid(
+                            "session_id",
+                            format!("{:?} differs from this stream's {id:?}", r.session_id),
+                        )))
+                        .await;
+                    break;
+                }
+                session = Some(r.session_id.clone());
+                let result = match Odometry::try_from(r.odometry) {
+                    Ok(odometry) => blocking(&hub, move |h| h.localize(&r.session_id, odometry, &r.labels))
+                        .await
+                        .map(|rep| pb::WalkResponse { step: Some((&rep).into()) }),
+                    Err(e) => Err(e),
+                };
+                let failed = result.is_err();
+                if tx.send(result).await.is_err() || failed {
+                    break;
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+    }
+
+    async fn get_map(&self, req: Request<pb::GetMapRequest>) -> Result<Response<pb::GetMapResponse>, Status> {
+        let r = req.into_inner();
+        let m = blocking(&self.hub, move |h| h.get_map(&r.session_id)).await?;
+        Ok(Response::new((&m).into()))
+    }
+
+    async fn export_map(&self, req: Request<pb::ExportMapRequest>) -> Result<Response<pb::ExportMapResponse>, Status> {
+        let r = req.into_inner();
+        let format = convert::map_format(r.format)?;
+        let (content, media) = blocking(&self.hub, move |h| h.export_map(&r.session_id, format)).await?;
+        Ok(Response::new(pb::ExportMapResponse { content, media_type: media.to_string() }))
+    }
+
+    async fn import_map(&self, req: Request<pb::ImportMapRequest>) -> Result<Response<pb::ImportMapResponse>, Status> {
+        let r = req.into_inner();
+        let format = convert::map_format(r.format)?;
+        let create = r.session.ok_or_else(|| invalid("session", "is required (ontology, params, id)"))?;
+        let params = EngineParams::try_from(create.params)?;
+        let start = (r.start_place_id != 0).then_some(PlaceId(r.start_place_id));
+        let s = blocking(&self.hub, move |h| {
+            let spec =
+                SessionSpec { ontology: &create.ontology, params, id: &create.session_id, language: &create.language };
+            h.import_map(&r.content, format, spec, start)
+        })
+        .await?;
+        Ok(Response::new(pb::ImportMapResponse { session: Some((&s).into()) }))
+    }
+}
+
+/// QueryService.
+pub struct QueryApi {
+    /// The hub.
+    pub hub: Arc<Hub>,
+}
+
+type QueryStream = Pin<Box<dyn Stream<Item = Result<pb::QueryResponse, Status>> + Send>>;
+
+/// Cancels a query when the call is dropped (client gone) or times out.
+struct CancelOnDrop(oxigraph::sparql::CancellationToken);
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.cancel();
+    }
+}
+
+/// Result chunks are at most this large.
+pub const CHUNK_BYTES: usize = 64 * 1024;
+
+#[tonic::async_trait]
+impl pb::query_service_server::QueryService for QueryApi {
+    type QueryStream = QueryStream;
+
+    async fn query(&self, req: Request<pb::QueryRequest>) -> Result<Response<QueryStream>, Status> {
+        let r = req.into_inner();
+        if r.query.len() > 1 << 20 {
+            return Err(invalid("query", format!("is {} bytes; at most 1 MiB", r.query.len())));
+        }
+        let format = convert::result_format(r.format)?;
+        let (timeout, rows) = self.hub.query_limits(r.timeout_ms, r.row_limit);
+        let token = oxigraph::sparql::CancellationToken::new();
+        let guard = CancelOnDrop(token.clone());
+        let hub = self.hub.clone();
+        let work = tokio::task::spawn_blocking(move || {
+            let graphs = hub.query_graphs(&r.sessions, &r.ontologies)?;
+            hub.query(&r.query, &graphs, format, rows, timeout, token)
+        });
+        let out = match tokio::time::timeout(timeout, work).await {
+            Ok(joined) => joined.map_err(|e| Status::internal(format!("worker failed: {e}")))?.map_err(to_status)?,
+            Err(_) => {
+                drop(guard);
+                return Err(to_status(HubError::Query(crate::storage::query::QueryError::Timeout(timeout))));
+            }
+        };
+        drop(guard);
+        let media = out.media_type.to_string();
+        let total = out.rows;
+        let chunks: Vec<Vec<u8>> = if out.data.is_empty() {
+            vec![Vec::new()]
+        } else {
+            out.data.chunks(CHUNK_BYTES).map(<[u8]>::to_vec).collect()
+        };
+        let n = chunks.len();
+        let stream = tokio_stream::iter(chunks.into_iter().enumerate().map(move |(i, data)| {
+            Ok(pb::QueryResponse {
+                data,
+                media_type: media.clone(),
+                row_count: if i + 1 == n { total } else { 0 },
+                last: i + 1 == n,
+            })
+        }));
+        Ok(Response::new(Box::pin(stream)))
+    }
+}

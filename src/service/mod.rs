@@ -1,0 +1,142 @@
+//! The gRPC service: `semmap.v1` over tonic, with health, reflection,
+//! gRPC-Web (HTTP/1.1 + CORS) and gzip. The only code that knows protobuf.
+
+pub mod convert;
+pub mod handlers;
+pub mod status;
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use http::header::HeaderName;
+use tokio::net::TcpListener;
+use tokio_util::sync::CancellationToken;
+use tonic::codec::CompressionEncoding;
+use tonic::transport::Server;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+
+use crate::hub::{Hub, HubError};
+
+/// Generated protobuf types and services.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod pb {
+    tonic::include_proto!("semmap.v1");
+    /// Encoded descriptor set of proto/, for reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/semmap_descriptor.bin"));
+}
+
+/// The bundled ontologies, preloaded by default: (name, file name, Turtle).
+pub const BUNDLED: &[(&str, &str, &str)] = &[
+    ("urban", "urban.ttl", include_str!("../../ontologies/urban.ttl")),
+    ("indoor", "indoor.ttl", include_str!("../../ontologies/indoor.ttl")),
+];
+
+/// Server settings beyond the hub's.
+#[derive(Clone, Debug)]
+pub struct ServiceConfig {
+    /// Largest request or response message, bytes.
+    pub max_message_bytes: usize,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        ServiceConfig { max_message_bytes: 16 * 1024 * 1024 }
+    }
+}
+
+/// Load the bundled ontologies that are not loaded yet (same name and
+/// content hash: nothing to do).
+pub fn preload_bundled(hub: &Hub) -> Result<(), HubError> {
+    for (name, _, ttl) in BUNDLED {
+        hub.load_ontology(name, ttl.as_bytes(), oxigraph::io::RdfFormat::Turtle)?;
+    }
+    Ok(())
+}
+
+/// Serve on `listener` until `shutdown` completes; then open Walk streams
+/// end, in-flight calls finish, and this returns.
+pub async fn serve(
+    hub: Arc<Hub>,
+    listener: TcpListener,
+    config: ServiceConfig,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), tonic::transport::Error> {
+    use pb::ontology_service_server::OntologyServiceServer;
+    use pb::query_service_server::QueryServiceServer;
+    use pb::session_service_server::SessionServiceServer;
+
+    let stop = CancellationToken::new();
+    let max = config.max_message_bytes;
+    let gzip = CompressionEncoding::Gzip;
+    let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone() })
+        .accept_compressed(gzip)
+        .send_compressed(gzip)
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+    let session = SessionServiceServer::new(handlers::SessionApi { hub: hub.clone(), shutdown: stop.clone() })
+        .accept_compressed(gzip)
+        .send_compressed(gzip)
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+    let query = QueryServiceServer::new(handlers::QueryApi { hub: hub.clone() })
+        .accept_compressed(gzip)
+        .send_compressed(gzip)
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+
+    let (health, health_service) = tonic_health::server::health_reporter();
+    health.set_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;
+    health.set_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+    health.set_serving::<QueryServiceServer<handlers::QueryApi>>().await;
+
+    let reflection_v1 = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .expect("descriptor set is valid");
+    let reflection_v1alpha = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1alpha()
+        .expect("descriptor set is valid");
+
+    let header = HeaderName::from_static;
+    let cors = CorsLayer::new()
+        .allow_origin(AllowOrigin::mirror_request())
+        .allow_methods([http::Method::POST, http::Method::OPTIONS])
+        .allow_headers([
+            header("content-type"),
+            header("authorization"),
+            header("x-grpc-web"),
+            header("x-user-agent"),
+            header("grpc-timeout"),
+        ])
+        .expose_headers([header("grpc-status"), header("grpc-message"), header("grpc-status-details-bin")])
+        .max_age(Duration::from_secs(3600));
+
+    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    let stop2 = stop.clone();
+    Server::builder()
+        .accept_http1(true)
+        .layer(cors)
+        .layer(tonic_web::GrpcWebLayer::new())
+        .add_service(health_service)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha)
+        .add_service(ontology)
+        .add_service(session)
+        .add_service(query)
+        .serve_with_incoming_shutdown(incoming, async move {
+            shutdown.await;
+            // End the streams so the graceful shutdown does not wait on them.
+            stop2.cancel();
+        })
+        .await
+}
+
+/// Bind a listener (port 0 picks a free one).
+pub async fn bind(addr: SocketAddr) -> std::io::Result<TcpListener> {
+    TcpListener::bind(addr).await
+}

@@ -1,0 +1,56 @@
+//! The one place where errors become gRPC statuses.
+
+use tonic::{Code, Status};
+
+use crate::hub::HubError;
+use crate::mapping::StepError;
+use crate::ontology::OntologyError;
+use crate::storage::StorageError;
+use crate::storage::query::QueryError;
+
+/// Map every error to its status. Messages name the field and the value;
+/// internal failures are logged and reported without internals.
+pub fn to_status(e: HubError) -> Status {
+    let code = match &e {
+        HubError::InvalidArgument { .. } => Code::InvalidArgument,
+        HubError::Ontology { source, .. } => match source {
+            OntologyError::Syntax { .. }
+            | OntologyError::UnknownFormat { .. }
+            | OntologyError::NoClasses
+            | OntologyError::Cycle { .. }
+            | OntologyError::UnknownLabel { .. }
+            | OntologyError::EmptyLabel { .. } => Code::InvalidArgument,
+            OntologyError::Io { .. } | OntologyError::Query(_) => Code::Internal,
+            OntologyError::Storage(_) => Code::Unavailable,
+        },
+        HubError::Step(s) => match s {
+            StepError::Params(_) | StepError::Odometry(_) | StepError::NoLabels | StepError::UnknownClass { .. } => {
+                Code::InvalidArgument
+            }
+        },
+        HubError::NotFound { .. } => Code::NotFound,
+        HubError::AlreadyExists { .. } => Code::AlreadyExists,
+        HubError::FailedPrecondition(_) => Code::FailedPrecondition,
+        HubError::Query(q) => match q {
+            QueryError::Syntax(_) | QueryError::Format { .. } => Code::InvalidArgument,
+            QueryError::Update | QueryError::Service => Code::FailedPrecondition,
+            QueryError::Timeout(_) => Code::DeadlineExceeded,
+            QueryError::TooManyRows(_) => Code::ResourceExhausted,
+            QueryError::Eval(_) => Code::Internal,
+        },
+        HubError::Map(_) => Code::InvalidArgument,
+        HubError::Storage(s) => match s {
+            StorageError::Store(_) => Code::Unavailable,
+            StorageError::Corrupt(_) => Code::Internal,
+        },
+    };
+    if matches!(code, Code::Internal | Code::Unavailable) {
+        tracing::error!(error = %e, "request failed");
+    }
+    Status::new(code, e.to_string())
+}
+
+/// A status for a bad field in a request, before the hub is called.
+pub fn invalid(field: &str, message: impl std::fmt::Display) -> Status {
+    Status::invalid_argument(format!("{field}: {message}"))
+}

@@ -1,0 +1,313 @@
+//! Durable state on one oxigraph store (RocksDB under `--data-dir`):
+//! ontologies, sessions and their maps, and read-only SPARQL over them.
+//!
+//! Layout (named graphs):
+//! * `urn:semmap:registry`: one node per ontology version and per session;
+//! * `urn:semmap:ontology:NAME:vN`: an ontology version, as loaded;
+//! * `urn:semmap:session:ID`: a session's node and its map (see [`rdf`]);
+//! * `urn:semmap:vocabulary`: `ontologies/semmap.ttl`.
+//!
+//! Every write is one transaction, so a crash leaves either all or none of a
+//! step. RocksDB transactions do not detect write-write conflicts: callers
+//! serialise writes per session (the hub holds the session's lock).
+
+pub mod query;
+pub mod rdf;
+
+use oxigraph::io::{RdfFormat, RdfParser};
+use oxigraph::model::vocab::rdf as rdf_vocab;
+use oxigraph::model::{GraphNameRef, Literal, NamedNode, Quad, QuadRef, Term};
+use oxigraph::store::{Store, Transaction};
+
+use crate::mapping::{MapState, PlaceId};
+use crate::ontology::Ontology;
+use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
+
+/// The vocabulary, bundled.
+pub const VOCABULARY_TTL: &str = include_str!("../../ontologies/semmap.ttl");
+
+/// A failure of the store itself.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StorageError {
+    /// RocksDB or oxigraph failed (disk full, read-only, I/O).
+    #[error("storage failure: {0}")]
+    Store(String),
+    /// What is stored cannot be read back.
+    #[error("stored data is corrupt: {0}")]
+    Corrupt(String),
+}
+
+fn store_err(e: impl std::fmt::Display) -> StorageError {
+    StorageError::Store(e.to_string())
+}
+
+/// An ontology version as registered.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OntologyRecord {
+    /// Name.
+    pub name: String,
+    /// Version, from 1.
+    pub version: u32,
+    /// SHA-256 of the loaded bytes.
+    pub hash: String,
+    /// RFC 3339 load time.
+    pub loaded_at: String,
+}
+
+/// The store and the layout on it.
+#[derive(Clone)]
+pub struct Storage {
+    store: Store,
+}
+
+fn g(iri: &str) -> NamedNode {
+    NamedNode::new_unchecked(iri)
+}
+
+impl Storage {
+    /// Open (or create) the RocksDB store in `dir`.
+    pub fn open(dir: &std::path::Path) -> Result<Storage, StorageError> {
+        std::fs::create_dir_all(dir).map_err(|e| StorageError::Store(format!("{}: {e}", dir.display())))?;
+        let s = Storage { store: Store::open(dir).map_err(store_err)? };
+        s.write_vocabulary()?;
+        Ok(s)
+    }
+
+    /// An in-memory store (tests, throwaway servers).
+    pub fn in_memory() -> Result<Storage, StorageError> {
+        let s = Storage { store: Store::new().map_err(store_err)? };
+        s.write_vocabulary()?;
+        Ok(s)
+    }
+
+    /// The underlying store, for ontology building and queries.
+    pub fn store(&self) -> &Store {
+        &self.store
+    }
+
+    fn write_vocabulary(&self) -> Result<(), StorageError> {
+        let graph = g(VOCABULARY_GRAPH);
+        let quads: Vec<Quad> = RdfParser::from_format(RdfFormat::Turtle)
+            .with_default_graph(graph.clone())
+            .for_slice(VOCABULARY_TTL.as_bytes())
+            .collect::<Result<_, _>>()
+            .map_err(|e| StorageError::Corrupt(format!("bundled vocabulary: {e}")))?;
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref()))?;
+            tx.extend(quads.iter());
+            Ok(())
+        })
+    }
+
+    fn transaction(
+        &self,
+        f: impl FnOnce(&mut Transaction<'_>) -> Result<(), oxigraph::store::StorageError>,
+    ) -> Result<(), StorageError> {
+        let mut tx = self.store.start_transaction().map_err(store_err)?;
+        f(&mut tx).map_err(store_err)?;
+        tx.commit().map_err(store_err)
+    }
+
+    fn subjects_of(&self, graph: &NamedNode) -> Result<Subjects, StorageError> {
+        let quads: Vec<Quad> = self
+            .store
+            .quads_for_pattern(None, None, None, Some(GraphNameRef::NamedNode(graph.as_ref())))
+            .collect::<Result<_, _>>()
+            .map_err(store_err)?;
+        Ok(rdf::group_by_subject(quads))
+    }
+
+    /// Every registered ontology version, sorted by (name, version).
+    pub fn ontology_records(&self) -> Result<Vec<OntologyRecord>, StorageError> {
+        let subjects = self.subjects_of(&g(REGISTRY_GRAPH))?;
+        let mut out = Vec::new();
+        for (s, props) in &subjects {
+            let is = props.iter().any(|(p, o)| {
+                p == rdf_vocab::TYPE.as_str()
+                    && matches!(o, Term::NamedNode(n) if n.as_str() == format!("{SMM}OntologyVersion"))
+            });
+            if !is {
+                continue;
+            }
+            let lit = |local: &str| {
+                props.iter().find(|(p, _)| *p == format!("{SMM}{local}")).and_then(|(_, o)| match o {
+                    Term::Literal(l) => Some(l.value().to_string()),
+                    _ => None,
+                })
+            };
+            let corrupt = || StorageError::Corrupt(format!("registry entry <{s}>"));
+            out.push(OntologyRecord {
+                name: lit("ontologyName").ok_or_else(corrupt)?,
+                version: lit("ontologyVersion").and_then(|v| v.parse().ok()).ok_or_else(corrupt)?,
+                hash: lit("ontologyHash").ok_or_else(corrupt)?,
+                loaded_at: lit("createdAt").ok_or_else(corrupt)?,
+            });
+        }
+        out.sort_by(|a, b| (&a.name, a.version).cmp(&(&b.name, b.version)));
+        Ok(out)
+    }
+
+    /// Store an ontology version's quads (already in its graph) and register
+    /// it, in one transaction.
+    pub fn save_ontology(&self, record: &OntologyRecord, quads: &[Quad]) -> Result<(), StorageError> {
+        let node = rdf::ontology_iri(&record.name, record.version);
+        let reg = g(REGISTRY_GRAPH);
+        let rq = |p: NamedNode, o: Term| Quad::new(node.clone(), p, o, reg.clone());
+        let registry = [
+            rq(rdf_vocab::TYPE.into_owned(), smm("OntologyVersion").into()),
+            rq(smm("ontologyName"), Literal::from(record.name.as_str()).into()),
+            rq(smm("ontologyVersion"), Literal::from(record.version).into()),
+            rq(smm("ontologyHash"), Literal::from(record.hash.as_str()).into()),
+            rq(
+                smm("createdAt"),
+                Literal::new_typed_literal(record.loaded_at.as_str(), oxigraph::model::vocab::xsd::DATE_TIME).into(),
+            ),
+        ];
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
+            tx.extend(quads.iter());
+            tx.extend(registry.iter());
+            Ok(())
+        })
+    }
+
+    /// Remove ontology versions and their registry entries.
+    pub fn delete_ontology(&self, name: &str, versions: &[u32]) -> Result<(), StorageError> {
+        let reg = g(REGISTRY_GRAPH);
+        self.transaction(|tx| {
+            for &v in versions {
+                let node = rdf::ontology_iri(name, v);
+                tx.remove_named_graph(node.as_ref())?;
+                let quads: Vec<Quad> = tx
+                    .quads_for_pattern(
+                        Some(node.as_ref().into()),
+                        None,
+                        None,
+                        Some(GraphNameRef::NamedNode(reg.as_ref())),
+                    )
+                    .collect::<Result<_, _>>()?;
+                for q in &quads {
+                    tx.remove(q);
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Load a stored ontology version's index.
+    pub fn read_ontology(&self, name: &str, version: u32) -> Result<Ontology, StorageError> {
+        Ontology::from_store(&self.store, rdf::ontology_iri(name, version))
+            .map_err(|e| StorageError::Corrupt(format!("ontology {name} v{version}: {e}")))
+    }
+
+    /// Ids of every registered session, sorted.
+    pub fn session_ids(&self) -> Result<Vec<String>, StorageError> {
+        let subjects = self.subjects_of(&g(REGISTRY_GRAPH))?;
+        let prefix = "urn:semmap:session:";
+        Ok(subjects.keys().filter_map(|s| s.strip_prefix(prefix).map(str::to_string)).collect())
+    }
+
+    /// The subjects of a session's graph.
+    pub fn session_subjects(&self, id: &str) -> Result<Subjects, StorageError> {
+        self.subjects_of(&rdf::session_iri(id))
+    }
+
+    /// Register a session and write its whole state (new, or imported).
+    pub fn create_session(
+        &self,
+        meta: &SessionMeta,
+        state: &MapState,
+        ontology: &Ontology,
+    ) -> Result<(), StorageError> {
+        let node = rdf::session_iri(&meta.id);
+        let reg = g(REGISTRY_GRAPH);
+        let mut quads = vec![Quad::new(node.clone(), rdf_vocab::TYPE.into_owned(), smm("Session"), reg)];
+        quads.extend(rdf::session_fixed_quads(meta));
+        quads.extend(rdf::session_state_quads(&meta.id, state));
+        for p in state.map.places() {
+            quads.extend(rdf::place_quads(&meta.id, p, ontology));
+        }
+        for (from, to, t) in state.map.transitions() {
+            quads.extend(rdf::transition_quads(&meta.id, from, to, t));
+        }
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
+            tx.extend(quads.iter());
+            Ok(())
+        })
+    }
+
+    /// Commit one step: the session's changing triples, the place the step
+    /// ended at, and the transition it walked, replaced in one transaction.
+    pub fn commit_step(
+        &self,
+        id: &str,
+        state: &MapState,
+        place: PlaceId,
+        transition: Option<(PlaceId, PlaceId)>,
+        ontology: &Ontology,
+    ) -> Result<(), StorageError> {
+        let graph = rdf::session_iri(id);
+        let gref = GraphNameRef::NamedNode(graph.as_ref());
+        let place_node = rdf::place_iri(id, place);
+        let mut new = rdf::session_state_quads(id, state);
+        if let Some(p) = state.map.place(place) {
+            new.extend(rdf::place_quads(id, p, ontology));
+        }
+        let edge = transition.and_then(|(f, t)| state.map.transition(f, t).map(|tr| (f, t, tr)));
+        if let Some((f, t, tr)) = edge {
+            new.extend(rdf::transition_quads(id, f, t, tr));
+        }
+        let changing = ["steps", "belief", "currentPlace"].map(smm);
+        self.transaction(|tx| {
+            let mut old: Vec<Quad> = Vec::new();
+            for p in &changing {
+                for q in tx.quads_for_pattern(Some(graph.as_ref().into()), Some(p.as_ref()), None, Some(gref)) {
+                    old.push(q?);
+                }
+            }
+            // The place and the observation/utterance nodes hanging off it.
+            let mut subjects = vec![place_node.clone()];
+            for q in tx.quads_for_pattern(Some(place_node.as_ref().into()), None, None, Some(gref)) {
+                let q = q?;
+                if let Term::NamedNode(n) = &q.object
+                    && (q.predicate == smm("observation") || q.predicate == smm("utterance"))
+                {
+                    subjects.push(n.clone());
+                }
+            }
+            if let Some((f, t, _)) = edge {
+                subjects.push(rdf::transition_iri(id, f, t));
+            }
+            for s in &subjects {
+                for q in tx.quads_for_pattern(Some(s.as_ref().into()), None, None, Some(gref)) {
+                    old.push(q?);
+                }
+            }
+            for q in &old {
+                tx.remove(q);
+            }
+            tx.extend(new.iter());
+            Ok(())
+        })
+    }
+
+    /// Remove a session's graph and registry entry.
+    pub fn delete_session(&self, id: &str) -> Result<(), StorageError> {
+        let node = rdf::session_iri(id);
+        let reg = g(REGISTRY_GRAPH);
+        self.transaction(|tx| {
+            tx.remove_named_graph(node.as_ref())?;
+            tx.remove(QuadRef::new(node.as_ref(), rdf_vocab::TYPE, smm("Session").as_ref(), reg.as_ref()));
+            Ok(())
+        })
+    }
+
+    /// A session's graph serialised (Turtle, JSON-LD, ...).
+    pub fn dump_session(&self, id: &str, format: RdfFormat) -> Result<Vec<u8>, StorageError> {
+        let mut out = Vec::new();
+        self.store.dump_graph_to_writer(rdf::session_iri(id).as_ref(), format, &mut out).map_err(store_err)?;
+        Ok(out)
+    }
+}

@@ -1,0 +1,192 @@
+//! Read-only SPARQL over a chosen set of graphs.
+//!
+//! The dataset is set by the server after parsing: the default graph is the
+//! union of the allowed graphs and only they are available as named graphs,
+//! so `FROM`, `FROM NAMED` and `GRAPH` in the text cannot widen it. Updates
+//! (including `LOAD`) and `SERVICE` are refused before evaluation.
+
+use std::time::Duration;
+
+use oxigraph::io::{JsonLdProfileSet, RdfFormat, RdfSerializer};
+use oxigraph::model::{GraphName, NamedNode, NamedOrBlankNode};
+use oxigraph::sparql::results::{QueryResultsFormat, QueryResultsSerializer};
+use oxigraph::sparql::{CancellationToken, QueryEvaluationError, QueryResults, SparqlEvaluator};
+use oxigraph::store::Store;
+use spargebra::SparqlParser;
+
+/// Output formats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ResultFormat {
+    /// SPARQL JSON (solutions, booleans).
+    Json,
+    /// SPARQL XML.
+    Xml,
+    /// CSV.
+    Csv,
+    /// TSV.
+    Tsv,
+    /// Turtle (graphs).
+    Turtle,
+    /// N-Triples (graphs).
+    NTriples,
+    /// JSON-LD (graphs).
+    JsonLd,
+}
+
+/// Why a query was refused or failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum QueryError {
+    /// Not valid SPARQL.
+    #[error("query is not valid SPARQL: {0}")]
+    Syntax(String),
+    /// An update (INSERT, DELETE, LOAD, CLEAR, ...).
+    #[error("query is an update (INSERT/DELETE/LOAD/CLEAR/...): the query service is read-only")]
+    Update,
+    /// Uses SERVICE.
+    #[error("query uses SERVICE: federated queries are not allowed")]
+    Service,
+    /// The format does not fit the query form.
+    #[error("result format {format:?} does not fit a {form} query")]
+    Format {
+        /// Requested format.
+        format: ResultFormat,
+        /// SELECT/ASK or CONSTRUCT/DESCRIBE.
+        form: &'static str,
+    },
+    /// The timeout passed.
+    #[error("query exceeded its timeout of {0:?} and was cancelled")]
+    Timeout(Duration),
+    /// More rows than allowed.
+    #[error("query returned more than the row limit of {0} rows; narrow it (LIMIT) or raise row_limit")]
+    TooManyRows(usize),
+    /// Evaluation failed.
+    #[error("query evaluation failed: {0}")]
+    Eval(String),
+}
+
+/// A serialised result.
+#[derive(Debug)]
+pub struct QueryOutput {
+    /// The document.
+    pub data: Vec<u8>,
+    /// Its media type.
+    pub media_type: &'static str,
+    /// Solutions or triples in it (1 for a boolean).
+    pub rows: u64,
+}
+
+/// Parse, gate and scope a query: returns the prepared query or why not.
+/// `cancel` stops its evaluation when cancelled.
+pub fn prepare(
+    text: &str,
+    graphs: &[NamedNode],
+    cancel: CancellationToken,
+) -> Result<oxigraph::sparql::PreparedSparqlQuery, QueryError> {
+    let query = match SparqlParser::new().parse_query(text) {
+        Ok(q) => q,
+        Err(e) => {
+            return Err(if SparqlParser::new().parse_update(text).is_ok() {
+                QueryError::Update
+            } else {
+                QueryError::Syntax(e.to_string())
+            });
+        }
+    };
+    // The algebra printed back as SPARQL names every SERVICE clause.
+    if query.to_string().contains("SERVICE ") {
+        return Err(QueryError::Service);
+    }
+    let mut prepared = SparqlEvaluator::new().with_cancellation_token(cancel).for_query(query);
+    let ds = prepared.dataset_mut();
+    ds.set_default_graph(graphs.iter().cloned().map(GraphName::NamedNode).collect());
+    ds.set_available_named_graphs(graphs.iter().cloned().map(NamedOrBlankNode::NamedNode).collect());
+    Ok(prepared)
+}
+
+fn eval_err(e: QueryEvaluationError, timeout: Duration, cancel: &CancellationToken) -> QueryError {
+    if cancel.is_cancelled() { QueryError::Timeout(timeout) } else { QueryError::Eval(e.to_string()) }
+}
+
+/// Run a query over `graphs` with a row limit; `cancel` stops it (the
+/// caller cancels it when `timeout` passes or the client goes away).
+pub fn run(
+    store: &Store,
+    text: &str,
+    graphs: &[NamedNode],
+    format: Option<ResultFormat>,
+    row_limit: usize,
+    timeout: Duration,
+    cancel: CancellationToken,
+) -> Result<QueryOutput, QueryError> {
+    let prepared = prepare(text, graphs, cancel.clone())?;
+    let results = prepared.on_store(store).execute().map_err(|e| eval_err(e, timeout, &cancel))?;
+    serialise(results, format, row_limit, timeout, &cancel)
+}
+
+fn serialise(
+    results: QueryResults<'_>,
+    format: Option<ResultFormat>,
+    row_limit: usize,
+    timeout: Duration,
+    cancel: &CancellationToken,
+) -> Result<QueryOutput, QueryError> {
+    let io = |e: std::io::Error| QueryError::Eval(e.to_string());
+    match results {
+        QueryResults::Solutions(solutions) => {
+            let (rf, media_type) = match format.unwrap_or(ResultFormat::Json) {
+                ResultFormat::Json => (QueryResultsFormat::Json, "application/sparql-results+json"),
+                ResultFormat::Xml => (QueryResultsFormat::Xml, "application/sparql-results+xml"),
+                ResultFormat::Csv => (QueryResultsFormat::Csv, "text/csv"),
+                ResultFormat::Tsv => (QueryResultsFormat::Tsv, "text/tab-separated-values"),
+                f => return Err(QueryError::Format { format: f, form: "SELECT" }),
+            };
+            let mut ser = QueryResultsSerializer::from_format(rf)
+                .serialize_solutions_to_writer(Vec::new(), solutions.variables().to_vec())
+                .map_err(io)?;
+            let mut rows = 0u64;
+            for s in solutions {
+                let s = s.map_err(|e| eval_err(e, timeout, cancel))?;
+                rows += 1;
+                if rows > row_limit as u64 {
+                    return Err(QueryError::TooManyRows(row_limit));
+                }
+                ser.serialize(&s).map_err(io)?;
+            }
+            Ok(QueryOutput { data: ser.finish().map_err(io)?, media_type, rows })
+        }
+        QueryResults::Boolean(b) => {
+            let (rf, media_type) = match format.unwrap_or(ResultFormat::Json) {
+                ResultFormat::Json => (QueryResultsFormat::Json, "application/sparql-results+json"),
+                ResultFormat::Xml => (QueryResultsFormat::Xml, "application/sparql-results+xml"),
+                ResultFormat::Csv => (QueryResultsFormat::Csv, "text/csv"),
+                ResultFormat::Tsv => (QueryResultsFormat::Tsv, "text/tab-separated-values"),
+                f => return Err(QueryError::Format { format: f, form: "ASK" }),
+            };
+            let data =
+                QueryResultsSerializer::from_format(rf).serialize_boolean_to_writer(Vec::new(), b).map_err(io)?;
+            Ok(QueryOutput { data, media_type, rows: 1 })
+        }
+        QueryResults::Graph(triples) => {
+            let (rf, media_type) = match format.unwrap_or(ResultFormat::Turtle) {
+                ResultFormat::Turtle => (RdfFormat::Turtle, "text/turtle"),
+                ResultFormat::NTriples => (RdfFormat::NTriples, "application/n-triples"),
+                ResultFormat::JsonLd => {
+                    (RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }, "application/ld+json")
+                }
+                f => return Err(QueryError::Format { format: f, form: "CONSTRUCT/DESCRIBE" }),
+            };
+            let mut ser = RdfSerializer::from_format(rf).for_writer(Vec::new());
+            let mut rows = 0u64;
+            for t in triples {
+                let t = t.map_err(|e| eval_err(e, timeout, cancel))?;
+                rows += 1;
+                if rows > row_limit as u64 {
+                    return Err(QueryError::TooManyRows(row_limit));
+                }
+                ser.serialize_triple(&t).map_err(io)?;
+            }
+            Ok(QueryOutput { data: ser.finish().map_err(io)?, media_type, rows })
+        }
+    }
+}

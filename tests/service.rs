@@ -1,0 +1,662 @@
+//! The gRPC service against a real server on 127.0.0.1:0 with a temporary
+//! RocksDB directory: a whole walk, restart equivalence, parallel sessions,
+//! SPARQL golden queries and isolation, every error status, health,
+//! reflection and gRPC-Web over HTTP/1.1.
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+
+use semmap::hub::{Hub, HubConfig};
+use semmap::service::pb;
+use semmap::service::pb::ontology_service_client::OntologyServiceClient;
+use semmap::service::pb::query_service_client::QueryServiceClient;
+use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap::storage::Storage;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tonic::Code;
+use tonic::transport::Channel;
+
+struct Server {
+    addr: SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    task: Option<tokio::task::JoinHandle<()>>,
+}
+
+impl Server {
+    async fn start(dir: &Path) -> Server {
+        Self::start_with(dir, HubConfig::default()).await
+    }
+
+    async fn start_with(dir: &Path, config: HubConfig) -> Server {
+        let hub = Arc::new(Hub::open(Storage::open(dir).unwrap(), config).unwrap());
+        semmap::service::preload_bundled(&hub).unwrap();
+        let listener = semmap::service::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(async move {
+            semmap::service::serve(hub, listener, Default::default(), async {
+                let _ = rx.await;
+            })
+            .await
+            .unwrap();
+        });
+        Server { addr, stop: Some(tx), task: Some(task) }
+    }
+
+    async fn channel(&self) -> Channel {
+        Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap()
+    }
+
+    /// Graceful stop; returns when the store is closed.
+    async fn stop(mut self) {
+        self.stop.take().unwrap().send(()).unwrap();
+        self.task.take().unwrap().await.unwrap();
+        // Blocking workers may still hold the hub for a moment.
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    }
+}
+
+struct Clients {
+    ontology: OntologyServiceClient<Channel>,
+    session: SessionServiceClient<Channel>,
+    query: QueryServiceClient<Channel>,
+}
+
+async fn clients(s: &Server) -> Clients {
+    let ch = s.channel().await;
+    Clients {
+        ontology: OntologyServiceClient::new(ch.clone()),
+        session: SessionServiceClient::new(ch.clone()),
+        query: QueryServiceClient::new(ch),
+    }
+}
+
+fn legs(legs: &[(f64, f64)]) -> Option<pb::Odometry> {
+    Some(pb::Odometry {
+        motion: Some(pb::odometry::Motion::Legs(pb::Legs {
+            legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+        })),
+    })
+}
+
+/// Legs as (heading, distance) and the words said.
+type Step = (Vec<(f64, f64)>, Vec<&'static str>);
+
+/// The square walk of tests/golden/urban_walk.json.
+fn square_walk() -> Vec<Step> {
+    vec![
+        (vec![], vec!["bakery"]),
+        (vec![(0.02, 100.0)], vec!["church"]),
+        (vec![(1.60, 101.0)], vec!["chemist"]),
+        (vec![(3.16, 99.0)], vec!["pizzeria"]),
+        (vec![(4.70, 98.0)], vec!["traffic lights"]),
+        (vec![(0.03, 103.0)], vec!["Chiesa"]),
+        (vec![(1.58, 100.0)], vec!["shop"]),
+        (vec![(3.12, 100.0)], vec!["restaurant"]),
+        (vec![(4.72, 101.0)], vec!["stoplight", "panetteria"]),
+        (vec![(0.0, 50.0), (std::f64::consts::FRAC_PI_2, 50.0)], vec!["fountain"]),
+    ]
+}
+
+fn localize_req(id: &str, step: &Step) -> pb::LocalizeRequest {
+    pb::LocalizeRequest {
+        session_id: id.into(),
+        odometry: legs(&step.0),
+        labels: step.1.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+async fn create(c: &mut Clients, id: &str) -> pb::SessionInfo {
+    c.session
+        .create_session(pb::CreateSessionRequest {
+            ontology: "urban".into(),
+            params: None,
+            session_id: id.into(),
+            language: "en".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .session
+        .unwrap()
+}
+
+async fn walk_all(c: &mut Clients, id: &str, steps: &[Step]) -> Vec<pb::LocalizeResponse> {
+    let mut out = Vec::new();
+    for st in steps {
+        out.push(c.session.localize(localize_req(id, st)).await.unwrap().into_inner());
+    }
+    out
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_whole_walk_through_the_api() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+
+    let list = c.ontology.list_ontologies(pb::ListOntologiesRequest {}).await.unwrap().into_inner();
+    let names: Vec<&str> = list.ontologies.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["indoor", "urban"]);
+
+    let info = create(&mut c, "walker").await;
+    assert_eq!(info.ontology, "urban");
+    assert_eq!(info.graph_iri, "urn:semmap:session:walker");
+    let steps = walk_all(&mut c, "walker", &square_walk()).await;
+    let created: Vec<bool> = steps.iter().map(|s| s.created).collect();
+    assert_eq!(created, [true, true, true, true, false, false, false, false, false, true]);
+    let loops = steps.iter().filter(|s| s.loop_closed).count();
+    assert_eq!(loops, 5);
+    assert_eq!(steps[5].top[0].matches[0].relation.unwrap().kind, pb::RelationKind::Same as i32);
+    assert_eq!(steps[6].top[0].matches[0].matched.as_ref().unwrap().label, "Pharmacy");
+    assert_eq!(steps.last().unwrap().step, 10);
+
+    let map = c.session.get_map(pb::GetMapRequest { session_id: "walker".into() }).await.unwrap().into_inner();
+    assert_eq!(map.places.len(), 5);
+    assert_eq!(map.current_place_id, 5);
+    assert_eq!(map.steps, 10);
+    let p1 = &map.places[0];
+    let mut labels: Vec<&str> = p1.classes.iter().map(|c| c.ontology_class.as_ref().unwrap().label.as_str()).collect();
+    labels.sort();
+    assert_eq!(labels, ["Bakery", "Traffic lights"]);
+    assert_eq!(p1.visits, 3);
+
+    // The walking stream gives the same answers as Localize would.
+    let twin = create(&mut c, "twin").await;
+    let reqs: Vec<pb::WalkRequest> = square_walk()
+        .iter()
+        .map(|st| {
+            let l = localize_req(&twin.id, st);
+            pb::WalkRequest { session_id: l.session_id, odometry: l.odometry, labels: l.labels }
+        })
+        .collect();
+    let mut stream = c.session.walk(tokio_stream::iter(reqs)).await.unwrap().into_inner();
+    let mut walked = Vec::new();
+    while let Some(r) = stream.message().await.unwrap() {
+        walked.push(r.step.unwrap());
+    }
+    assert_eq!(walked, steps);
+
+    // Export in three formats, and import the Turtle as a new session.
+    for (format, media) in [
+        (pb::MapFormat::Turtle, "text/turtle"),
+        (pb::MapFormat::JsonLd, "application/ld+json"),
+        (pb::MapFormat::Geojson, "application/geo+json"),
+    ] {
+        let e = c
+            .session
+            .export_map(pb::ExportMapRequest { session_id: "walker".into(), format: format as i32 })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(e.media_type, media);
+        assert!(!e.content.is_empty());
+        if format == pb::MapFormat::Geojson {
+            let v: serde_json::Value = serde_json::from_slice(&e.content).unwrap();
+            let points = v["features"].as_array().unwrap().iter().filter(|f| f["geometry"]["type"] == "Point").count();
+            assert_eq!(points, 5);
+        }
+    }
+    let ttl = c
+        .session
+        .export_map(pb::ExportMapRequest { session_id: "walker".into(), format: pb::MapFormat::Turtle as i32 })
+        .await
+        .unwrap()
+        .into_inner()
+        .content;
+    let imported = c
+        .session
+        .import_map(pb::ImportMapRequest {
+            content: ttl,
+            format: pb::MapFormat::Turtle as i32,
+            session: Some(pb::CreateSessionRequest {
+                ontology: "urban".into(),
+                params: None,
+                session_id: "saved".into(),
+                language: String::new(),
+            }),
+            start_place_id: 1,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .session
+        .unwrap();
+    assert_eq!(imported.place_count, 5);
+    // Walking east from p1 on the saved map recognises the church (p2).
+    let r =
+        c.session.localize(localize_req("saved", &(vec![(0.0, 101.0)], vec!["church"]))).await.unwrap().into_inner();
+    assert_eq!((r.place_id, r.created, r.loop_closed), (2, false, true));
+
+    let page = c
+        .session
+        .list_sessions(pb::ListSessionsRequest { page_size: 2, page_token: String::new() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(page.sessions.iter().map(|s| s.id.as_str()).collect::<Vec<_>>(), ["saved", "twin"]);
+    let page2 = c
+        .session
+        .list_sessions(pb::ListSessionsRequest { page_size: 2, page_token: page.next_page_token })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(page2.sessions.iter().map(|s| s.id.as_str()).collect::<Vec<_>>(), ["walker"]);
+    assert!(page2.next_page_token.is_empty());
+
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: "twin".into() }).await.unwrap();
+    let e = c.session.get_session(pb::GetSessionRequest { session_id: "twin".into() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_restart_mid_walk_changes_no_answer() {
+    let walk = square_walk();
+    let (first, second) = walk.split_at(6);
+
+    let straight_dir = tempfile::tempdir().unwrap();
+    let server = Server::start(straight_dir.path()).await;
+    let mut c = clients(&server).await;
+    create(&mut c, "w").await;
+    let straight = walk_all(&mut c, "w", &walk).await;
+    server.stop().await;
+
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    create(&mut c, "w").await;
+    let mut interrupted = walk_all(&mut c, "w", first).await;
+    drop(c);
+    server.stop().await;
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    let info = c.session.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap().into_inner();
+    assert_eq!(info.session.unwrap().steps, first.len() as u64);
+    interrupted.extend(walk_all(&mut c, "w", second).await);
+    assert_eq!(interrupted, straight, "a restarted session must answer exactly as an uninterrupted one");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn many_sessions_in_parallel_each_get_their_own_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let c = clients(&server).await;
+    let mut tasks = Vec::new();
+    for k in 0..16 {
+        let mut c = Clients { ontology: c.ontology.clone(), session: c.session.clone(), query: c.query.clone() };
+        tasks.push(tokio::spawn(async move {
+            let id = format!("p{k}");
+            create(&mut c, &id).await;
+            walk_all(&mut c, &id, &square_walk()).await
+        }));
+    }
+    let mut results = Vec::new();
+    for t in tasks {
+        results.push(t.await.unwrap());
+    }
+    for r in &results[1..] {
+        assert_eq!(r, &results[0], "the same walk gives the same answers in every session");
+    }
+    let mut c = c;
+    let list = c
+        .session
+        .list_sessions(pb::ListSessionsRequest { page_size: 100, page_token: String::new() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(list.sessions.len(), 16);
+    assert!(list.sessions.iter().all(|s| s.steps == 10 && s.place_count == 5));
+    server.stop().await;
+}
+
+async fn query_text(
+    c: &mut Clients,
+    q: &str,
+    sessions: &[&str],
+    format: pb::ResultFormat,
+) -> Result<(String, u64), tonic::Status> {
+    let mut stream = c
+        .query
+        .query(pb::QueryRequest {
+            query: q.into(),
+            sessions: sessions.iter().map(|s| s.to_string()).collect(),
+            ontologies: vec!["urban".into()],
+            format: format as i32,
+            timeout_ms: 0,
+            row_limit: 0,
+        })
+        .await?
+        .into_inner();
+    let mut data = Vec::new();
+    let mut rows = 0;
+    while let Some(chunk) = stream.message().await? {
+        data.extend(chunk.data);
+        if chunk.last {
+            rows = chunk.row_count;
+        }
+    }
+    Ok((String::from_utf8(data).unwrap(), rows))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sparql_golden_queries_and_isolation() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    create(&mut c, "golden-a").await;
+    walk_all(&mut c, "golden-a", &square_walk()).await;
+    create(&mut c, "golden-b").await;
+    walk_all(&mut c, "golden-b", &square_walk()[..3]).await;
+
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/queries");
+    let mut names: Vec<_> = std::fs::read_dir(&root)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "rq"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 5);
+    for rq in names {
+        let q = std::fs::read_to_string(&rq).unwrap();
+        let (got, _) = query_text(&mut c, &q, &["golden-a"], pb::ResultFormat::Tsv).await.unwrap();
+        let expected_file = rq.with_extension("tsv");
+        if std::env::var_os("SEMMAP_BLESS").is_some() {
+            std::fs::write(&expected_file, &got).unwrap();
+            continue;
+        }
+        let expected = std::fs::read_to_string(&expected_file).unwrap();
+        assert_eq!(got, expected, "{}", rq.display());
+    }
+
+    // The other session's map is there, just not visible: asked for, it is.
+    let (b, _) = query_text(
+        &mut c,
+        "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?id WHERE { ?s smm:sessionId ?id }",
+        &["golden-b"],
+        pb::ResultFormat::Tsv,
+    )
+    .await
+    .unwrap();
+    assert_eq!(b, "?id\n\"golden-b\"\n");
+
+    // Other formats and forms.
+    let (json, rows) = query_text(
+        &mut c,
+        "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?p WHERE { ?p a smm:Place }",
+        &["golden-a"],
+        pb::ResultFormat::Json,
+    )
+    .await
+    .unwrap();
+    assert_eq!(rows, 5);
+    assert_eq!(
+        serde_json::from_str::<serde_json::Value>(&json).unwrap()["results"]["bindings"].as_array().unwrap().len(),
+        5
+    );
+    let (ask, _) = query_text(&mut c, "ASK { ?s ?p ?o }", &["golden-a"], pb::ResultFormat::Unspecified).await.unwrap();
+    assert!(ask.contains("true"));
+    let (ttl, triples) = query_text(
+        &mut c,
+        "PREFIX smm: <https://w3id.org/semmap/vocab#> CONSTRUCT { ?p smm:x ?x } WHERE { ?p smm:x ?x }",
+        &["golden-a"],
+        pb::ResultFormat::Turtle,
+    )
+    .await
+    .unwrap();
+    assert_eq!(triples, 5);
+    assert!(ttl.contains("vocab#x"));
+    server.stop().await;
+}
+
+fn assert_status(r: Result<impl std::fmt::Debug, tonic::Status>, code: Code, needle: &str) {
+    let e = r.unwrap_err();
+    assert_eq!(e.code(), code, "{e:?}");
+    assert!(e.message().contains(needle), "{:?} does not mention {needle:?}", e.message());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_error_has_its_status_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start_with(
+        dir.path(),
+        HubConfig { query_timeout: std::time::Duration::from_millis(300), row_limit: 50 },
+    )
+    .await;
+    let mut c = clients(&server).await;
+    create(&mut c, "e").await;
+    walk_all(&mut c, "e", &square_walk()[..3]).await;
+    let snapshot = |m: pb::GetMapResponse| format!("{m:?}");
+    let before = snapshot(c.session.get_map(pb::GetMapRequest { session_id: "e".into() }).await.unwrap().into_inner());
+
+    let nan = pb::LocalizeRequest {
+        session_id: "e".into(),
+        odometry: Some(pb::Odometry {
+            motion: Some(pb::odometry::Motion::Displacement(pb::Displacement { dx_m: f64::NAN, dy_m: 0.0 })),
+        }),
+        labels: vec!["bakery".into()],
+    };
+    assert_status(c.session.localize(nan).await, Code::InvalidArgument, "dx_m");
+    let inf = localize_req("e", &(vec![(0.0, f64::INFINITY)], vec!["bakery"]));
+    assert_status(c.session.localize(inf).await, Code::InvalidArgument, "legs[0].distance_m");
+    let unknown = localize_req("e", &(vec![(0.0, 10.0)], vec!["bakrey"]));
+    assert_status(c.session.localize(unknown).await, Code::InvalidArgument, "did you mean \"Bakery\"");
+    let none = localize_req("e", &(vec![(0.0, 10.0)], vec![]));
+    assert_status(c.session.localize(none).await, Code::InvalidArgument, "labels");
+    let ghost = localize_req("ghost", &(vec![(0.0, 10.0)], vec!["bakery"]));
+    assert_status(c.session.localize(ghost).await, Code::NotFound, "ghost");
+    let after = snapshot(c.session.get_map(pb::GetMapRequest { session_id: "e".into() }).await.unwrap().into_inner());
+    assert_eq!(before, after, "rejected steps changed the map");
+
+    let bad_params = pb::CreateSessionRequest {
+        ontology: "urban".into(),
+        params: Some(pb::EngineParams { threshold: Some(1.5), ..Default::default() }),
+        session_id: "bad".into(),
+        language: String::new(),
+    };
+    assert_status(c.session.create_session(bad_params).await, Code::InvalidArgument, "threshold = 1.5");
+    let bad_id = pb::CreateSessionRequest { ontology: "urban".into(), session_id: "a b".into(), ..Default::default() };
+    assert_status(c.session.create_session(bad_id).await, Code::InvalidArgument, "session_id");
+    let no_onto = pb::CreateSessionRequest { ontology: "mars".into(), ..Default::default() };
+    assert_status(c.session.create_session(no_onto).await, Code::NotFound, "mars");
+    let dup = pb::CreateSessionRequest { ontology: "urban".into(), session_id: "e".into(), ..Default::default() };
+    assert_status(c.session.create_session(dup).await, Code::AlreadyExists, "\"e\"");
+
+    let broken = pb::LoadOntologyRequest {
+        name: "broken".into(),
+        content: b"@prefix ex: <http://e/> .\nex:a ex:b .\n".to_vec(),
+        format: pb::RdfFormat::Turtle as i32,
+        file_name: String::new(),
+    };
+    assert_status(c.ontology.load_ontology(broken).await, Code::InvalidArgument, "line 2");
+    let cyclic = pb::LoadOntologyRequest {
+        name: "cyclic".into(),
+        content: std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cycle.ttl")).unwrap(),
+        format: 0,
+        file_name: "cycle.ttl".into(),
+    };
+    assert_status(c.ontology.load_ontology(cyclic).await, Code::InvalidArgument, "cycle");
+    assert_status(
+        c.ontology.get_ontology(pb::GetOntologyRequest { name: "broken".into(), version: 0 }).await,
+        Code::NotFound,
+        "broken",
+    );
+    assert_status(
+        c.ontology.delete_ontology(pb::DeleteOntologyRequest { name: "urban".into() }).await,
+        Code::FailedPrecondition,
+        "used by 1 session",
+    );
+
+    assert_status(
+        query_text(&mut c, "SELEKT * WHERE {}", &["e"], pb::ResultFormat::Json).await,
+        Code::InvalidArgument,
+        "SPARQL",
+    );
+    assert_status(
+        query_text(&mut c, "INSERT DATA { <urn:a> <urn:b> <urn:c> }", &["e"], pb::ResultFormat::Json).await,
+        Code::FailedPrecondition,
+        "read-only",
+    );
+    assert_status(
+        query_text(&mut c, "LOAD <http://example.org/x.ttl>", &["e"], pb::ResultFormat::Json).await,
+        Code::FailedPrecondition,
+        "read-only",
+    );
+    assert_status(
+        query_text(
+            &mut c,
+            "SELECT * WHERE { SERVICE <http://example.org/sparql> { ?s ?p ?o } }",
+            &["e"],
+            pb::ResultFormat::Json,
+        )
+        .await,
+        Code::FailedPrecondition,
+        "SERVICE",
+    );
+    assert_status(
+        query_text(&mut c, "SELECT * WHERE { ?s ?p ?o }", &["e"], pb::ResultFormat::Json).await,
+        Code::ResourceExhausted,
+        "row limit of 50",
+    );
+    assert_status(
+        query_text(
+            &mut c,
+            "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i . ?j ?k ?l }",
+            &["e"],
+            pb::ResultFormat::Json,
+        )
+        .await,
+        Code::DeadlineExceeded,
+        "timeout",
+    );
+    assert_status(
+        query_text(&mut c, "SELECT * WHERE {}", &["nobody"], pb::ResultFormat::Json).await,
+        Code::NotFound,
+        "nobody",
+    );
+    assert_status(
+        query_text(&mut c, "SELECT * WHERE {}", &["e"], pb::ResultFormat::Turtle).await,
+        Code::InvalidArgument,
+        "format",
+    );
+    // The update did not happen.
+    let (n, _) = query_text(&mut c, "ASK { <urn:a> <urn:b> <urn:c> }", &["e"], pb::ResultFormat::Json).await.unwrap();
+    assert!(n.contains("false"));
+    let after = snapshot(c.session.get_map(pb::GetMapRequest { session_id: "e".into() }).await.unwrap().into_inner());
+    assert_eq!(before, after);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn health_and_reflection_answer() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
+    use tonic_reflection::pb::v1::ServerReflectionRequest;
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let ch = server.channel().await;
+    let mut health = HealthClient::new(ch.clone());
+    for service in ["", "semmap.v1.SessionService", "semmap.v1.QueryService", "semmap.v1.OntologyService"] {
+        let r = health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
+        assert_eq!(r.status, ServingStatus::Serving as i32, "{service}");
+    }
+    let mut refl = ServerReflectionClient::new(ch);
+    let req = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
+    let mut resp = refl.server_reflection_info(tokio_stream::iter([req])).await.unwrap().into_inner();
+    let msg = resp.message().await.unwrap().unwrap();
+    let Some(MessageResponse::ListServicesResponse(list)) = msg.message_response else { panic!("{msg:?}") };
+    let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+    for s in
+        ["semmap.v1.SessionService", "semmap.v1.OntologyService", "semmap.v1.QueryService", "grpc.health.v1.Health"]
+    {
+        assert!(names.iter().any(|n| n == s), "{s} missing from {names:?}");
+    }
+    server.stop().await;
+}
+
+fn dechunk(body: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut rest = body;
+    while let Some(eol) = rest.windows(2).position(|w| w == b"\r\n") {
+        let size = usize::from_str_radix(std::str::from_utf8(&rest[..eol]).unwrap().trim(), 16).unwrap();
+        if size == 0 {
+            break;
+        }
+        out.extend_from_slice(&rest[eol + 2..eol + 2 + size]);
+        rest = &rest[eol + 2 + size + 2..];
+    }
+    out
+}
+
+async fn http1(addr: SocketAddr, request: Vec<u8>) -> (String, Vec<u8>) {
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    tcp.write_all(&request).await.unwrap();
+    let mut raw = Vec::new();
+    tcp.read_to_end(&mut raw).await.unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
+    let body = raw[split + 4..].to_vec();
+    let body = if head.contains("transfer-encoding: chunked") { dechunk(&body) } else { body };
+    (head, body)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_web_over_http1_with_cors() {
+    use prost::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let origin = "http://127.0.0.1:5173";
+
+    let (head, _) = http1(
+        server.addr,
+        format!(
+            "OPTIONS /semmap.v1.OntologyService/Relate HTTP/1.1\r\nHost: {}\r\nOrigin: {origin}\r\nAccess-Control-Request-Method: POST\r\nAccess-Control-Request-Headers: content-type,x-grpc-web,x-user-agent\r\nConnection: close\r\n\r\n",
+            server.addr
+        )
+        .into_bytes(),
+    )
+    .await;
+    assert!(head.starts_with("http/1.1 200"), "{head}");
+    assert!(head.contains(&format!("access-control-allow-origin: {origin}")), "{head}");
+    assert!(head.contains("x-grpc-web"), "{head}");
+
+    let msg = pb::RelateRequest {
+        ontology: "urban".into(),
+        a: "supermarket".into(),
+        b: "bakery".into(),
+        language: String::new(),
+    }
+    .encode_to_vec();
+    let mut frame = vec![0u8];
+    frame.extend((msg.len() as u32).to_be_bytes());
+    frame.extend(&msg);
+    let mut req = format!(
+        "POST /semmap.v1.OntologyService/Relate HTTP/1.1\r\nHost: {}\r\nOrigin: {origin}\r\nContent-Type: application/grpc-web+proto\r\nX-Grpc-Web: 1\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        server.addr,
+        frame.len()
+    )
+    .into_bytes();
+    req.extend(frame);
+    let (head, body) = http1(server.addr, req).await;
+    assert!(head.starts_with("http/1.1 200"), "{head}");
+    assert!(head.contains("application/grpc-web"), "{head}");
+    assert!(head.contains("access-control-expose-headers"), "{head}");
+    assert_eq!(body[0], 0, "first frame is data");
+    let len = u32::from_be_bytes(body[1..5].try_into().unwrap()) as usize;
+    let reply = pb::RelateResponse::decode(&body[5..5 + len]).unwrap();
+    assert_eq!(reply.relation.unwrap().kind, pb::RelationKind::Sibling as i32);
+    assert_eq!(reply.likelihood, 0.25);
+    let trailer = &body[5 + len..];
+    assert_eq!(trailer[0], 0x80, "then the trailers frame");
+    assert!(String::from_utf8_lossy(&trailer[5..]).contains("grpc-status:0"));
+    server.stop().await;
+}
