@@ -30,6 +30,12 @@ if [ "${#need_apt[@]}" -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
 fi
 
+# Node.js runs the pinned proto linter (buf, from npm) in the test command.
+if [ "${SEMMAP_NEED_NODE:-0}" = "1" ] && ! command -v npm >/dev/null 2>&1; then
+  echo "semmap setup: npm not found; the tests lint proto/ with buf from npm. Install Node.js 20 (with npm) first." >&2
+  exit 1
+fi
+
 if ! command -v cargo >/dev/null 2>&1; then
   echo "semmap setup: cargo not found; install Rust (rustup) first" >&2
   exit 1

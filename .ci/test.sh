@@ -3,7 +3,11 @@
 # and the benches' smoke runs. Does its own set-up (see setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source .ci/setup.sh
+SEMMAP_NEED_NODE=1 source .ci/setup.sh
+
+echo "== buf lint proto/ (@bufbuild/buf from npm, pinned in .ci/tools)"
+(cd .ci/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+(cd proto && ../.ci/tools/node_modules/.bin/buf lint)
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
