@@ -78,10 +78,9 @@ fn step_vs_map_size(c: &mut Criterion) {
         };
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            let mut flip = false;
             b.iter(|| {
-                flip = !flip;
-                let input = if flip { &east } else { &west };
+                // From `here` go east, from its neighbour come back.
+                let input = if state.current == Some(here) { &east } else { &west };
                 black_box(localize(&params, &rel, &mut state, input).unwrap());
             })
         });

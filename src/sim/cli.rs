@@ -27,9 +27,18 @@ pub enum SigmaChoice {
     Both,
 }
 
-/// Arguments of `semmap simulate`.
+/// Arguments of `semmap simulate` (boxed, so the CLI's command enum stays
+/// small).
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
+    /// The options.
+    #[command(flatten)]
+    pub options: Box<SimulateOptions>,
+}
+
+/// The options of `semmap simulate`.
+#[derive(Debug, clap::Args)]
+pub struct SimulateOptions {
     /// The ontology worlds' features and the user's words come from.
     #[arg(long, default_value = "ontologies/urban.ttl")]
     pub ontology: PathBuf,
@@ -104,7 +113,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
-fn variants(args: &SimulateArgs, config: &SimConfig) -> anyhow::Result<Vec<Variant>> {
+fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Variant>> {
     if !args.compare.is_empty() {
         return args
             .compare
@@ -145,6 +154,7 @@ fn variants(args: &SimulateArgs, config: &SimConfig) -> anyhow::Result<Vec<Varia
 
 /// Run `semmap simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    let args = *args.options;
     let started = Instant::now();
     let store = Store::new()?;
     let graph = NamedNode::new("urn:semmap:ontology:sim")?;

@@ -91,7 +91,7 @@ impl Variant {
             "default" => v(d, SigmaMode::Engine),
             "matched" => v(d, SigmaMode::Matched { horizon_legs: 16.0 }),
             "existing-mass" => v(EngineParams { rule: DecisionRule::ExistingMass, ..d }, SigmaMode::Engine),
-            "tuned" => v(Variant::tuned_engine(), SigmaMode::Matched { horizon_legs: TUNED_HORIZON_LEGS }),
+            "tuned" => v(Variant::tuned_engine(), SigmaMode::Engine),
             _ => None,
         }
     }
@@ -99,14 +99,14 @@ impl Variant {
     /// Names of the presets.
     pub const PRESETS: [&'static str; 4] = ["default", "matched", "existing-mass", "tuned"];
 
-    /// The engine parameters of the `tuned` preset.
+    /// The engine parameters of the `tuned` preset: the "not yet mapped"
+    /// rule (τ = 0.5 on the existing places' total mass) and a new-place
+    /// likelihood of 0.01 (below the unrelated 0.05), engine σ. The best
+    /// of the grid in docs/simulation.md at keeping purity.
     pub fn tuned_engine() -> EngineParams {
-        EngineParams { rule: DecisionRule::ExistingMass, threshold: 0.5, gate_sigmas: 3.0, ..EngineParams::default() }
+        EngineParams { rule: DecisionRule::ExistingMass, new_place_likelihood: Some(0.01), ..EngineParams::default() }
     }
 }
-
-/// H of the `tuned` preset.
-pub const TUNED_HORIZON_LEGS: f64 = 16.0;
 
 /// Everything about a simulation except the engine.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
