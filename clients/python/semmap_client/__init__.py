@@ -1,0 +1,76 @@
+"""Python client of the semmap gRPC service (semantic topological localization and mapping).
+
+>>> from semmap_client import Client
+>>> with Client("127.0.0.1:50051") as c:          # doctest: +SKIP
+...     s = c.create_session("urban")
+...     step = c.localize(s.id, ["bakery"])
+
+Results are the dataclasses of ``semmap_client.models``; failures raise
+``SemmapError`` with the gRPC status code and message. The generated
+protobuf/gRPC stubs are in ``semmap_client.pb``.
+"""
+
+from .client import Client, QueryAnswer, Row, Walker
+from .errors import SemmapError
+from .models import (
+    DecisionRule,
+    EngineParams,
+    ExportedMap,
+    Hypothesis,
+    LabelMatch,
+    Leg,
+    LikelihoodModel,
+    LikelihoodResult,
+    Map,
+    MapFormat,
+    Observation,
+    ObservedClass,
+    OntologyClass,
+    OntologyInfo,
+    Place,
+    Point,
+    RawResult,
+    RdfFormat,
+    Relatedness,
+    Relation,
+    RelationKind,
+    ResultFormat,
+    SaidWord,
+    SessionInfo,
+    Step,
+    Transition,
+)
+
+__all__ = [
+    "Client",
+    "DecisionRule",
+    "EngineParams",
+    "ExportedMap",
+    "Hypothesis",
+    "LabelMatch",
+    "Leg",
+    "LikelihoodModel",
+    "LikelihoodResult",
+    "Map",
+    "MapFormat",
+    "Observation",
+    "ObservedClass",
+    "OntologyClass",
+    "OntologyInfo",
+    "Place",
+    "Point",
+    "QueryAnswer",
+    "RawResult",
+    "RdfFormat",
+    "Relatedness",
+    "Relation",
+    "RelationKind",
+    "ResultFormat",
+    "Row",
+    "SaidWord",
+    "SemmapError",
+    "SessionInfo",
+    "Step",
+    "Transition",
+    "Walker",
+]

@@ -1,0 +1,454 @@
+"""A typed, synchronous client for the semmap gRPC service.
+
+It wraps the generated stubs of ``semmap_client.pb`` so callers deal in
+dataclasses (``semmap_client.models``) and a single exception type
+(``SemmapError``) instead of protobuf messages and ``grpc.RpcError``.
+"""
+
+from __future__ import annotations
+
+import io
+import queue
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from types import TracebackType
+from typing import TypeVar, Union
+
+import grpc
+from rdflib import Graph
+from rdflib.query import Result
+from rdflib.term import Identifier
+
+from .errors import SemmapError
+from .models import (
+    EngineParams,
+    ExportedMap,
+    Leg,
+    LikelihoodResult,
+    Map,
+    MapFormat,
+    Observation,
+    OntologyClass,
+    OntologyInfo,
+    RawResult,
+    RdfFormat,
+    Relatedness,
+    Relation,
+    ResultFormat,
+    SessionInfo,
+    Step,
+)
+from .pb import (
+    ontology_pb2,
+    ontology_pb2_grpc,
+    query_pb2,
+    query_pb2_grpc,
+    session_pb2,
+    session_pb2_grpc,
+)
+
+T = TypeVar("T")
+Row = dict[str, Identifier]
+"""One SELECT solution: variable name (without ``?``) to an rdflib term; unbound variables are absent."""
+QueryAnswer = Union[list[Row], Graph, bool]
+
+# Media types of the default serialisations the wrapper parses.
+_SPARQL_JSON = "application/sparql-results+json"
+_TURTLE = "text/turtle"
+
+
+@contextmanager
+def _translated(method: str) -> Iterator[None]:
+    """Turn grpcio's errors into ``SemmapError`` with the method's name."""
+    try:
+        yield
+    except grpc.RpcError as err:
+        raise SemmapError.from_rpc_error(err, method) from None
+
+
+def _odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tuple[float, float] | None) -> Observation:
+    return Observation(
+        labels=(),
+        legs=tuple(l if isinstance(l, Leg) else Leg(*l) for l in legs or ()),
+        displacement=displacement,
+    )
+
+
+class Walker:
+    """One open Walk stream: each ``step()`` sends a request and returns its response.
+
+    Requests go through a queue that grpcio's sending thread drains, so the
+    caller can decide each step from the previous result (as a phone app
+    does) while the walk stays on one stream.
+    """
+
+    def __init__(self, stub: session_pb2_grpc.SessionServiceStub, session_id: str) -> None:
+        self._session_id = session_id
+        self._queue: queue.Queue[session_pb2.WalkRequest | None] = queue.Queue()
+        self._responses: Iterator[session_pb2.WalkResponse] = stub.Walk(iter(self._queue.get, None))
+        self._closed = False
+
+    def step(
+        self,
+        labels: Sequence[str],
+        *,
+        legs: Sequence[Leg | tuple[float, float]] | None = None,
+        displacement: tuple[float, float] | None = None,
+    ) -> Step:
+        """Send one step (as ``Client.localize``) and wait for where the walker is."""
+        if self._closed:
+            raise RuntimeError("this walk is closed")
+        odo = _odometry(legs, displacement).odometry_pb()
+        self._queue.put(session_pb2.WalkRequest(session_id=self._session_id, odometry=odo, labels=list(labels)))
+        with _translated("Walk"):
+            try:
+                return Step.from_pb(next(self._responses).step)
+            except StopIteration:
+                raise SemmapError(grpc.StatusCode.UNKNOWN, "the walk stream ended early", "Walk") from None
+            except grpc.RpcError:
+                self._closed = True
+                raise
+
+    def close(self) -> None:
+        """Half-close the stream and wait for the server to finish it."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put(None)
+        with _translated("Walk"):
+            for _ in self._responses:
+                pass
+
+    def __enter__(self) -> Walker:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc is None:
+            self.close()
+        else:
+            # Leave the error as it is; cancel the call instead of draining it.
+            self._closed = True
+            self._queue.put(None)
+            cancel = getattr(self._responses, "cancel", None)
+            if cancel is not None:
+                cancel()
+
+
+class Client:
+    """A connection to ``semmap serve``.
+
+    ``target`` is ``host:port`` (e.g. ``"127.0.0.1:50051"``). Without
+    ``credentials`` the channel is plaintext, as ``semmap serve`` listens.
+    ``timeout`` (seconds) applies to every call so a dead server fails a call
+    instead of hanging it. Use as a context manager, or call ``close()``.
+    """
+
+    def __init__(
+        self,
+        target: str,
+        *,
+        credentials: grpc.ChannelCredentials | None = None,
+        timeout: float | None = 30.0,
+        channel: grpc.Channel | None = None,
+    ) -> None:
+        if channel is None:
+            channel = (
+                grpc.secure_channel(target, credentials) if credentials is not None else grpc.insecure_channel(target)
+            )
+        self._channel = channel
+        self._timeout = timeout
+        self._sessions = session_pb2_grpc.SessionServiceStub(channel)
+        self._ontologies = ontology_pb2_grpc.OntologyServiceStub(channel)
+        self._query = query_pb2_grpc.QueryServiceStub(channel)
+
+    # -- lifecycle -----------------------------------------------------------
+
+    def close(self) -> None:
+        """Close the channel; calls after this fail."""
+        self._channel.close()
+
+    def __enter__(self) -> Client:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def wait_ready(self, timeout: float = 10.0) -> None:
+        """Block until the channel is connected (``SemmapError(UNAVAILABLE)`` after ``timeout``)."""
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=timeout)
+        except grpc.FutureTimeoutError:
+            raise SemmapError(grpc.StatusCode.UNAVAILABLE, f"not connected after {timeout} s", "wait_ready") from None
+
+    def _call(self, method: str, fn: Callable[..., T], request: object) -> T:
+        with _translated(method):
+            return fn(request, timeout=self._timeout)
+
+    # -- sessions ------------------------------------------------------------
+
+    def create_session(
+        self,
+        ontology: str,
+        *,
+        session_id: str = "",
+        language: str = "",
+        params: EngineParams | None = None,
+    ) -> SessionInfo:
+        """Create a session on the latest version of ``ontology``; an empty ``session_id`` is generated."""
+        req = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
+        if params is not None:
+            req.params.CopyFrom(params.to_pb())
+        return SessionInfo.from_pb(self._call("CreateSession", self._sessions.CreateSession, req).session)
+
+    def get_session(self, session_id: str) -> SessionInfo:
+        """Describe one session."""
+        req = session_pb2.GetSessionRequest(session_id=session_id)
+        return SessionInfo.from_pb(self._call("GetSession", self._sessions.GetSession, req).session)
+
+    def list_sessions(self, *, page_size: int = 0) -> Iterator[SessionInfo]:
+        """Every session, sorted by id; pages are fetched lazily as the iterator advances."""
+        token = ""
+        while True:
+            req = session_pb2.ListSessionsRequest(page_size=page_size, page_token=token)
+            page = self._call("ListSessions", self._sessions.ListSessions, req)
+            yield from (SessionInfo.from_pb(s) for s in page.sessions)
+            token = page.next_page_token
+            if not token:
+                return
+
+    def delete_session(self, session_id: str) -> None:
+        """Delete a session and its map."""
+        self._call("DeleteSession", self._sessions.DeleteSession, session_pb2.DeleteSessionRequest(session_id=session_id))
+
+    def localize(
+        self,
+        session_id: str,
+        labels: Sequence[str],
+        *,
+        legs: Sequence[Leg | tuple[float, float]] | None = None,
+        displacement: tuple[float, float] | None = None,
+    ) -> Step:
+        """One step: the legs walked (or a displacement) since the last place and what is seen here.
+
+        ``legs`` items are ``Leg`` or ``(heading_rad, distance_m)`` pairs.
+        """
+        odo = _odometry(legs, displacement).odometry_pb()
+        req = session_pb2.LocalizeRequest(session_id=session_id, odometry=odo, labels=list(labels))
+        return Step.from_pb(self._call("Localize", self._sessions.Localize, req))
+
+    def walk(self, session_id: str, steps: Iterable[Observation]) -> Iterator[Step]:
+        """Send steps over the bidirectional Walk stream, yielding each step's result as it comes.
+
+        One stream costs one call's set-up instead of one per step. grpcio
+        sends requests from ``steps`` on its own thread as fast as it can, so
+        a step cannot wait for the previous result here: for that, use
+        ``walker()``.
+        """
+
+        def requests() -> Iterator[session_pb2.WalkRequest]:
+            for obs in steps:
+                yield session_pb2.WalkRequest(session_id=session_id, odometry=obs.odometry_pb(), labels=list(obs.labels))
+
+        # No per-call timeout: a walk lasts as long as the walker walks.
+        with _translated("Walk"):
+            for response in self._sessions.Walk(requests()):
+                yield Step.from_pb(response.step)
+
+    def walker(self, session_id: str) -> Walker:
+        """An interactive walk over one Walk stream: ``step()`` sends a step and waits for its result.
+
+        Use as a context manager so the stream is closed when the walk ends.
+        """
+        return Walker(self._sessions, session_id)
+
+    def get_map(self, session_id: str) -> Map:
+        """The whole map of a session and the current belief."""
+        req = session_pb2.GetMapRequest(session_id=session_id)
+        return Map.from_pb(self._call("GetMap", self._sessions.GetMap, req))
+
+    def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
+        """The map as Turtle, JSON-LD or GeoJSON (metres in the local frame)."""
+        req = session_pb2.ExportMapRequest(session_id=session_id, format=int(format))
+        r = self._call("ExportMap", self._sessions.ExportMap, req)
+        return ExportedMap(r.content, r.media_type)
+
+    def import_map(
+        self,
+        content: bytes,
+        ontology: str,
+        *,
+        format: MapFormat = MapFormat.TURTLE,
+        session_id: str = "",
+        language: str = "",
+        params: EngineParams | None = None,
+        start_place_id: int = 0,
+    ) -> SessionInfo:
+        """A new session from an exported Turtle or JSON-LD map; ``start_place_id`` 0 means anywhere."""
+        create = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
+        if params is not None:
+            create.params.CopyFrom(params.to_pb())
+        req = session_pb2.ImportMapRequest(
+            content=content, format=int(format), session=create, start_place_id=start_place_id
+        )
+        return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req).session)
+
+    # -- ontologies ----------------------------------------------------------
+
+    def load_ontology(
+        self,
+        name: str,
+        content: bytes,
+        *,
+        format: RdfFormat = RdfFormat.UNSPECIFIED,
+        file_name: str = "",
+    ) -> OntologyInfo:
+        """Load an ontology document under ``name`` (a new version if the name exists).
+
+        With ``format`` unspecified the server takes it from ``file_name``'s extension.
+        """
+        req = ontology_pb2.LoadOntologyRequest(name=name, content=content, format=int(format), file_name=file_name)
+        return OntologyInfo.from_pb(self._call("LoadOntology", self._ontologies.LoadOntology, req).ontology)
+
+    def list_ontologies(self) -> list[OntologyInfo]:
+        """Latest version of each loaded ontology, sorted by name."""
+        r = self._call("ListOntologies", self._ontologies.ListOntologies, ontology_pb2.ListOntologiesRequest())
+        return [OntologyInfo.from_pb(o) for o in r.ontologies]
+
+    def get_ontology(self, name: str, version: int = 0) -> OntologyInfo:
+        """One ontology version; 0 for the latest."""
+        req = ontology_pb2.GetOntologyRequest(name=name, version=version)
+        return OntologyInfo.from_pb(self._call("GetOntology", self._ontologies.GetOntology, req).ontology)
+
+    def delete_ontology(self, name: str) -> int:
+        """Delete every version of an ontology; returns how many. Refused while a session uses it."""
+        req = ontology_pb2.DeleteOntologyRequest(name=name)
+        return self._call("DeleteOntology", self._ontologies.DeleteOntology, req).versions_deleted
+
+    def resolve_label(self, ontology: str, label: str, *, language: str = "") -> list[OntologyClass]:
+        """The classes a word (or IRI) may mean, best first."""
+        req = ontology_pb2.ResolveLabelRequest(ontology=ontology, label=label, language=language)
+        return [OntologyClass.from_pb(c) for c in self._call("ResolveLabel", self._ontologies.ResolveLabel, req).classes]
+
+    def relate(self, ontology: str, a: str, b: str, *, language: str = "") -> Relatedness:
+        """What ``a`` (observed) is to ``b`` (seen at a place) and its likelihood."""
+        req = ontology_pb2.RelateRequest(ontology=ontology, a=a, b=b, language=language)
+        r = self._call("Relate", self._ontologies.Relate, req)
+        return Relatedness(OntologyClass.from_pb(r.a), OntologyClass.from_pb(r.b), Relation.from_pb(r.relation), r.likelihood)
+
+    def likelihood(self, ontology: str, observed: str, seen: Sequence[str], *, language: str = "") -> LikelihoodResult:
+        """The likelihood of ``observed`` at a place where ``seen`` were observed."""
+        req = ontology_pb2.LikelihoodRequest(ontology=ontology, observed=observed, seen=list(seen), language=language)
+        r = self._call("Likelihood", self._ontologies.Likelihood, req)
+        return LikelihoodResult(r.likelihood, OntologyClass.from_pb(r.matched), Relation.from_pb(r.relation), tuple(r.per_class))
+
+    # -- SPARQL --------------------------------------------------------------
+
+    def query_raw(
+        self,
+        query: str,
+        *,
+        sessions: Sequence[str] = (),
+        ontologies: Sequence[str] = (),
+        format: ResultFormat = ResultFormat.UNSPECIFIED,
+        timeout_ms: int = 0,
+        row_limit: int = 0,
+    ) -> RawResult:
+        """Run a read-only SPARQL query and return the serialised result, chunks joined.
+
+        Only the named ``sessions`` (maps) and ``ontologies`` are visible to the query.
+        """
+        req = query_pb2.QueryRequest(
+            query=query,
+            sessions=list(sessions),
+            ontologies=list(ontologies),
+            format=int(format),
+            timeout_ms=timeout_ms,
+            row_limit=row_limit,
+        )
+        data = bytearray()
+        media_type = ""
+        rows = 0
+        with _translated("Query"):
+            for chunk in self._query.Query(req, timeout=self._timeout):
+                data += chunk.data
+                media_type = chunk.media_type
+                if chunk.last:
+                    rows = chunk.row_count
+        return RawResult(bytes(data), media_type, rows)
+
+    def query(
+        self,
+        query: str,
+        *,
+        sessions: Sequence[str] = (),
+        ontologies: Sequence[str] = (),
+        timeout_ms: int = 0,
+        row_limit: int = 0,
+    ) -> QueryAnswer:
+        """Run a SPARQL query and parse the answer by its form.
+
+        SELECT gives a list of rows (dicts of rdflib terms), ASK a bool,
+        CONSTRUCT / DESCRIBE an rdflib ``Graph``. The server picks the form's
+        default serialisation (SPARQL JSON or Turtle), which tells them apart.
+        """
+        raw = self.query_raw(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+        media = raw.media_type.split(";")[0].strip()
+        if media == _TURTLE:
+            graph = Graph()
+            graph.parse(data=raw.data, format="turtle")
+            return graph
+        if media == _SPARQL_JSON:
+            result = Result.parse(io.BytesIO(raw.data), format="json")
+            if result.type == "ASK":
+                return bool(result.askAnswer)
+            return [{str(var): term for var, term in binding.items()} for binding in result.bindings]
+        raise SemmapError(grpc.StatusCode.INTERNAL, f"unexpected result media type {raw.media_type!r}", "Query")
+
+    def select(
+        self,
+        query: str,
+        *,
+        sessions: Sequence[str] = (),
+        ontologies: Sequence[str] = (),
+        timeout_ms: int = 0,
+        row_limit: int = 0,
+    ) -> list[Row]:
+        """``query`` for a SELECT: the rows (``TypeError`` if the query is of another form)."""
+        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+        if not isinstance(answer, list):
+            raise TypeError(f"not a SELECT query: got {type(answer).__name__}")
+        return answer
+
+    def ask(
+        self,
+        query: str,
+        *,
+        sessions: Sequence[str] = (),
+        ontologies: Sequence[str] = (),
+        timeout_ms: int = 0,
+        row_limit: int = 0,
+    ) -> bool:
+        """``query`` for an ASK: the answer."""
+        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+        if not isinstance(answer, bool):
+            raise TypeError(f"not an ASK query: got {type(answer).__name__}")
+        return answer
+
+    def construct(
+        self,
+        query: str,
+        *,
+        sessions: Sequence[str] = (),
+        ontologies: Sequence[str] = (),
+        timeout_ms: int = 0,
+        row_limit: int = 0,
+    ) -> Graph:
+        """``query`` for a CONSTRUCT or DESCRIBE: the graph."""
+        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+        if not isinstance(answer, Graph):
+            raise TypeError(f"not a CONSTRUCT/DESCRIBE query: got {type(answer).__name__}")
+        return answer

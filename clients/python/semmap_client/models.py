@@ -1,0 +1,443 @@
+"""Plain, typed results of the semmap API.
+
+The wrapper converts every protobuf message into one of these frozen
+dataclasses so callers get attribute completion, real ``None`` for absent
+values, Python enums instead of bare ints, and values that compare and hash
+by content (handy in tests and for caching). The generated messages are still
+reachable through ``semmap_client.pb`` for anything not wrapped here.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from .pb import ontology_pb2, query_pb2, session_pb2, types_pb2
+
+
+class RelationKind(enum.IntEnum):
+    """What the first class is to the second (semmap.v1.RelationKind)."""
+
+    UNSPECIFIED = types_pb2.RELATION_KIND_UNSPECIFIED
+    SAME = types_pb2.RELATION_KIND_SAME
+    PARENT = types_pb2.RELATION_KIND_PARENT
+    CHILD = types_pb2.RELATION_KIND_CHILD
+    SIBLING = types_pb2.RELATION_KIND_SIBLING
+    ANCESTOR = types_pb2.RELATION_KIND_ANCESTOR
+    DESCENDANT = types_pb2.RELATION_KIND_DESCENDANT
+    UNRELATED = types_pb2.RELATION_KIND_UNRELATED
+
+
+class MapFormat(enum.IntEnum):
+    """Export formats of maps (semmap.v1.MapFormat)."""
+
+    TURTLE = session_pb2.MAP_FORMAT_TURTLE
+    JSON_LD = session_pb2.MAP_FORMAT_JSON_LD
+    GEOJSON = session_pb2.MAP_FORMAT_GEOJSON
+
+
+class RdfFormat(enum.IntEnum):
+    """Serialisations accepted for ontologies (semmap.v1.RdfFormat)."""
+
+    UNSPECIFIED = ontology_pb2.RDF_FORMAT_UNSPECIFIED
+    TURTLE = ontology_pb2.RDF_FORMAT_TURTLE
+    RDF_XML = ontology_pb2.RDF_FORMAT_RDF_XML
+    N_TRIPLES = ontology_pb2.RDF_FORMAT_N_TRIPLES
+    JSON_LD = ontology_pb2.RDF_FORMAT_JSON_LD
+
+
+class ResultFormat(enum.IntEnum):
+    """Serialisations of SPARQL results (semmap.v1.ResultFormat)."""
+
+    UNSPECIFIED = query_pb2.RESULT_FORMAT_UNSPECIFIED
+    JSON = query_pb2.RESULT_FORMAT_JSON
+    XML = query_pb2.RESULT_FORMAT_XML
+    CSV = query_pb2.RESULT_FORMAT_CSV
+    TSV = query_pb2.RESULT_FORMAT_TSV
+    TURTLE = query_pb2.RESULT_FORMAT_TURTLE
+    N_TRIPLES = query_pb2.RESULT_FORMAT_N_TRIPLES
+    JSON_LD = query_pb2.RESULT_FORMAT_JSON_LD
+
+
+class DecisionRule(enum.IntEnum):
+    """When a step adds a new place (semmap.v1.DecisionRule)."""
+
+    UNSPECIFIED = session_pb2.DECISION_RULE_UNSPECIFIED
+    BEST_PLACE = session_pb2.DECISION_RULE_BEST_PLACE
+    EXISTING_MASS = session_pb2.DECISION_RULE_EXISTING_MASS
+
+
+class LikelihoodModel(enum.IntEnum):
+    """Observation likelihood model (semmap.v1.LikelihoodModel)."""
+
+    UNSPECIFIED = session_pb2.LIKELIHOOD_MODEL_UNSPECIFIED
+    PAPER = session_pb2.LIKELIHOOD_MODEL_PAPER
+    HOP_DECAY = session_pb2.LIKELIHOOD_MODEL_HOP_DECAY
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One straight leg walked: heading (rad, counter-clockwise from east) and metres."""
+
+    heading_rad: float
+    distance_m: float
+
+
+@dataclass(frozen=True)
+class Point:
+    """A position in a session's local map frame, metres (x east, y north)."""
+
+    x_m: float
+    y_m: float
+
+    @classmethod
+    def from_pb(cls, m: types_pb2.Point) -> Point:
+        return cls(m.x_m, m.y_m)
+
+
+@dataclass(frozen=True)
+class OntologyClass:
+    """A class of an ontology: canonical IRI and display label."""
+
+    iri: str
+    label: str
+
+    @classmethod
+    def from_pb(cls, m: types_pb2.OntologyClass) -> OntologyClass:
+        return cls(m.iri, m.label)
+
+
+@dataclass(frozen=True)
+class Relation:
+    """A relation between two classes with its subclass hop count."""
+
+    kind: RelationKind
+    hops: int
+
+    @classmethod
+    def from_pb(cls, m: types_pb2.Relation) -> Relation:
+        return cls(RelationKind(m.kind), m.hops)
+
+
+@dataclass(frozen=True)
+class EngineParams:
+    """Engine parameters for a new session; ``None`` keeps the server's default."""
+
+    semantic: bool | None = None
+    sigma0_m: float | None = None
+    sigma_per_m: float | None = None
+    gate_sigmas: float | None = None
+    threshold: float | None = None
+    rule: DecisionRule = DecisionRule.UNSPECIFIED
+    likelihood_model: LikelihoodModel = LikelihoodModel.UNSPECIFIED
+    same: float | None = None
+    parent_child: float | None = None
+    sibling: float | None = None
+    unrelated: float | None = None
+    new_place_likelihood: float | None = None
+    top_k: int | None = None
+
+    def to_pb(self) -> session_pb2.EngineParams:
+        """Only the fields that were given are set, so proto3 presence tells the server what to default."""
+        m = session_pb2.EngineParams(rule=int(self.rule), likelihood_model=int(self.likelihood_model))
+        for name in (
+            "semantic",
+            "sigma0_m",
+            "sigma_per_m",
+            "gate_sigmas",
+            "threshold",
+            "same",
+            "parent_child",
+            "sibling",
+            "unrelated",
+            "new_place_likelihood",
+            "top_k",
+        ):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(m, name, value)
+        return m
+
+
+@dataclass(frozen=True)
+class SessionInfo:
+    """Summary of a walking session."""
+
+    id: str
+    ontology: str
+    ontology_version: int
+    ontology_hash: str
+    params: dict[str, Any]
+    created_at: str
+    steps: int
+    place_count: int
+    graph_iri: str
+    language: str
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.SessionInfo) -> SessionInfo:
+        return cls(
+            id=m.id,
+            ontology=m.ontology,
+            ontology_version=m.ontology_version,
+            ontology_hash=m.ontology_hash,
+            params=json.loads(m.params_json) if m.params_json else {},
+            created_at=m.created_at,
+            steps=m.steps,
+            place_count=m.place_count,
+            graph_iri=m.graph_iri,
+            language=m.language,
+        )
+
+
+@dataclass(frozen=True)
+class LabelMatch:
+    """How one observed label scored against a place."""
+
+    observed: OntologyClass
+    matched: OntologyClass | None
+    relation: Relation
+    likelihood: float
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.LabelMatch) -> LabelMatch:
+        return cls(
+            observed=OntologyClass.from_pb(m.observed),
+            matched=OntologyClass.from_pb(m.matched) if m.HasField("matched") and m.matched.iri else None,
+            relation=Relation.from_pb(m.relation),
+            likelihood=m.likelihood,
+        )
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One existing place's share of the posterior after a step."""
+
+    place_id: int
+    posterior: float
+    motion_factor: float
+    observation_factor: float
+    matches: tuple[LabelMatch, ...]
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.Hypothesis) -> Hypothesis:
+        return cls(
+            place_id=m.place_id,
+            posterior=m.posterior,
+            motion_factor=m.motion_factor,
+            observation_factor=m.observation_factor,
+            matches=tuple(LabelMatch.from_pb(x) for x in m.matches),
+        )
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one localization step found: where the walker is now and the posterior."""
+
+    step: int
+    place_id: int
+    position: Point
+    created: bool
+    loop_closed: bool
+    new_place_probability: float
+    top: tuple[Hypothesis, ...]
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.LocalizeResponse) -> Step:
+        return cls(
+            step=m.step,
+            place_id=m.place_id,
+            position=Point.from_pb(m.position),
+            created=m.created,
+            loop_closed=m.loop_closed,
+            new_place_probability=m.new_place_probability,
+            top=tuple(Hypothesis.from_pb(h) for h in m.top),
+        )
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One step to send: what is seen, and the motion since the last place.
+
+    Give either ``legs`` (walked in order) or ``displacement`` (dx, dy in
+    metres); neither means the walker did not move.
+    """
+
+    labels: tuple[str, ...]
+    legs: tuple[Leg, ...] = ()
+    displacement: tuple[float, float] | None = None
+
+    def odometry_pb(self) -> types_pb2.Odometry:
+        if self.legs and self.displacement is not None:
+            raise ValueError("give legs or a displacement, not both")
+        if self.displacement is not None:
+            dx, dy = self.displacement
+            return types_pb2.Odometry(displacement=types_pb2.Displacement(dx_m=dx, dy_m=dy))
+        if self.legs:
+            return types_pb2.Odometry(
+                legs=types_pb2.Legs(legs=[types_pb2.Leg(heading_rad=l.heading_rad, distance_m=l.distance_m) for l in self.legs])
+            )
+        return types_pb2.Odometry()
+
+
+@dataclass(frozen=True)
+class ObservedClass:
+    """A class observed at a place and how many times."""
+
+    ontology_class: OntologyClass
+    count: int
+
+
+@dataclass(frozen=True)
+class SaidWord:
+    """A word said at a place and how many times."""
+
+    word: str
+    count: int
+
+
+@dataclass(frozen=True)
+class Place:
+    """A place of a map with what was seen and said there and the current belief."""
+
+    id: int
+    position: Point
+    classes: tuple[ObservedClass, ...]
+    words: tuple[SaidWord, ...]
+    visits: int
+    belief: float
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Display labels of the classes seen here."""
+        return tuple(c.ontology_class.label for c in self.classes)
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.Place) -> Place:
+        return cls(
+            id=m.id,
+            position=Point.from_pb(m.position),
+            classes=tuple(ObservedClass(OntologyClass.from_pb(c.ontology_class), c.count) for c in m.classes),
+            words=tuple(SaidWord(w.word, w.count) for w in m.words),
+            visits=m.visits,
+            belief=m.belief,
+        )
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A walked transition between two places with its mean displacement."""
+
+    from_place_id: int
+    to_place_id: int
+    dx_m: float
+    dy_m: float
+    count: int
+
+
+@dataclass(frozen=True)
+class Map:
+    """A session's whole map and the current belief."""
+
+    places: tuple[Place, ...]
+    transitions: tuple[Transition, ...]
+    current_place_id: int
+    steps: int
+
+    def place(self, place_id: int) -> Place:
+        """The place with this id (``KeyError`` if there is none)."""
+        for p in self.places:
+            if p.id == place_id:
+                return p
+        raise KeyError(place_id)
+
+    @classmethod
+    def from_pb(cls, m: session_pb2.GetMapResponse) -> Map:
+        return cls(
+            places=tuple(Place.from_pb(p) for p in m.places),
+            transitions=tuple(
+                Transition(t.from_place_id, t.to_place_id, t.displacement.dx_m, t.displacement.dy_m, t.count)
+                for t in m.transitions
+            ),
+            current_place_id=m.current_place_id,
+            steps=m.steps,
+        )
+
+
+@dataclass(frozen=True)
+class ExportedMap:
+    """An exported map document and its media type."""
+
+    content: bytes
+    media_type: str
+
+    def text(self) -> str:
+        return self.content.decode("utf-8")
+
+
+@dataclass(frozen=True)
+class OntologyInfo:
+    """Summary of one ontology version."""
+
+    name: str
+    version: int
+    ontology_iri: str
+    version_info: str
+    class_count: int
+    triple_count: int
+    max_depth: int
+    content_hash: str
+    warnings: tuple[str, ...]
+    graph_iri: str
+    session_count: int
+
+    @classmethod
+    def from_pb(cls, m: ontology_pb2.OntologyInfo) -> OntologyInfo:
+        return cls(
+            name=m.name,
+            version=m.version,
+            ontology_iri=m.ontology_iri,
+            version_info=m.version_info,
+            class_count=m.class_count,
+            triple_count=m.triple_count,
+            max_depth=m.max_depth,
+            content_hash=m.content_hash,
+            warnings=tuple(m.warnings),
+            graph_iri=m.graph_iri,
+            session_count=m.session_count,
+        )
+
+
+@dataclass(frozen=True)
+class Relatedness:
+    """What Relate found: both classes, the relation of a to b and its likelihood."""
+
+    a: OntologyClass
+    b: OntologyClass
+    relation: Relation
+    likelihood: float
+
+
+@dataclass(frozen=True)
+class LikelihoodResult:
+    """The likelihood of one observed label against the classes seen at a place."""
+
+    likelihood: float
+    matched: OntologyClass
+    relation: Relation
+    per_class: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class RawResult:
+    """A SPARQL result document as the server serialised it."""
+
+    data: bytes
+    media_type: str
+    row_count: int
+
+    def text(self) -> str:
+        return self.data.decode("utf-8")
+

@@ -1,0 +1,339 @@
+"""Every wrapper call of ``semmap_client.Client`` against the real server."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+
+import grpc
+import pytest
+from rdflib import Graph, Literal, URIRef
+
+from semmap_client import (
+    Client,
+    EngineParams,
+    Leg,
+    MapFormat,
+    Observation,
+    RdfFormat,
+    RelationKind,
+    ResultFormat,
+    SemmapError,
+    Step,
+)
+from semmap_client.pb import types_pb2
+
+from .conftest import SQUARE_WALK, walk_square
+
+SMM = "PREFIX smm: <https://w3id.org/semmap/vocab#>\n"
+
+# A small ontology of our own, so loading is tested on data the test controls.
+GARDEN_TTL = b"""
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix owl: <http://www.w3.org/2002/07/owl#> .
+@prefix g: <https://example.org/garden#> .
+<https://example.org/garden> a owl:Ontology ; owl:versionInfo "0.1" .
+g:Plant a owl:Class ; rdfs:label "plant"@en .
+g:Tree a owl:Class ; rdfs:subClassOf g:Plant ; rdfs:label "tree"@en .
+g:Oak a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "oak"@en , "quercia"@it .
+g:Pine a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "pine"@en .
+g:Bench a owl:Class ; rdfs:label "bench"@en .
+"""
+
+
+def test_relation_kinds_mirror_the_generated_enum() -> None:
+    generated = {
+        name.removeprefix("RELATION_KIND_"): value for name, value in types_pb2.RelationKind.items()
+    }
+    assert {k.name: k.value for k in RelationKind} == generated
+
+
+def test_ontologies_are_listed_and_described(client: Client) -> None:
+    names = [o.name for o in client.list_ontologies()]
+    assert {"indoor", "urban"} <= set(names)
+    assert names == sorted(names)
+    urban = client.get_ontology("urban")
+    assert urban.version >= 1
+    assert urban.class_count > 10
+    assert urban.graph_iri.startswith("urn:semmap:ontology:urban")
+    assert len(urban.content_hash) == 64
+
+
+def test_load_ontology_versions_relate_and_delete(client: Client) -> None:
+    first = client.load_ontology("garden", GARDEN_TTL, file_name="garden.ttl")
+    assert (first.name, first.version, first.class_count) == ("garden", 1, 5)
+    assert first.version_info == "0.1"
+    # The same bytes again are recognised by their hash: no new version.
+    again = client.load_ontology("garden", GARDEN_TTL, format=RdfFormat.TURTLE)
+    assert (again.version, again.content_hash) == (1, first.content_hash)
+    grown = GARDEN_TTL + b'g:Rose a owl:Class ; rdfs:subClassOf g:Plant ; rdfs:label "rose"@en .\n'
+    second = client.load_ontology("garden", grown, format=RdfFormat.TURTLE)
+    assert (second.version, second.class_count) == (2, 6)
+    assert second.content_hash != first.content_hash
+    assert client.get_ontology("garden", version=1).version == 1
+
+    oak_pine = client.relate("garden", "oak", "pine")
+    assert oak_pine.relation.kind is RelationKind.SIBLING
+    assert oak_pine.a.iri == "https://example.org/garden#Oak"
+    oak_plant = client.relate("garden", "quercia", "plant", language="it")
+    assert (oak_plant.relation.kind, oak_plant.relation.hops) == (RelationKind.DESCENDANT, 2)
+
+    assert client.delete_ontology("garden") == 2
+    with pytest.raises(SemmapError) as err:
+        client.get_ontology("garden")
+    assert err.value.code is grpc.StatusCode.NOT_FOUND
+
+
+def test_load_ontology_rejects_broken_turtle(client: Client) -> None:
+    with pytest.raises(SemmapError) as err:
+        client.load_ontology("broken", b"@prefix ex: <http://e/> .\nex:a ex:b .\n", format=RdfFormat.TURTLE)
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "line 2" in err.value.message
+
+
+def test_relate_and_likelihood_follow_the_paper_table(client: Client) -> None:
+    r = client.relate("urban", "supermarket", "bakery")
+    assert (r.a.label, r.b.label) == ("Supermarket", "Bakery")
+    assert r.relation.kind is RelationKind.SIBLING
+    assert r.likelihood == 0.25
+    same = client.relate("urban", "Chiesa", "church")
+    assert same.relation.kind is RelationKind.SAME and same.likelihood == 1.0
+
+    lk = client.likelihood("urban", "supermarket", ["church", "bakery"])
+    assert lk.per_class == (0.05, 0.25)
+    assert lk.likelihood == 0.25
+    assert lk.matched.label == "Bakery"
+
+
+def test_resolve_label(client: Client) -> None:
+    classes = client.resolve_label("urban", "chemist")
+    assert classes and classes[0].label == "Pharmacy"
+
+
+def test_localize_the_square_walk(client: Client, session_id: str) -> None:
+    steps = walk_square(client, session_id)
+    assert [s.step for s in steps] == list(range(1, 11))
+    assert [s.created for s in steps] == [True, True, True, True, False, False, False, False, False, True]
+    assert sum(s.loop_closed for s in steps) == 5
+    # Back at the bakery after a lap: recognised, with the posterior mostly on it.
+    back = steps[4]
+    assert back.place_id == 1 and back.loop_closed
+    assert back.top[0].place_id == 1 and back.top[0].posterior > 0.5
+    assert sum(h.posterior for h in back.top) + back.new_place_probability == pytest.approx(1.0, abs=1e-6)
+    # "Chiesa" is the same class as "church"; "shop" matched the pharmacy as its parent.
+    assert steps[5].top[0].matches[0].relation.kind is RelationKind.SAME
+    assert steps[6].top[0].matches[0].matched is not None
+    assert steps[6].top[0].matches[0].matched.label == "Pharmacy"
+    assert math.isclose(steps[1].position.x_m, 100 * math.cos(0.02), rel_tol=1e-9)
+
+
+def test_displacement_odometry_and_no_motion(client: Client, session_id: str) -> None:
+    client.create_session("urban", session_id=session_id)
+    first = client.localize(session_id, ["bakery"])
+    second = client.localize(session_id, ["church"], displacement=(0.0, 100.0))
+    assert (first.created, second.created) == (True, True)
+    assert (second.position.x_m, second.position.y_m) == pytest.approx((0.0, 100.0))
+    with pytest.raises(ValueError):
+        client.localize(session_id, ["church"], legs=[Leg(0, 1)], displacement=(1.0, 1.0))
+
+
+def test_walk_stream_gives_what_localize_gives(client: Client, session_id: str) -> None:
+    expected = walk_square(client, session_id)
+    twin = session_id + "-twin"
+    client.create_session("urban", session_id=twin, language="en")
+    walked = list(client.walk(twin, SQUARE_WALK))
+    assert walked == expected
+
+
+def test_walker_steps_interactively_over_one_stream(client: Client, session_id: str) -> None:
+    """A walker decides each next step from the last result, all over a single Walk stream."""
+    client.create_session("urban", session_id=session_id)
+    expected = walk_square(client, session_id + "-ref")
+    with client.walker(session_id) as w:
+        got = [w.step(o.labels, legs=o.legs) for o in SQUARE_WALK[:5]]
+        assert got[-1].loop_closed  # back at the start: the next leg could depend on this
+        got += [w.step(o.labels, legs=o.legs) for o in SQUARE_WALK[5:]]
+    assert got == expected
+    assert client.get_session(session_id).steps == 10
+    with pytest.raises(RuntimeError):
+        w.step(["bakery"])
+
+
+def test_walker_raises_the_servers_error(client: Client, session_id: str) -> None:
+    client.create_session("urban", session_id=session_id)
+    with client.walker(session_id) as w:
+        assert w.step(["bakery"]).created
+        with pytest.raises(SemmapError) as err:
+            w.step(["bakrey"], legs=[(0.0, 10.0)])
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+
+
+def test_get_map_after_the_walk(client: Client, session_id: str) -> None:
+    walk_square(client, session_id)
+    m = client.get_map(session_id)
+    assert len(m.places) == 5
+    assert (m.current_place_id, m.steps) == (5, 10)
+    assert sorted(m.place(1).labels) == ["Bakery", "Traffic lights"]
+    assert m.place(1).visits == 3
+    assert {w.word for w in m.place(1).words} >= {"bakery", "traffic lights", "stoplight", "panetteria"}
+    assert sum(p.belief for p in m.places) == pytest.approx(1.0, abs=1e-6)
+    assert any(t.from_place_id == 1 and t.to_place_id == 2 and t.count == 2 for t in m.transitions)
+    with pytest.raises(KeyError):
+        m.place(99)
+
+
+def test_export_in_every_format_and_import(client: Client, session_id: str) -> None:
+    walk_square(client, session_id)
+    ttl = client.export_map(session_id)
+    assert ttl.media_type == "text/turtle"
+    assert len(Graph().parse(data=ttl.content, format="turtle")) > 20
+    jsonld = client.export_map(session_id, MapFormat.JSON_LD)
+    assert jsonld.media_type == "application/ld+json"
+    json.loads(jsonld.content)
+    geo = client.export_map(session_id, MapFormat.GEOJSON)
+    assert geo.media_type == "application/geo+json"
+    points = [f for f in json.loads(geo.content)["features"] if f["geometry"]["type"] == "Point"]
+    assert len(points) == 5
+
+    saved = client.import_map(ttl.content, "urban", session_id=session_id + "-saved", start_place_id=1)
+    assert saved.place_count == 5
+    r = client.localize(saved.id, ["church"], legs=[(0.0, 101.0)])
+    assert (r.place_id, r.created, r.loop_closed) == (2, False, True)
+
+
+def test_sessions_get_list_page_and_delete(client: Client, session_id: str) -> None:
+    params = EngineParams(threshold=0.3, top_k=2, semantic=True)
+    info = client.create_session("urban", session_id=session_id, params=params, language="it")
+    assert (info.id, info.ontology, info.language, info.steps) == (session_id, "urban", "it", 0)
+    assert info.params["threshold"] == 0.3 and info.params["top_k"] == 2
+    assert info.graph_iri == f"urn:semmap:session:{session_id}"
+    others = [client.create_session("urban").id for _ in range(3)]
+    assert all(others) and len(set(others)) == 3
+
+    assert client.get_session(session_id).params == info.params
+    ids = [s.id for s in client.list_sessions(page_size=2)]  # several pages
+    assert ids == sorted(ids)
+    assert {session_id, *others} <= set(ids)
+
+    client.delete_session(session_id)
+    with pytest.raises(SemmapError) as err:
+        client.get_session(session_id)
+    assert err.value.code is grpc.StatusCode.NOT_FOUND
+    assert session_id not in {s.id for s in client.list_sessions()}
+
+
+def test_query_select_ask_construct(client: Client, session_id: str) -> None:
+    walk_square(client, session_id)
+    rows = client.query(
+        SMM + "SELECT ?id ?label WHERE { ?p a smm:Place ; smm:placeId ?id . OPTIONAL { ?p smm:label ?label } } ORDER BY ?id",
+        sessions=[session_id],
+    )
+    assert isinstance(rows, list)
+    assert [r["id"] for r in rows] == [Literal(i) for i in range(1, 6)]
+    assert all("label" not in r for r in rows)  # unbound variables are left out
+
+    health = client.select(
+        SMM
+        + """PREFIX rdfs: <http://www.w3.org/2000/01/rdf-schema#>
+        PREFIX urban: <https://w3id.org/semmap/ontology/urban#>
+        SELECT DISTINCT ?id WHERE { ?p a smm:Place ; smm:placeId ?id ; a ?c . ?c rdfs:subClassOf* urban:HealthFacility }""",
+        sessions=[session_id],
+        ontologies=["urban"],
+    )
+    assert [r["id"].toPython() for r in health] == [3]
+
+    assert client.query("ASK { ?s ?p ?o }", sessions=[session_id]) is True
+    assert client.ask("ASK { <urn:a> <urn:b> <urn:c> }", sessions=[session_id]) is False
+
+    g = client.construct(SMM + "CONSTRUCT { ?p smm:x ?x } WHERE { ?p smm:x ?x }", sessions=[session_id])
+    assert len(g) == 5
+    assert (URIRef(f"urn:semmap:session:{session_id}:place:1"), URIRef("https://w3id.org/semmap/vocab#x"), None) in g
+    with pytest.raises(TypeError):
+        client.ask(SMM + "SELECT ?p WHERE { ?p a smm:Place }", sessions=[session_id])
+
+
+def test_query_raw_formats_and_isolation(client: Client, session_id: str) -> None:
+    walk_square(client, session_id, SQUARE_WALK[:3])
+    other = session_id + "-other"
+    walk_square(client, other, SQUARE_WALK[:2])
+    tsv = client.query_raw(SMM + "SELECT ?id WHERE { ?s smm:sessionId ?id }", sessions=[other], format=ResultFormat.TSV)
+    assert tsv.media_type.startswith("text/tab-separated-values")
+    assert tsv.text() == f'?id\n"{other}"\n'
+    csv = client.query_raw(SMM + "SELECT ?p WHERE { ?p a smm:Place }", sessions=[session_id], format=ResultFormat.CSV)
+    assert csv.row_count == 3
+    nt = client.query_raw(
+        SMM + "CONSTRUCT { ?p smm:x ?x } WHERE { ?p smm:x ?x }", sessions=[session_id], format=ResultFormat.N_TRIPLES
+    )
+    assert nt.row_count == 3 and nt.text().count(" .\n") == 3
+
+
+# -- errors ---------------------------------------------------------------------
+
+
+def test_unknown_session_is_not_found(client: Client) -> None:
+    for call in (
+        lambda: client.localize("ghost", ["bakery"]),
+        lambda: client.get_map("ghost"),
+        lambda: client.export_map("ghost"),
+        lambda: client.get_session("ghost"),
+        lambda: client.query("ASK {}", sessions=["ghost"]),
+    ):
+        with pytest.raises(SemmapError) as err:
+            call()
+        assert err.value.code is grpc.StatusCode.NOT_FOUND
+        assert "ghost" in err.value.message
+
+
+def test_unknown_label_is_invalid_with_suggestions(client: Client, session_id: str) -> None:
+    client.create_session("urban", session_id=session_id)
+    with pytest.raises(SemmapError) as err:
+        client.localize(session_id, ["bakrey"])
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert 'did you mean "Bakery"' in err.value.message
+    assert err.value.method == "Localize"
+    assert "INVALID_ARGUMENT" in str(err.value)
+    with pytest.raises(SemmapError) as err:
+        client.relate("urban", "bakrey", "church")
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert client.get_session(session_id).steps == 0  # the rejected step changed nothing
+
+
+def test_unknown_label_mid_walk_ends_the_stream_with_the_error(client: Client, session_id: str) -> None:
+    client.create_session("urban", session_id=session_id)
+    steps = [Observation(labels=("bakery",)), Observation(labels=("bakrey",), legs=(Leg(0, 10),))]
+    got: list[Step] = []
+    with pytest.raises(SemmapError) as err:
+        for s in client.walk(session_id, steps):
+            got.append(s)
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert len(got) == 1
+
+
+def test_bad_sparql_is_invalid_and_updates_are_refused(client: Client, session_id: str) -> None:
+    client.create_session("urban", session_id=session_id)
+    with pytest.raises(SemmapError) as err:
+        client.query("SELEKT * WHERE {}", sessions=[session_id])
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "SPARQL" in err.value.message
+    with pytest.raises(SemmapError) as err:
+        client.query("INSERT DATA { <urn:a> <urn:b> <urn:c> }", sessions=[session_id])
+    assert err.value.code is grpc.StatusCode.FAILED_PRECONDITION
+    assert client.ask("ASK { <urn:a> <urn:b> <urn:c> }", sessions=[session_id]) is False
+
+
+def test_bad_parameters_and_unknown_ontology(client: Client) -> None:
+    with pytest.raises(SemmapError) as err:
+        client.create_session("urban", params=EngineParams(threshold=1.5))
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT and "threshold" in err.value.message
+    with pytest.raises(SemmapError) as err:
+        client.create_session("mars")
+    assert err.value.code is grpc.StatusCode.NOT_FOUND
+
+
+def test_unreachable_server_raises_unavailable() -> None:
+    # Port 9 (discard) on loopback: nothing listens there in the test environment.
+    with Client("127.0.0.1:9", timeout=2.0) as c:
+        with pytest.raises(SemmapError) as err:
+            c.list_ontologies()
+    assert err.value.code in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED)
