@@ -1,0 +1,3 @@
+export * from "./client.js";
+export { SemmapError } from "./errors.js";
+export { Code } from "@connectrpc/connect";

@@ -1,0 +1,197 @@
+/**
+ * The wrapper against the real server, over both Node transports: gRPC
+ * (HTTP/2) and gRPC-Web (HTTP/1.1). Every test runs on each.
+ */
+import assert from "node:assert/strict";
+import { after, before, describe, test } from "node:test";
+
+import { Code, MapFormat, RelationKind, ResultFormat, SemmapClient, SemmapError, type Step } from "../src/index.js";
+import { grpcTransport, grpcWebTransport } from "../src/node.js";
+import { SQUARE_WALK, startServer, type RunningServer } from "./server.js";
+
+const SMM = "PREFIX smm: <https://w3id.org/semmap/vocab#>\n";
+
+const GARDEN = `
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix owl: <http://www.w3.org/2002/07/owl#> .
+@prefix g: <https://example.org/garden#> .
+<https://example.org/garden> a owl:Ontology .
+g:Plant a owl:Class ; rdfs:label "plant"@en .
+g:Tree a owl:Class ; rdfs:subClassOf g:Plant ; rdfs:label "tree"@en .
+g:Oak a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "oak"@en .
+g:Pine a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "pine"@en .
+`;
+
+let server: RunningServer;
+before(async () => {
+  server = await startServer();
+});
+after(async () => {
+  await server?.stop();
+});
+
+async function rejectsWith(p: Promise<unknown>, code: Code, needle: string): Promise<SemmapError> {
+  try {
+    await p;
+  } catch (err) {
+    assert.ok(err instanceof SemmapError, `not a SemmapError: ${String(err)}`);
+    assert.equal(err.codeName, Code[code], err.message);
+    assert.ok(err.reason.includes(needle), `${JSON.stringify(err.reason)} does not mention ${needle}`);
+    return err;
+  }
+  assert.fail(`expected ${Code[code]}`);
+}
+
+async function walkSquare(c: SemmapClient, id: string, steps = SQUARE_WALK): Promise<Step[]> {
+  await c.createSession("urban", { sessionId: id, language: "en" });
+  const out: Step[] = [];
+  for (const s of steps) out.push(await c.localize(id, s));
+  return out;
+}
+
+for (const [name, makeTransport] of [
+  ["grpc", grpcTransport],
+  ["grpc-web", grpcWebTransport],
+] as const) {
+  describe(`over ${name}`, () => {
+    let c: SemmapClient;
+    const id = (s: string) => `${name}-${s}`;
+    before(() => {
+      c = new SemmapClient(makeTransport(server.baseUrl));
+    });
+
+    test("ontologies: list, get, load, relate, likelihood, resolve, delete", async () => {
+      const names = (await c.listOntologies()).map((o) => o.name);
+      assert.ok(names.includes("urban") && names.includes("indoor"), names.join());
+      assert.ok((await c.getOntology("urban")).classCount > 10);
+
+      const garden = await c.loadOntology(id("garden"), GARDEN, { fileName: "garden.ttl" });
+      assert.deepEqual([garden.version, garden.classCount], [1, 4]);
+      const sib = await c.relate(id("garden"), "oak", "pine");
+      assert.equal(sib.relation.kind, RelationKind.SIBLING);
+      const desc = await c.relate(id("garden"), "oak", "plant");
+      assert.deepEqual(desc.relation, { kind: RelationKind.DESCENDANT, hops: 2 });
+      assert.equal(await c.deleteOntology(id("garden")), 1);
+      await rejectsWith(c.getOntology(id("garden")), Code.NotFound, id("garden"));
+
+      const r = await c.relate("urban", "supermarket", "bakery");
+      assert.deepEqual([r.a.label, r.b.label, r.relation.kind, r.likelihood], ["Supermarket", "Bakery", RelationKind.SIBLING, 0.25]);
+      const lk = await c.likelihood("urban", "supermarket", ["church", "bakery"]);
+      assert.deepEqual(lk.perClass, [0.05, 0.25]);
+      assert.equal(lk.matched.label, "Bakery");
+      assert.equal((await c.resolveLabel("urban", "chemist"))[0]?.label, "Pharmacy");
+      await rejectsWith(c.loadOntology("broken", "@prefix ex: <http://e/> .\nex:a ex:b .\n", { fileName: "b.ttl" }), Code.InvalidArgument, "line 2");
+    });
+
+    test("localize the square walk, then the map", async () => {
+      const steps = await walkSquare(c, id("square"));
+      assert.deepEqual(
+        steps.map((s) => s.created),
+        [true, true, true, true, false, false, false, false, false, true],
+      );
+      assert.equal(steps.filter((s) => s.loopClosed).length, 5);
+      assert.equal(steps[4]?.placeId, 1);
+      assert.equal(steps[5]?.top[0]?.matches[0]?.relation.kind, RelationKind.SAME);
+      assert.equal(steps[6]?.top[0]?.matches[0]?.matched?.label, "Pharmacy");
+      assert.equal(steps.at(-1)?.step, 10);
+
+      const m = await c.getMap(id("square"));
+      assert.equal(m.places.length, 5);
+      assert.deepEqual([m.currentPlaceId, m.steps], [5, 10]);
+      const p1 = m.places.find((p) => p.id === 1)!;
+      assert.deepEqual(p1.classes.map((x) => x.class.label).sort(), ["Bakery", "Traffic lights"]);
+      assert.equal(p1.visits, 3);
+      const total = m.places.reduce((s, p) => s + p.belief, 0);
+      assert.ok(Math.abs(total - 1) < 1e-6, `beliefs sum to ${total}`);
+    });
+
+    test("displacement odometry", async () => {
+      await c.createSession("urban", { sessionId: id("disp") });
+      await c.localize(id("disp"), { labels: ["bakery"] });
+      const s = await c.localize(id("disp"), { labels: ["church"], displacement: { dx: 0, dy: 100 } });
+      assert.deepEqual([s.created, s.position.x, s.position.y], [true, 0, 100]);
+      await assert.rejects(
+        c.localize(id("disp"), { labels: ["x"], displacement: { dx: 1, dy: 1 }, legs: [{ headingRad: 0, distanceM: 1 }] }),
+        TypeError,
+      );
+    });
+
+    test("export in every format and import", async () => {
+      await walkSquare(c, id("export"));
+      const ttl = await c.exportMap(id("export"));
+      assert.equal(ttl.mediaType, "text/turtle");
+      assert.ok(ttl.text.includes("semmap"));
+      assert.equal((await c.exportMap(id("export"), MapFormat.JSON_LD)).mediaType, "application/ld+json");
+      const geo = JSON.parse((await c.exportMap(id("export"), MapFormat.GEOJSON)).text) as {
+        features: { geometry: { type: string } }[];
+      };
+      assert.equal(geo.features.filter((f) => f.geometry.type === "Point").length, 5);
+      const saved = await c.importMap(ttl.content, "urban", { sessionId: id("saved"), startPlaceId: 1 });
+      assert.equal(saved.placeCount, 5);
+      const r = await c.localize(id("saved"), { labels: ["church"], legs: [{ headingRad: 0, distanceM: 101 }] });
+      assert.deepEqual([r.placeId, r.created, r.loopClosed], [2, false, true]);
+    });
+
+    test("sessions: params, get, list in pages, delete", async () => {
+      const info = await c.createSession("urban", { sessionId: id("s"), params: { threshold: 0.3, topK: 2 }, language: "it" });
+      assert.deepEqual([info.id, info.language, info.params.threshold, info.params.top_k], [id("s"), "it", 0.3, 2]);
+      assert.equal((await c.getSession(id("s"))).graphIri, `urn:semmap:session:${id("s")}`);
+      const ids: string[] = [];
+      for await (const s of c.listSessions(2)) ids.push(s.id);
+      assert.ok(ids.includes(id("s")));
+      assert.deepEqual(ids, [...ids].sort());
+      await c.deleteSession(id("s"));
+      await rejectsWith(c.getSession(id("s")), Code.NotFound, id("s"));
+      await rejectsWith(c.createSession("urban", { params: { threshold: 1.5 } }), Code.InvalidArgument, "threshold");
+    });
+
+    test("SPARQL: select, ask, construct, raw TSV", async () => {
+      await walkSquare(c, id("q"));
+      const rows = await c.select(SMM + "SELECT ?id WHERE { ?p a smm:Place ; smm:placeId ?id } ORDER BY ?id", { sessions: [id("q")] });
+      assert.deepEqual(
+        rows.map((r) => r.id?.value),
+        ["1", "2", "3", "4", "5"],
+      );
+      assert.equal(await c.ask("ASK { ?s ?p ?o }", { sessions: [id("q")] }), true);
+      const g = await c.construct(SMM + "CONSTRUCT { ?p smm:x ?x } WHERE { ?p smm:x ?x }", { sessions: [id("q")] });
+      assert.equal(g.triples, 5);
+      assert.ok(g.text.includes("vocab#x"));
+      const tsv = await c.queryRaw(SMM + "SELECT ?id WHERE { ?s smm:sessionId ?id }", { sessions: [id("q")], format: ResultFormat.TSV });
+      assert.equal(new TextDecoder().decode(tsv.data), `?id\n"${id("q")}"\n`);
+    });
+
+    test("errors: unknown session, bad label, bad SPARQL, update", async () => {
+      await rejectsWith(c.localize("ghost", { labels: ["bakery"] }), Code.NotFound, "ghost");
+      await rejectsWith(c.getMap("ghost"), Code.NotFound, "ghost");
+      await c.createSession("urban", { sessionId: id("err") });
+      const e = await rejectsWith(c.localize(id("err"), { labels: ["bakrey"] }), Code.InvalidArgument, 'did you mean "Bakery"');
+      assert.equal(e.method, "Localize");
+      await rejectsWith(c.select("SELEKT * WHERE {}", { sessions: [id("err")] }), Code.InvalidArgument, "SPARQL");
+      await rejectsWith(c.select("INSERT DATA { <urn:a> <urn:b> <urn:c> }", { sessions: [id("err")] }), Code.FailedPrecondition, "read-only");
+      assert.equal((await c.getSession(id("err"))).steps, 0);
+    });
+
+    // Over gRPC the stream is full duplex. Over gRPC-Web from Node it is half
+    // duplex (every request is sent before the first response is read), which
+    // tonic-web still serves; browsers' fetch cannot stream a request body, so
+    // there the page uses localize.
+    test("walk over the Walk stream gives what localize gives", async () => {
+      const expected = await walkSquare(c, id("walk-ref"));
+      await c.createSession("urban", { sessionId: id("walk"), language: "en" });
+      const got: Step[] = [];
+      for await (const s of c.walk(id("walk"), SQUARE_WALK)) got.push(s);
+      assert.deepEqual(got, expected);
+      // A bad label mid-stream ends it with the server's status, after the good step's result.
+      await c.createSession("urban", { sessionId: id("walk-bad") });
+      const seen: Step[] = [];
+      await rejectsWith(
+        (async () => {
+          for await (const s of c.walk(id("walk-bad"), [{ labels: ["bakery"] }, { labels: ["bakrey"] }])) seen.push(s);
+        })(),
+        Code.InvalidArgument,
+        "bakrey",
+      );
+      assert.equal(seen.length, 1);
+    });
+  });
+}
