@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Every client test: Python (pytest), TypeScript (node --test over gRPC and
+# gRPC-Web) and the browser page (headless Chromium). Does its own set-up and
+# is idempotent: installs Debian's chromium if missing, a venv in
+# python/.venv, and the npm workspace with `npm ci`. Each test suite starts
+# its own `semmap serve` on a free loopback port with a temporary data dir,
+# so nothing is left running.
+#
+# Needs: python3 (>= 3.10, with venv), node >= 20 with npm, cargo (only if
+# the server binary is missing), apt-get (only if chromium is missing).
+# Env:
+#   SEMMAP_BIN        the server binary (default $CARGO_TARGET_DIR/debug/semmap,
+#                     built with cargo if missing)
+#   CARGO_TARGET_DIR  default $HOME/.cache/semmap-target
+#   CHROMIUM_BIN      default /usr/bin/chromium
+set -euo pipefail
+cd "$(dirname "$0")"
+CLIENTS="$PWD"
+
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/semmap-target}"
+if [[ -z "${SEMMAP_BIN:-}" ]]; then
+  SEMMAP_BIN="$CARGO_TARGET_DIR/debug/semmap"
+  if [[ ! -x "$SEMMAP_BIN" ]]; then
+    echo "== cargo build --bin semmap (no binary at $SEMMAP_BIN)"
+    (cd .. && cargo build --locked --bin semmap)
+  fi
+fi
+export SEMMAP_BIN
+[[ -x "$SEMMAP_BIN" ]] || { echo "semmap binary not found at $SEMMAP_BIN" >&2; exit 1; }
+export CHROMIUM_BIN="${CHROMIUM_BIN:-/usr/bin/chromium}"
+
+if [[ ! -x "$CHROMIUM_BIN" ]]; then
+  echo "== apt-get install chromium (for the browser test)"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq chromium chromium-driver >/dev/null
+fi
+
+echo "== python: venv and pinned packages"
+VENV="$CLIENTS/python/.venv"
+[[ -x "$VENV/bin/python" ]] || python3 -m venv "$VENV"
+# Reinstall only when pyproject.toml changed: keeps repeated runs fast.
+STAMP="$VENV/.installed-$(sha256sum python/pyproject.toml | cut -c1-16)"
+if [[ ! -f "$STAMP" ]]; then
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e "python[dev]"
+  rm -f "$VENV"/.installed-* && touch "$STAMP"
+fi
+
+echo "== python: pytest (stubs current, every wrapper call, errors, example)"
+(cd python && "$VENV/bin/python" -m pytest -q -p no:cacheprovider)
+
+echo "== npm ci (workspace: typescript, web)"
+npm ci --no-audit --no-fund --loglevel=error
+
+echo "== typescript: node --test over gRPC and gRPC-Web (generated code current)"
+npm run --silent -w @semmap/client test
+
+echo "== web: the page in headless Chromium at 390x844 (screenshot: web/test-output/walk.png)"
+npm run --silent -w @semmap/web test
