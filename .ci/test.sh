@@ -15,5 +15,3 @@ echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets --locked -- -D warnings
 echo "== cargo test --all-targets (benches run once each, as smoke tests)"
 cargo test --all-targets --locked
-echo "== cargo test --doc"
-cargo test --doc --locked

@@ -582,16 +582,14 @@ impl Hub {
         }
         let input = StepInput { odometry, labels: observed };
         let session = &mut *s;
-        let previous = session.state.current;
-        let outcome = crate::mapping::localize(
+        let (outcome, changes) = crate::mapping::localize_recorded(
             &session.meta.params,
             session.ontology.ontology.relations(),
             &mut session.state,
             &input,
         )?;
-        let transition = previous.map(|p| (p, outcome.place));
         if let Err(e) =
-            self.storage.commit_step(id, &session.state, outcome.place, transition, &session.ontology.ontology)
+            self.storage.commit_step(id, &session.state, outcome.place, &changes, &session.ontology.ontology)
         {
             // Nothing was stored: put the in-memory state back as stored.
             if let Ok(fresh) = self.read_session(id) {

@@ -6,7 +6,9 @@ use std::collections::HashMap;
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{Belief, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap};
+use super::{
+    Belief, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap, Transition,
+};
 use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, Relation};
 
 /// A session's whole localization state.
@@ -115,6 +117,25 @@ pub struct StepOutcome {
     pub new_place_probability: f64,
     /// The most probable existing places, best first (ties by id).
     pub top: Vec<Hypothesis>,
+}
+
+/// What a step changed, as it was before: enough for storage to replace
+/// exactly the stored triples without reading them back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepChanges {
+    /// The chosen place before the step (None when the step created it).
+    pub place_before: Option<Place>,
+    /// The walked transition before the step (None when first walked, or
+    /// for the first step).
+    pub transition_before: Option<Transition>,
+    /// The transition's ends, if a transition was walked.
+    pub transition: Option<(PlaceId, PlaceId)>,
+    /// The belief before the step.
+    pub belief_before: Belief,
+    /// The current place before the step.
+    pub current_before: Option<PlaceId>,
+    /// The step count before the step.
+    pub steps_before: u64,
 }
 
 /// The predicted prior: mass per existing place and for "not yet mapped".
@@ -256,6 +277,16 @@ pub fn localize<R: ClassRelations>(
     state: &mut MapState,
     input: &StepInput,
 ) -> Result<StepOutcome, StepError> {
+    localize_recorded(params, relations, state, input).map(|(outcome, _)| outcome)
+}
+
+/// [`localize`], also returning what the step changed as it was before.
+pub fn localize_recorded<R: ClassRelations>(
+    params: &EngineParams,
+    relations: &R,
+    state: &mut MapState,
+    input: &StepInput,
+) -> Result<(StepOutcome, StepChanges), StepError> {
     params.validate()?;
     input.odometry.validate()?;
     if input.labels.is_empty() {
@@ -298,6 +329,7 @@ pub fn localize<R: ClassRelations>(
     };
 
     let previous = state.current;
+    let belief_before = state.belief.clone();
     let place = if create {
         let origin = state
             .belief
@@ -314,6 +346,16 @@ pub fn localize<R: ClassRelations>(
         id
     };
 
+    let place_before = if create { None } else { state.map.place(place).cloned() };
+    let transition_before = previous.and_then(|prev| state.map.transition(prev, place).cloned());
+    let changes = StepChanges {
+        place_before,
+        transition_before,
+        transition: previous.map(|prev| (prev, place)),
+        belief_before,
+        current_before: previous,
+        steps_before: state.steps,
+    };
     let p = state.map.place_mut(place).expect("chosen place exists");
     for l in &input.labels {
         *p.classes.entry(l.class).or_insert(0) += 1;
@@ -339,12 +381,13 @@ pub fn localize<R: ClassRelations>(
             matches,
         })
         .collect();
-    Ok(StepOutcome {
+    let outcome = StepOutcome {
         place,
         position_in_map,
         created: create,
         loop_closed: !create && previous != Some(place),
         new_place_probability,
         top,
-    })
+    };
+    Ok((outcome, changes))
 }

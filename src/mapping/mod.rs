@@ -14,8 +14,8 @@ mod params;
 
 pub use belief::Belief;
 pub use engine::{
-    Hypothesis, LabelMatch, MapState, ObservedLabel, Prediction, StepError, StepInput, StepOutcome, localize,
-    observation_likelihood, predict_dense, predict_sparse,
+    Hypothesis, LabelMatch, MapState, ObservedLabel, Prediction, StepChanges, StepError, StepInput, StepOutcome,
+    localize, localize_recorded, observation_likelihood, predict_dense, predict_sparse,
 };
 pub use map::{Place, PlaceId, TopoMap, Transition};
 pub use odometry::{Leg, Odometry, OdometryError};

@@ -19,7 +19,7 @@ use oxigraph::model::vocab::rdf as rdf_vocab;
 use oxigraph::model::{GraphNameRef, Literal, NamedNode, Quad, QuadRef, Term};
 use oxigraph::store::{Store, Transaction};
 
-use crate::mapping::{MapState, PlaceId};
+use crate::mapping::{MapState, PlaceId, StepChanges};
 use crate::ontology::Ontology;
 use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
 
@@ -224,7 +224,7 @@ impl Storage {
         let reg = g(REGISTRY_GRAPH);
         let mut quads = vec![Quad::new(node.clone(), rdf_vocab::TYPE.into_owned(), smm("Session"), reg)];
         quads.extend(rdf::session_fixed_quads(meta));
-        quads.extend(rdf::session_state_quads(&meta.id, state));
+        quads.extend(rdf::session_state_quads(&meta.id, state.steps, &state.belief, state.current));
         for p in state.map.places() {
             quads.extend(rdf::place_quads(&meta.id, p, ontology));
         }
@@ -238,57 +238,44 @@ impl Storage {
         })
     }
 
-    /// Commit one step: the session's changing triples, the place the step
-    /// ended at, and the transition it walked, replaced in one transaction.
+    /// Commit one step: the triples it changed (the session's step count,
+    /// belief and current place, the place it ended at, the transition it
+    /// walked) replaced in one transaction. The old triples are computed
+    /// from `changes`, not read back, and only the difference is written.
     pub fn commit_step(
         &self,
         id: &str,
         state: &MapState,
         place: PlaceId,
-        transition: Option<(PlaceId, PlaceId)>,
+        changes: &StepChanges,
         ontology: &Ontology,
     ) -> Result<(), StorageError> {
-        let graph = rdf::session_iri(id);
-        let gref = GraphNameRef::NamedNode(graph.as_ref());
-        let place_node = rdf::place_iri(id, place);
-        let mut new = rdf::session_state_quads(id, state);
+        let mut old =
+            rdf::session_state_quads(id, changes.steps_before, &changes.belief_before, changes.current_before);
+        if let Some(p) = &changes.place_before {
+            old.extend(rdf::place_quads(id, p, ontology));
+        }
+        let mut new = rdf::session_state_quads(id, state.steps, &state.belief, state.current);
         if let Some(p) = state.map.place(place) {
             new.extend(rdf::place_quads(id, p, ontology));
         }
-        let edge = transition.and_then(|(f, t)| state.map.transition(f, t).map(|tr| (f, t, tr)));
-        if let Some((f, t, tr)) = edge {
-            new.extend(rdf::transition_quads(id, f, t, tr));
+        if let Some((f, t)) = changes.transition {
+            if let Some(before) = &changes.transition_before {
+                old.extend(rdf::transition_quads(id, f, t, before));
+            }
+            if let Some(tr) = state.map.transition(f, t) {
+                new.extend(rdf::transition_quads(id, f, t, tr));
+            }
         }
-        let changing = ["steps", "belief", "currentPlace"].map(smm);
+        let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
+        let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
         self.transaction(|tx| {
-            let mut old: Vec<Quad> = Vec::new();
-            for p in &changing {
-                for q in tx.quads_for_pattern(Some(graph.as_ref().into()), Some(p.as_ref()), None, Some(gref)) {
-                    old.push(q?);
-                }
-            }
-            // The place and the observation/utterance nodes hanging off it.
-            let mut subjects = vec![place_node.clone()];
-            for q in tx.quads_for_pattern(Some(place_node.as_ref().into()), None, None, Some(gref)) {
-                let q = q?;
-                if let Term::NamedNode(n) = &q.object
-                    && (q.predicate == smm("observation") || q.predicate == smm("utterance"))
-                {
-                    subjects.push(n.clone());
-                }
-            }
-            if let Some((f, t, _)) = edge {
-                subjects.push(rdf::transition_iri(id, f, t));
-            }
-            for s in &subjects {
-                for q in tx.quads_for_pattern(Some(s.as_ref().into()), None, None, Some(gref)) {
-                    old.push(q?);
-                }
-            }
-            for q in &old {
+            for q in old.iter().filter(|q| !new_set.contains(q)) {
                 tx.remove(q);
             }
-            tx.extend(new.iter());
+            for q in new.iter().filter(|q| !old_set.contains(q)) {
+                tx.insert(q);
+            }
             Ok(())
         })
     }

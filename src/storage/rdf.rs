@@ -93,13 +93,13 @@ pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
 }
 
 /// The session node's triples that change every step.
-pub fn session_state_quads(id: &str, state: &MapState) -> Vec<Quad> {
+pub fn session_state_quads(id: &str, steps: u64, belief: &Belief, current: Option<PlaceId>) -> Vec<Quad> {
     let g = session_iri(id);
     let mut v = vec![
-        quad(&g, smm("steps"), Literal::from(state.steps), &g),
-        quad(&g, smm("belief"), Literal::from(serde_json::to_string(&state.belief).expect("belief serialises")), &g),
+        quad(&g, smm("steps"), Literal::from(steps), &g),
+        quad(&g, smm("belief"), Literal::from(serde_json::to_string(belief).expect("belief serialises")), &g),
     ];
-    if let Some(c) = state.current {
+    if let Some(c) = current {
         v.push(quad(&g, smm("currentPlace"), place_iri(id, c), &g));
     }
     v

@@ -1,0 +1,243 @@
+//! Load benchmark of the gRPC service: K concurrent sessions driving
+//! Localize against a real `semmap serve` process on loopback, with latency
+//! percentiles and the server's CPU per call, beside the same figures for a
+//! trivial RPC (health check) of the same server — the transport's ceiling.
+//! Ends with the store's size per place.
+//!
+//! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each;
+//! without `--bench` (as `cargo test --all-targets` runs it) it is a short
+//! smoke run. Bounded in calls and time; loopback only.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use semmap::service::pb;
+use semmap::service::pb::session_service_client::SessionServiceClient;
+use tonic::transport::Channel;
+use tonic_health::pb::HealthCheckRequest;
+use tonic_health::pb::health_client::HealthClient;
+
+struct ServerProcess {
+    child: Child,
+    addr: String,
+}
+
+impl ServerProcess {
+    fn start(dir: &std::path::Path) -> ServerProcess {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
+            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(dir)
+            .env("SEMMAP_LOG", "warn")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start semmap serve");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let addr = line.trim().strip_prefix("listening on ").expect("listening line").to_string();
+        ServerProcess { child, addr }
+    }
+
+    /// utime + stime of the server, seconds (Linux /proc).
+    fn cpu_seconds(&self) -> f64 {
+        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.child.id())).unwrap_or_default();
+        let after = stat.rsplit(')').next().unwrap_or("");
+        let f: Vec<&str> = after.split_whitespace().collect();
+        let ticks: f64 = f.get(11).and_then(|u| u.parse().ok()).unwrap_or(0.0)
+            + f.get(12).and_then(|s| s.parse().ok()).unwrap_or(0.0);
+        ticks / 100.0
+    }
+
+    fn rss_mib(&self) -> f64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap_or_default();
+        status
+            .lines()
+            .find(|l| l.starts_with("VmRSS:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<f64>().ok())
+            .unwrap_or(0.0)
+            / 1024.0
+    }
+}
+
+impl Drop for ServerProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+const WORDS: [&str; 8] = ["bakery", "church", "pharmacy", "pizzeria", "bus stop", "fountain", "school", "cinema"];
+
+/// A deterministic walk over a 10×10 lattice of places 60 m apart, each with
+/// a fixed label; session k starts at a different corner of the sequence.
+fn step_request(session: &str, k: usize, i: usize) -> pb::LocalizeRequest {
+    let at = |n: usize| {
+        let cell = (n * 7 + k * 13) % 100;
+        ((cell % 10) as f64 * 60.0, (cell / 10) as f64 * 60.0, WORDS[(cell * 5) % WORDS.len()])
+    };
+    let (x0, y0, _) = at(i);
+    let (x1, y1, word) = at(i + 1);
+    let legs = [
+        (if x1 >= x0 { 0.0 } else { std::f64::consts::PI }, (x1 - x0).abs()),
+        (std::f64::consts::FRAC_PI_2 * (y1 - y0).signum(), (y1 - y0).abs()),
+    ];
+    pb::LocalizeRequest {
+        session_id: session.into(),
+        odometry: Some(pb::Odometry {
+            motion: Some(pb::odometry::Motion::Legs(pb::Legs {
+                legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+            })),
+        }),
+        labels: vec![word.into()],
+    }
+}
+
+struct Figures {
+    calls: usize,
+    secs: f64,
+    p50: f64,
+    p99: f64,
+    p999: f64,
+    cpu_ms_per_call: f64,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
+}
+
+async fn drive<F, Fut>(server: &ServerProcess, k: usize, duration: Duration, max_calls: usize, call: F) -> Figures
+where
+    F: Fn(usize, usize) -> Fut + Send + Sync + 'static,
+    Fut: std::future::Future<Output = ()> + Send,
+{
+    let call = Arc::new(call);
+    let cpu0 = server.cpu_seconds();
+    let start = Instant::now();
+    let per_task = max_calls / k.max(1);
+    let mut tasks = Vec::new();
+    for task in 0..k {
+        let call = call.clone();
+        tasks.push(tokio::spawn(async move {
+            let mut lat = Vec::new();
+            let mut i = 0;
+            while start.elapsed() < duration && i < per_task {
+                let t = Instant::now();
+                call(task, i).await;
+                lat.push(t.elapsed().as_secs_f64() * 1e3);
+                i += 1;
+            }
+            lat
+        }));
+    }
+    let mut lat = Vec::new();
+    for t in tasks {
+        lat.extend(t.await.unwrap());
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let cpu = server.cpu_seconds() - cpu0;
+    lat.sort_by(f64::total_cmp);
+    Figures {
+        calls: lat.len(),
+        secs,
+        p50: percentile(&lat, 0.5),
+        p99: percentile(&lat, 0.99),
+        p999: percentile(&lat, 0.999),
+        cpu_ms_per_call: cpu * 1e3 / lat.len().max(1) as f64,
+    }
+}
+
+fn print(name: &str, k: usize, f: &Figures) {
+    println!(
+        "{name:<9} K={k:<3} calls={:<7} {:>8.0} calls/s  p50 {:>6.2} ms  p99 {:>6.2} ms  p99.9 {:>6.2} ms  server CPU {:.3} ms/call",
+        f.calls,
+        f.calls as f64 / f.secs,
+        f.p50,
+        f.p99,
+        f.p999,
+        f.cpu_ms_per_call
+    );
+}
+
+fn dir_bytes(p: &std::path::Path) -> u64 {
+    std::fs::read_dir(p)
+        .map(|rd| {
+            rd.filter_map(Result::ok)
+                .map(|e| {
+                    let m = e.metadata().unwrap();
+                    if m.is_dir() { dir_bytes(&e.path()) } else { m.len() }
+                })
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    let (ks, duration, max_calls): (Vec<usize>, _, _) = if full {
+        (vec![1, 16, 64], Duration::from_secs(10), 200_000)
+    } else {
+        (vec![2], Duration::from_millis(500), 200)
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let server = ServerProcess::start(dir.path());
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let url = format!("http://{}", server.addr);
+        let mut channels = Vec::new();
+        for _ in 0..4 {
+            channels.push(Channel::from_shared(url.clone()).unwrap().connect().await.unwrap());
+        }
+        let mut total_places = 0u64;
+        for &k in &ks {
+            let mut c = SessionServiceClient::new(channels[0].clone());
+            for s in 0..k {
+                c.create_session(pb::CreateSessionRequest {
+                    ontology: "urban".into(),
+                    session_id: format!("k{k}-{s}"),
+                    ..Default::default()
+                })
+                .await
+                .unwrap();
+            }
+            let chans = channels.clone();
+            let f = drive(&server, k, duration, max_calls, move |task, i| {
+                let mut c = SessionServiceClient::new(chans[task % chans.len()].clone());
+                async move {
+                    c.localize(step_request(&format!("k{k}-{task}"), task, i)).await.expect("localize");
+                }
+            })
+            .await;
+            print("Localize", k, &f);
+            let chans = channels.clone();
+            let h = drive(&server, k, duration, max_calls, move |task, _| {
+                let mut c = HealthClient::new(chans[task % chans.len()].clone());
+                async move {
+                    c.check(HealthCheckRequest { service: String::new() }).await.expect("health");
+                }
+            })
+            .await;
+            print("Health", k, &h);
+            println!(
+                "          K={k:<3} Localize reaches {:.1}% of the trivial RPC's throughput",
+                100.0 * (f.calls as f64 / f.secs) / (h.calls as f64 / h.secs)
+            );
+            for s in 0..k {
+                let info = c.get_session(pb::GetSessionRequest { session_id: format!("k{k}-{s}") }).await.unwrap();
+                total_places += u64::from(info.into_inner().session.unwrap().place_count);
+            }
+        }
+        println!("server RSS {:.0} MiB", server.rss_mib());
+        let bytes = dir_bytes(dir.path());
+        println!(
+            "store: {:.1} MiB on disk for {total_places} places ({:.0} bytes/place, RocksDB files incl. WAL, before compaction)",
+            bytes as f64 / (1 << 20) as f64,
+            bytes as f64 / total_places.max(1) as f64
+        );
+    });
+}
