@@ -37,6 +37,7 @@ from .models import (
     ResultFormat,
     SessionInfo,
     Step,
+    pb_enum,
 )
 from .pb import (
     ontology_pb2,
@@ -159,9 +160,10 @@ class Client:
             )
         self._channel = channel
         self._timeout = timeout
-        self._sessions = session_pb2_grpc.SessionServiceStub(channel)
-        self._ontologies = ontology_pb2_grpc.OntologyServiceStub(channel)
-        self._query = query_pb2_grpc.QueryServiceStub(channel)
+        # grpcio-tools generates untyped *_grpc.py; the message types are typed (.pyi).
+        self._sessions = session_pb2_grpc.SessionServiceStub(channel)  # type: ignore[no-untyped-call]
+        self._ontologies = ontology_pb2_grpc.OntologyServiceStub(channel)  # type: ignore[no-untyped-call]
+        self._query = query_pb2_grpc.QueryServiceStub(channel)  # type: ignore[no-untyped-call]
 
     # -- lifecycle -----------------------------------------------------------
 
@@ -272,7 +274,7 @@ class Client:
 
     def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
         """The map as Turtle, JSON-LD or GeoJSON (metres in the local frame)."""
-        req = session_pb2.ExportMapRequest(session_id=session_id, format=int(format))
+        req = session_pb2.ExportMapRequest(session_id=session_id, format=pb_enum(format))
         r = self._call("ExportMap", self._sessions.ExportMap, req)
         return ExportedMap(r.content, r.media_type)
 
@@ -292,7 +294,7 @@ class Client:
         if params is not None:
             create.params.CopyFrom(params.to_pb())
         req = session_pb2.ImportMapRequest(
-            content=content, format=int(format), session=create, start_place_id=start_place_id
+            content=content, format=pb_enum(format), session=create, start_place_id=start_place_id
         )
         return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req).session)
 
@@ -310,7 +312,7 @@ class Client:
 
         With ``format`` unspecified the server takes it from ``file_name``'s extension.
         """
-        req = ontology_pb2.LoadOntologyRequest(name=name, content=content, format=int(format), file_name=file_name)
+        req = ontology_pb2.LoadOntologyRequest(name=name, content=content, format=pb_enum(format), file_name=file_name)
         return OntologyInfo.from_pb(self._call("LoadOntology", self._ontologies.LoadOntology, req).ontology)
 
     def list_ontologies(self) -> list[OntologyInfo]:
@@ -326,7 +328,7 @@ class Client:
     def delete_ontology(self, name: str) -> int:
         """Delete every version of an ontology; returns how many. Refused while a session uses it."""
         req = ontology_pb2.DeleteOntologyRequest(name=name)
-        return self._call("DeleteOntology", self._ontologies.DeleteOntology, req).versions_deleted
+        return int(self._call("DeleteOntology", self._ontologies.DeleteOntology, req).versions_deleted)
 
     def resolve_label(self, ontology: str, label: str, *, language: str = "") -> list[OntologyClass]:
         """The classes a word (or IRI) may mean, best first."""
@@ -365,7 +367,7 @@ class Client:
             query=query,
             sessions=list(sessions),
             ontologies=list(ontologies),
-            format=int(format),
+            format=pb_enum(format),
             timeout_ms=timeout_ms,
             row_limit=row_limit,
         )

@@ -17,6 +17,15 @@ from typing import Any
 from .pb import ontology_pb2, query_pb2, session_pb2, types_pb2
 
 
+def pb_enum(value: int) -> Any:
+    """An IntEnum member as a protobuf enum field value.
+
+    The generated .pyi types enum fields as the protobuf wrapper class, which
+    a plain int cannot satisfy statically though it is what protobuf takes.
+    """
+    return int(value)
+
+
 class RelationKind(enum.IntEnum):
     """What the first class is to the second (semmap.v1.RelationKind)."""
 
@@ -141,7 +150,7 @@ class EngineParams:
 
     def to_pb(self) -> session_pb2.EngineParams:
         """Only the fields that were given are set, so proto3 presence tells the server what to default."""
-        m = session_pb2.EngineParams(rule=int(self.rule), likelihood_model=int(self.likelihood_model))
+        m = session_pb2.EngineParams(rule=pb_enum(self.rule), likelihood_model=pb_enum(self.likelihood_model))
         for name in (
             "semantic",
             "sigma0_m",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator
+from typing import cast
 
 import grpc
 import pytest
@@ -241,7 +242,7 @@ def test_query_select_ask_construct(client: Client, session_id: str) -> None:
         sessions=[session_id],
         ontologies=["urban"],
     )
-    assert [r["id"].toPython() for r in health] == [3]
+    assert [cast(Literal, r["id"]).toPython() for r in health] == [3]
 
     assert client.query("ASK { ?s ?p ?o }", sessions=[session_id]) is True
     assert client.ask("ASK { <urn:a> <urn:b> <urn:c> }", sessions=[session_id]) is False
