@@ -6,11 +6,11 @@
 # its own `semmap serve` on a free loopback port with a temporary data dir,
 # so nothing is left running.
 #
-# Needs: python3 (>= 3.10, with venv), node >= 20 with npm, cargo (only if
-# the server binary is missing), apt-get (only if chromium is missing).
+# Needs: python3 (>= 3.10, with venv), node >= 20 with npm, cargo (unless
+# SEMMAP_BIN is set), apt-get (only if chromium is missing).
 # Env:
-#   SEMMAP_BIN        the server binary (default $CARGO_TARGET_DIR/debug/semmap,
-#                     built with cargo if missing)
+#   SEMMAP_BIN        the server binary to test, used as is (default:
+#                     $CARGO_TARGET_DIR/debug/semmap, brought up to date with cargo build)
 #   CARGO_TARGET_DIR  default $HOME/.cache/semmap-target
 #   CHROMIUM_BIN      default /usr/bin/chromium
 set -euo pipefail
@@ -20,10 +20,10 @@ CLIENTS="$PWD"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/semmap-target}"
 if [[ -z "${SEMMAP_BIN:-}" ]]; then
   SEMMAP_BIN="$CARGO_TARGET_DIR/debug/semmap"
-  if [[ ! -x "$SEMMAP_BIN" ]]; then
-    echo "== cargo build --bin semmap (no binary at $SEMMAP_BIN)"
-    (cd .. && cargo build --locked --bin semmap)
-  fi
+  # Always ask cargo: a no-op when the binary is current, and an old binary
+  # left in the shared target dir must not be what the clients test.
+  echo "== cargo build --bin semmap ($SEMMAP_BIN)"
+  (cd .. && cargo build --locked --quiet --bin semmap)
 fi
 export SEMMAP_BIN
 [[ -x "$SEMMAP_BIN" ]] || { echo "semmap binary not found at $SEMMAP_BIN" >&2; exit 1; }
