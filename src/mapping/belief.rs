@@ -33,6 +33,14 @@ impl Belief {
         Belief { entries: weights }
     }
 
+    /// Entries exactly as given (sorted by id, zeros dropped), without
+    /// normalising: for restoring a stored belief bit for bit.
+    pub fn from_stored(mut entries: Vec<(PlaceId, f64)>) -> Self {
+        entries.sort_by_key(|&(id, _)| id);
+        entries.retain(|&(_, p)| p > 0.0);
+        Belief { entries }
+    }
+
     /// The non-zero entries, sorted by place id.
     pub fn entries(&self) -> &[(PlaceId, f64)] {
         &self.entries

@@ -3,8 +3,8 @@
 //!
 //! Numbers that the engine needs exactly (positions, displacements) are
 //! `xsd:double` literals written with Rust's shortest round-trip formatting,
-//! so reading them back gives the same bits; the belief is a JSON literal
-//! (serde_json also round-trips `f64`). That is what makes a restarted
+//! so reading them back gives the same bits (the belief too: one
+//! `smm:belief` double per place with mass). That is what makes a restarted
 //! session continue exactly as an uninterrupted one.
 
 use std::collections::BTreeMap;
@@ -95,10 +95,13 @@ pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
 /// The session node's triples that change every step.
 pub fn session_state_quads(id: &str, steps: u64, belief: &Belief, current: Option<PlaceId>) -> Vec<Quad> {
     let g = session_iri(id);
-    let mut v = vec![
-        quad(&g, smm("steps"), Literal::from(steps), &g),
-        quad(&g, smm("belief"), Literal::from(serde_json::to_string(belief).expect("belief serialises")), &g),
-    ];
+    // The belief is one xsd:double per place with mass: doubles are stored
+    // inline by oxigraph (no string to intern per step), and read back
+    // bit-exact.
+    let mut v = vec![quad(&g, smm("steps"), Literal::from(steps), &g)];
+    for &(place, p) in belief.entries() {
+        v.push(quad(&place_iri(id, place), smm("belief"), double(p), &g));
+    }
     if let Some(c) = current {
         v.push(quad(&g, smm("currentPlace"), place_iri(id, c), &g));
     }
@@ -321,11 +324,14 @@ pub fn read_session(
         created_at: string(s, props, "createdAt")?,
     };
     let (map, ids) = read_map(subjects, ontology)?;
-    let belief: Belief = serde_json::from_str(&string(s, props, "belief")?).map_err(|e| MapReadError::Malformed {
-        subject: s.to_string(),
-        property: "belief".into(),
-        problem: e.to_string(),
-    })?;
+    let mut entries = Vec::new();
+    for (place_iri, &place) in &ids {
+        let pprops = &subjects[place_iri];
+        if get(pprops, "belief").is_some() {
+            entries.push((place, literal::<f64>(place_iri, pprops, "belief")?));
+        }
+    }
+    let belief = Belief::from_stored(entries);
     let current = object_iri(props, "currentPlace").and_then(|iri| ids.get(iri).copied());
     let state = MapState { map, belief, current, steps: literal(s, props, "steps")? };
     Ok((meta, state))
