@@ -15,3 +15,5 @@ echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets --locked -- -D warnings
 echo "== cargo test --all-targets (benches run once each, as smoke tests)"
 cargo test --all-targets --locked
+echo "== clients: Python (pytest), TypeScript (node --test, gRPC and gRPC-Web), browser page (Chromium)"
+bash clients/test.sh
