@@ -77,7 +77,8 @@ class OntologyServiceServicer:
     """
 
     def LoadOntology(self, request, context):
-        """Load an ontology under a name; loading an existing name makes a new version.
+        """Load an ontology under a name. New content under an existing name makes a
+        new version; the same content (same SHA-256) returns the latest version.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

@@ -122,7 +122,8 @@ class SessionServiceServicer:
         raise NotImplementedError('Method not implemented!')
 
     def Walk(self, request_iterator, context):
-        """A stream of steps for a walking client (not over gRPC-Web: use Localize).
+        """A stream of steps for a walking client. Browsers cannot send client
+        streams over gRPC-Web: they call Localize instead.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

@@ -576,7 +576,8 @@ export const RdfFormatSchema: GenEnum<RdfFormat> = /*@__PURE__*/
  */
 export const OntologyService: GenService<{
   /**
-   * Load an ontology under a name; loading an existing name makes a new version.
+   * Load an ontology under a name. New content under an existing name makes a
+   * new version; the same content (same SHA-256) returns the latest version.
    *
    * @generated from rpc semmap.v1.OntologyService.LoadOntology
    */

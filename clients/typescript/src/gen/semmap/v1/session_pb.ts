@@ -1150,7 +1150,8 @@ export const SessionService: GenService<{
     output: typeof LocalizeResponseSchema;
   },
   /**
-   * A stream of steps for a walking client (not over gRPC-Web: use Localize).
+   * A stream of steps for a walking client. Browsers cannot send client
+   * streams over gRPC-Web: they call Localize instead.
    *
    * @generated from rpc semmap.v1.SessionService.Walk
    */
