@@ -366,3 +366,81 @@ fn golden_trajectory_on_urban() {
     assert_eq!(s.map.len(), 5);
     assert_eq!(got.iter().filter(|g| g.loop_closed).count(), 5);
 }
+
+#[test]
+fn the_heading_model_accepts_a_rotated_revisit_the_isotropic_one_gates_out() {
+    // Place 2 is 50 m east of place 1; the walker reports 50 m at 30° off.
+    let mut map = TopoMap::new();
+    let p1 = map.add_place(Point2::new(0.0, 0.0));
+    let p2 = map.add_place(Point2::new(50.0, 0.0));
+    let belief = Belief::certain(p1);
+    let t = 30f64.to_radians();
+    let a = Vector2::new(50.0 * t.cos(), 50.0 * t.sin());
+    let iso = EngineParams::default();
+    assert!(predict_sparse(&map, &belief, a, 50.0, &iso).existing.iter().all(|e| e.0 != p2));
+    let polar = EngineParams { heading_sd_rad: 0.3, ..Default::default() };
+    let sparse = predict_sparse(&map, &belief, a, 50.0, &polar);
+    // m² = 0 + (50·π/6)² / (8² + (0.3·50)²) by hand.
+    let m2 = (50.0 * t).powi(2) / (64.0 + 225.0);
+    let w = (-0.5 * m2).exp();
+    let z = w + polar.gate_weight();
+    let got = sparse.existing.iter().find(|e| e.0 == p2).expect("p2 in the gate").1;
+    assert!((got - w / z).abs() < 1e-12, "{got} vs {}", w / z);
+    assert!((sparse.new_place - polar.gate_weight() / z).abs() < 1e-12);
+    // Dense and sparse agree exactly in this model (the same explicit gate).
+    assert_eq!(sparse, predict_dense(&map, &belief, a, 50.0, &polar));
+}
+
+#[test]
+fn the_run_of_created_places_widens_the_spread() {
+    let params = EngineParams { semantic: false, ..Default::default() };
+    let mut state = MapState::new();
+    // Three places 100 m apart, each new (nothing within the gate).
+    for _ in 0..3 {
+        run(&params, &mut state, &step(100.0, 0.0, ClassId(4)));
+    }
+    assert_eq!(state.map.len(), 3);
+    let from_last = Belief::certain(state.current.unwrap());
+    let a = Vector2::new(-65.0, 0.0);
+    // Place 2 is 35 m from the prediction; σ(65) = 9.5 m, so the default
+    // gate (28.5 m) drops it.
+    assert!(predict_sparse(&state.map, &from_last, a, 65.0, &params).existing.is_empty());
+    // The run 1 → 2 → 3 has two links of σ(100) = 13 m: σ² = 9.5² + 2·13²,
+    // a gate of 62 m: place 2 is in, place 3 (65 m) is not.
+    let wide = EngineParams { run_sigma_scale: 1.0, ..params.clone() };
+    let var: f64 = 90.25 + 2.0 * 169.0;
+    let w = (-0.5 * 1225.0 / var).exp();
+    let got = predict_sparse(&state.map, &from_last, a, 65.0, &wide);
+    assert_eq!(got.existing.len(), 1);
+    assert!((got.existing[0].1 - w / (w + wide.gate_weight())).abs() < 1e-12);
+    // Walking back to place 2 recognises it: a fix, so the run from it is
+    // empty and the spread is the step's alone again.
+    let out = run(&wide, &mut state, &step(-100.0, 0.0, ClassId(4)));
+    assert_eq!(out.place, PlaceId(2));
+    let from_fix = Belief::certain(PlaceId(2));
+    assert_eq!(
+        predict_sparse(&state.map, &from_fix, a, 60.0, &wide),
+        predict_sparse(&state.map, &from_fix, a, 60.0, &EngineParams { run_sigma_scale: 1e-300, ..params })
+    );
+}
+
+#[test]
+fn keeping_the_belief_on_create_keeps_the_outvoted_places() {
+    // 12 m on, Church where a Bakery was: place 1 is in the gate (m = 2.86)
+    // with posterior ≈ 0.6 < τ = 0.7, so a new place.
+    let keep = EngineParams { keep_belief_on_create: true, threshold: 0.7, ..Default::default() };
+    let mut state = MapState::new();
+    run(&keep, &mut state, &step(0.0, 0.0, ClassId(4)));
+    let out = run(&keep, &mut state, &step(12.0, 0.0, ClassId(6)));
+    assert!(out.created);
+    assert_eq!(state.belief.entries().len(), 2);
+    assert!((state.belief.probability(out.place) - out.new_place_probability).abs() < 1e-12);
+    assert!((state.belief.probability(PlaceId(1)) - out.top[0].posterior).abs() < 1e-12);
+    // The default forgets place 1.
+    let plain = EngineParams { threshold: 0.7, ..Default::default() };
+    let mut state = MapState::new();
+    run(&plain, &mut state, &step(0.0, 0.0, ClassId(4)));
+    let out = run(&plain, &mut state, &step(12.0, 0.0, ClassId(6)));
+    assert!(out.created);
+    assert_eq!(state.belief, Belief::certain(out.place));
+}

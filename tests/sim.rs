@@ -231,3 +231,28 @@ fn metrics_by_hand() {
     assert!((m.precision - 1.0 / 3.0).abs() < 1e-12);
     assert_eq!(m.recall, 0.5);
 }
+
+/// Not a check: the `--compare` table on the 18 built-in worlds, for engine
+/// settings given as preset names or variant JSON files in
+/// `SEMMAP_COMPARE` (comma-separated), while the binary is not at hand.
+/// `SEMMAP_COMPARE=default,tuned cargo test --test sim -- --ignored --nocapture compare_from_env`
+#[test]
+#[ignore]
+fn compare_from_env() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds = builtin_worlds(&f).unwrap();
+    let spec = std::env::var("SEMMAP_COMPARE").unwrap_or_else(|_| "default".into());
+    let variants: Vec<Variant> = spec
+        .split(',')
+        .map(|s| {
+            Variant::preset(s)
+                .unwrap_or_else(|| serde_json::from_str(&std::fs::read_to_string(s).expect(s)).expect("a variant"))
+        })
+        .collect();
+    let out = run_experiment(&o, &worlds, &variants, &SimParams::default(), &|| {}).unwrap();
+    println!("{}", semmap::sim::report::comparison(&out));
+    for v in &variants {
+        println!("{}: {:?}", v.name, semmap::sim::report::shape_checks(&out, &v.name));
+    }
+}

@@ -166,6 +166,9 @@ pub fn predict_sparse(
     path_length_m: f64,
     params: &EngineParams,
 ) -> Prediction {
+    if extended(params) {
+        return predict_extended(map, belief, a, path_length_m, params, false);
+    }
     let sigma = spread(params, path_length_m);
     let radius = params.gate_sigmas * sigma;
     let w0 = params.gate_weight();
@@ -182,6 +185,9 @@ pub fn predict_dense(
     path_length_m: f64,
     params: &EngineParams,
 ) -> Prediction {
+    if extended(params) {
+        return predict_extended(map, belief, a, path_length_m, params, true);
+    }
     let sigma = spread(params, path_length_m);
     let all: Vec<PlaceId> = map.places().map(|p| p.id).collect();
     predict_with(map, belief, a, sigma, params.gate_weight(), |_| all.clone())
@@ -211,6 +217,106 @@ fn predict_with(
         for i in candidates(q) {
             let d2 = (map.place(i).expect("indexed place exists").position_in_map - q).norm_squared();
             weights.push((i, (-d2 * inv_two_var).exp()));
+        }
+        let z: f64 = weights.iter().map(|w| w.1).sum::<f64>() + w0;
+        for &(i, w) in &weights {
+            *acc.entry(i).or_insert(0.0) += pj * w / z;
+        }
+        new_place += pj * w0 / z;
+    }
+    let mut existing: Vec<(PlaceId, f64)> = acc.into_iter().filter(|e| e.1 > 0.0).collect();
+    existing.sort_unstable_by_key(|e| e.0);
+    Prediction { existing, new_place }
+}
+
+/// Whether an opt-in motion model (`heading_sd_rad` or `run_sigma_scale`)
+/// is on; with both at 0 the isotropic model runs, bit for bit as before.
+fn extended(params: &EngineParams) -> bool {
+    params.heading_sd_rad > 0.0 || params.run_sigma_scale > 0.0
+}
+
+/// The longest run of created places followed back from an origin.
+const MAX_RUN_LINKS: usize = 10_000;
+
+/// Σₗ σ(|Dₗ|)² over the run of created places ending at `j` (see
+/// [`EngineParams::run_sigma_scale`]): while place k was visited once and
+/// the transition (k − 1 → k) was walked, place k was created by the step
+/// right after the one that created or recognised k − 1 (ids are handed out
+/// in creation order, and any other step ending at k − 1 or k would have
+/// added a visit). The run stops at a place visited more than once (a
+/// recognised place: a fix) or without that transition.
+fn run_variance(map: &TopoMap, j: PlaceId, params: &EngineParams) -> f64 {
+    let mut var = 0.0;
+    let mut k = j;
+    for _ in 0..MAX_RUN_LINKS {
+        let Some(place) = map.place(k) else { break };
+        if place.visits > 1 || k.0 <= 1 {
+            break;
+        }
+        let prev = PlaceId(k.0 - 1);
+        let Some(t) = map.transition(prev, k) else { break };
+        var += spread(params, t.displacement_in_map.norm()).powi(2);
+        k = prev;
+    }
+    var
+}
+
+/// Eq. 1 with the opt-in motion model: per origin j the spread
+/// σⱼ² = σ(L)² + k²·`run_variance`(j), and, with σ_h = `heading_sd_rad`,
+/// the polar weight of [`EngineParams::heading_sd_rad`]:
+/// m² = (ρ − |A|)²/σⱼ² + (|A|·φ)²/σₜ², σₜ² = σⱼ² + σ_h²|A|², wᵢⱼ = exp(−m²/2)
+/// for m ≤ gate. With σ_h = 0 this is the isotropic Gaussian in
+/// |Xᵢ − (Xⱼ + A)| with spread σⱼ. The gate's candidates come from the
+/// R-tree: within gate·σⱼ of Xⱼ + A when the arc is narrow, else within
+/// |A| + gate·σⱼ of Xⱼ (a superset of the arc), then filtered by m. The
+/// "not yet mapped" weight is w₀ = exp(−gate²/2), as in the default model.
+fn predict_extended(
+    map: &TopoMap,
+    belief: &Belief,
+    a: Vector2<f64>,
+    path_length_m: f64,
+    params: &EngineParams,
+    dense: bool,
+) -> Prediction {
+    if belief.is_empty() || map.is_empty() {
+        return Prediction { existing: Vec::new(), new_place: 1.0 };
+    }
+    let gate = params.gate_sigmas;
+    let w0 = params.gate_weight();
+    let step_var = spread(params, path_length_m).powi(2);
+    let a_len = a.norm();
+    let k2 = params.run_sigma_scale * params.run_sigma_scale;
+    let all: Vec<PlaceId> = if dense { map.places().map(|p| p.id).collect() } else { Vec::new() };
+    let mut acc: HashMap<PlaceId, f64> = HashMap::new();
+    let mut new_place = 0.0;
+    let mut weights = Vec::new();
+    for &(j, pj) in belief.entries() {
+        let Some(origin) = map.place(j) else { continue };
+        let xj = origin.position_in_map;
+        let var = if k2 > 0.0 { step_var + k2 * run_variance(map, j, params) } else { step_var };
+        let sigma = var.sqrt();
+        let tangential_var = var + (params.heading_sd_rad * a_len).powi(2);
+        let polar = params.heading_sd_rad > 0.0 && a_len > 0.0;
+        let candidates = if dense {
+            all.clone()
+        } else if polar {
+            map.places_within(xj, a_len + gate * sigma)
+        } else {
+            map.places_within(xj + a, gate * sigma)
+        };
+        weights.clear();
+        for i in candidates {
+            let e = map.place(i).expect("indexed place exists").position_in_map - xj;
+            let m2 = if polar {
+                let rho = e.norm();
+                let phi = if rho > 0.0 { (a.x * e.y - a.y * e.x).atan2(a.dot(&e)) } else { 0.0 };
+                (rho - a_len).powi(2) / var + (a_len * phi).powi(2) / tangential_var
+            } else {
+                (e - a).norm_squared() / var
+            };
+            if m2 <= gate * gate {
+                weights.push((i, (-0.5 * m2).exp()));
+            }
         }
         let z: f64 = weights.iter().map(|w| w.1).sum::<f64>() + w0;
         for &(i, w) in &weights {
@@ -269,8 +375,9 @@ pub fn observation_likelihood<R: ClassRelations>(
 ///    posterior is below τ; else the most probable existing place.
 /// 4. The chosen place records the labels, the words and a visit, and the
 ///    edge from the previous place records A. After a new place the belief
-///    is certain of it; after recognition it is the existing posterior,
-///    renormalised without the "new" mass.
+///    is certain of it (or, with `keep_belief_on_create`, the posterior with
+///    the "new" mass on the new place); after recognition it is the
+///    existing posterior, renormalised without the "new" mass.
 pub fn localize<R: ClassRelations>(
     params: &EngineParams,
     relations: &R,
@@ -338,7 +445,13 @@ pub fn localize_recorded<R: ClassRelations>(
             .map(|p| p.position_in_map)
             .unwrap_or_else(Point2::origin);
         let id = state.map.add_place(origin + a);
-        state.belief = Belief::certain(id);
+        state.belief = if params.keep_belief_on_create {
+            let mut w: Vec<(PlaceId, f64)> = posterior.iter().map(|h| (h.0, h.1)).collect();
+            w.push((id, new_place_probability));
+            Belief::from_weights(w, params.prune_below)
+        } else {
+            Belief::certain(id)
+        };
         id
     } else {
         let id = best.expect("not creating means a best place").0;

@@ -49,6 +49,32 @@ pub struct EngineParams {
     pub top_k: usize,
     /// Belief entries whose share is below this are dropped [1e-9].
     pub prune_below: f64,
+    /// σ_h, the motion model's relative-heading uncertainty, radians [0:
+    /// off, the isotropic model above]. The walker's dead-reckoned heading
+    /// drifts as a random walk, so the frame her displacement A is measured
+    /// in is rotated against the frame the map around her was laid down in
+    /// by an unknown angle ψ; a rotation moves the prediction along an arc
+    /// around the origin, not in every direction. With σ_h > 0 the weight
+    /// of place i from origin j is a Gaussian in polar coordinates about Xⱼ:
+    /// m² = (ρ − |A|)²/σⱼ² + (|A|·φ)²/(σⱼ² + σ_h²|A|²), with ρ = |Xᵢ − Xⱼ|,
+    /// φ the angle from A to Xᵢ − Xⱼ (in (−π, π]) and σⱼ the spread below;
+    /// wᵢⱼ = exp(−m²/2), kept when m ≤ `gate_sigmas`.
+    pub heading_sd_rad: f64,
+    /// k, growth of the spread with the places created since the last
+    /// recognised one [0: off]. A place created without a fix inherits the
+    /// error of the one it was put after, so a run of n created places
+    /// j₁ → … → jₙ puts jₙ off the mapped world by a random walk of
+    /// variance Σₗ σ(|Dₗ|)² over its links Dₗ (σ(x) = `sigma0_m` +
+    /// `sigma_per_m`·x). From origin jₙ the spread becomes
+    /// σⱼ² = σ(L)² + k²·Σₗ σ(|Dₗ|)². The run is read from the map alone:
+    /// places with consecutive ids, each visited once, joined by walked
+    /// transitions (so nothing extra is stored).
+    pub run_sigma_scale: f64,
+    /// Keep the belief multimodal after a new place [false: certain of it].
+    /// When true, the belief after creating a place is the posterior with
+    /// the "not yet mapped" mass given to the new place, so the existing
+    /// hypotheses it outvoted survive to the next step.
+    pub keep_belief_on_create: bool,
 }
 
 impl Default for EngineParams {
@@ -64,6 +90,9 @@ impl Default for EngineParams {
             new_place_likelihood: None,
             top_k: 5,
             prune_below: 1e-9,
+            heading_sd_rad: 0.0,
+            run_sigma_scale: 0.0,
+            keep_belief_on_create: false,
         }
     }
 }
@@ -142,6 +171,18 @@ impl EngineParams {
             self.threshold < bound,
             &format!("below 1/(1 + new-place weight) = {bound:.6}, or every step creates a place"),
         )?;
+        range(
+            "heading_sd_rad",
+            self.heading_sd_rad,
+            (0.0..=std::f64::consts::PI).contains(&self.heading_sd_rad),
+            "a number in [0, π]",
+        )?;
+        range(
+            "run_sigma_scale",
+            self.run_sigma_scale,
+            (0.0..=10.0).contains(&self.run_sigma_scale),
+            "a number in [0, 10]",
+        )?;
         range("top_k", self.top_k as f64, (1..=100).contains(&self.top_k), "an integer in [1, 100]")?;
         range("prune_below", self.prune_below, (0.0..=0.01).contains(&self.prune_below), "a number in [0, 0.01]")?;
         Ok(())
@@ -168,8 +209,24 @@ mod tests {
             EngineParams { threshold: 0.9999, gate_sigmas: 1.0, ..Default::default() },
             EngineParams { new_place_likelihood: Some(0.5), ..Default::default() },
             EngineParams { top_k: 0, ..Default::default() },
+            EngineParams { heading_sd_rad: f64::NAN, ..Default::default() },
+            EngineParams { heading_sd_rad: -0.1, ..Default::default() },
+            EngineParams { run_sigma_scale: f64::INFINITY, ..Default::default() },
+            EngineParams { run_sigma_scale: -1.0, ..Default::default() },
         ];
-        let names = ["sigma0_m", "sigma0_m", "threshold", "threshold", "threshold", "new_place_likelihood", "top_k"];
+        let names = [
+            "sigma0_m",
+            "sigma0_m",
+            "threshold",
+            "threshold",
+            "threshold",
+            "new_place_likelihood",
+            "top_k",
+            "heading_sd_rad",
+            "heading_sd_rad",
+            "run_sigma_scale",
+            "run_sigma_scale",
+        ];
         for (p, name) in cases.iter().zip(names) {
             let e = p.validate().unwrap_err().to_string();
             assert!(e.contains(name), "{e}");
