@@ -71,6 +71,9 @@ pub enum HubError {
     /// A query was refused or failed.
     #[error(transparent)]
     Query(#[from] QueryError),
+    /// A configured limit was reached.
+    #[error("{0}")]
+    ResourceExhausted(String),
     /// A stored map could not be read (import, restore).
     #[error(transparent)]
     Map(#[from] MapReadError),
@@ -90,11 +93,21 @@ pub struct HubConfig {
     pub query_timeout: Duration,
     /// Default and maximum rows of a query result.
     pub row_limit: usize,
+    /// Places a session's map may hold; a step that would add one more is
+    /// refused with RESOURCE_EXHAUSTED (recognising known places goes on).
+    pub max_places_per_session: usize,
+    /// Sessions the server holds.
+    pub max_sessions: usize,
 }
 
 impl Default for HubConfig {
     fn default() -> Self {
-        HubConfig { query_timeout: Duration::from_secs(10), row_limit: 10_000 }
+        HubConfig {
+            query_timeout: Duration::from_secs(10),
+            row_limit: 10_000,
+            max_places_per_session: 100_000,
+            max_sessions: 10_000,
+        }
     }
 }
 
@@ -493,6 +506,12 @@ impl Hub {
         if reg.sessions.contains_key(&meta.id) {
             return Err(HubError::AlreadyExists { kind: "session", name: meta.id });
         }
+        if reg.sessions.len() >= self.config.max_sessions {
+            return Err(HubError::ResourceExhausted(format!(
+                "the server holds {} sessions, its limit (max_sessions); delete some first",
+                reg.sessions.len()
+            )));
+        }
         if !reg.ontologies.get(&meta.ontology_name).is_some_and(|v| v.iter().any(|o| Arc::ptr_eq(o, &ontology))) {
             return Err(HubError::NotFound { kind: "ontology", name: meta.ontology_name });
         }
@@ -582,20 +601,33 @@ impl Hub {
         }
         let input = StepInput { odometry, labels: observed };
         let session = &mut *s;
+        // At the place limit, step a copy: if the step would add a place it
+        // is refused and nothing changes.
+        let places_before = session.state.map.len();
+        let at_limit = places_before >= self.config.max_places_per_session;
+        let mut trial = at_limit.then(|| session.state.clone());
+        let target = trial.as_mut().unwrap_or(&mut session.state);
         let (outcome, changes) = crate::mapping::localize_recorded(
             &session.meta.params,
             session.ontology.ontology.relations(),
-            &mut session.state,
+            target,
             &input,
         )?;
-        if let Err(e) =
-            self.storage.commit_step(id, &session.state, outcome.place, &changes, &session.ontology.ontology)
-        {
+        if at_limit && outcome.created {
+            return Err(HubError::ResourceExhausted(format!(
+                "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
+            )));
+        }
+        let committed = self.storage.commit_step(id, target, outcome.place, &changes, &session.ontology.ontology);
+        if let Err(e) = committed {
             // Nothing was stored: put the in-memory state back as stored.
             if let Ok(fresh) = self.read_session(id) {
                 session.state = fresh.state;
             }
             return Err(e.into());
+        }
+        if let Some(t) = trial {
+            session.state = t;
         }
         Ok(StepReport { outcome, step: session.state.steps, ontology: session.ontology.clone(), language: lang })
     }

@@ -64,6 +64,26 @@ struct ServeArgs {
     /// Largest gRPC message, bytes.
     #[arg(long, env = "SEMMAP_MAX_MESSAGE_BYTES", default_value_t = 16 * 1024 * 1024)]
     max_message_bytes: usize,
+    /// Places one session's map may hold.
+    #[arg(long, env = "SEMMAP_MAX_PLACES_PER_SESSION", default_value_t = 100_000)]
+    max_places_per_session: usize,
+    /// Sessions the server holds.
+    #[arg(long, env = "SEMMAP_MAX_SESSIONS", default_value_t = 10_000)]
+    max_sessions: usize,
+    /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
+    #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
+    max_inflight: usize,
+    /// TLS certificate chain (PEM); with --tls-key, serve over TLS.
+    #[arg(long, env = "SEMMAP_TLS_CERT", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM).
+    #[arg(long, env = "SEMMAP_TLS_KEY", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
+    /// Listen on a non-loopback address although the API has no
+    /// authentication yet (anyone who can reach the port can read and write
+    /// every session).
+    #[arg(long, env = "SEMMAP_INSECURE_ALLOW_REMOTE")]
+    insecure_allow_remote: bool,
     /// Log format.
     #[arg(long, env = "SEMMAP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Human)]
     log_format: LogFormat,
@@ -193,11 +213,27 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         LogFormat::Human => tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init(),
         LogFormat::Json => tracing_subscriber::fmt().json().with_env_filter(filter).with_writer(std::io::stderr).init(),
     }
+    if !args.listen.ip().is_loopback() && !args.insecure_allow_remote {
+        anyhow::bail!(
+            "refusing to listen on {}: semmap has no authentication yet, so only loopback addresses are allowed \
+             (pass --insecure-allow-remote to override, e.g. behind an authenticating proxy)",
+            args.listen
+        );
+    }
+    let tls = match (&args.tls_cert, &args.tls_key) {
+        (Some(c), Some(k)) => Some((
+            std::fs::read(c).with_context(|| format!("reading --tls-cert {}", c.display()))?,
+            std::fs::read(k).with_context(|| format!("reading --tls-key {}", k.display()))?,
+        )),
+        _ => None,
+    };
     let storage = semmap::storage::Storage::open(&args.data_dir)
         .with_context(|| format!("opening the store in {}", args.data_dir.display()))?;
     let config = semmap::hub::HubConfig {
         query_timeout: std::time::Duration::from_millis(args.query_timeout_ms),
         row_limit: args.row_limit,
+        max_places_per_session: args.max_places_per_session,
+        max_sessions: args.max_sessions,
     };
     let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
     if !args.no_bundled {
@@ -225,13 +261,12 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
             }
             tracing::info!("shutting down: finishing in-flight calls");
         };
-        semmap::service::serve(
-            hub,
-            listener,
-            semmap::service::ServiceConfig { max_message_bytes: args.max_message_bytes },
-            shutdown,
-        )
-        .await?;
+        let config = semmap::service::ServiceConfig {
+            max_message_bytes: args.max_message_bytes,
+            max_inflight: args.max_inflight,
+            tls,
+        };
+        semmap::service::serve(hub, listener, config, shutdown).await?;
         tracing::info!("stopped");
         anyhow::Ok(())
     })

@@ -5,57 +5,18 @@
 
 use std::net::SocketAddr;
 use std::path::Path;
-use std::sync::Arc;
 
-use semmap::hub::{Hub, HubConfig};
+use semmap::hub::HubConfig;
 use semmap::service::pb;
 use semmap::service::pb::ontology_service_client::OntologyServiceClient;
 use semmap::service::pb::query_service_client::QueryServiceClient;
 use semmap::service::pb::session_service_client::SessionServiceClient;
-use semmap::storage::Storage;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+mod common;
+use common::Server;
 use tonic::Code;
 use tonic::transport::Channel;
-
-struct Server {
-    addr: SocketAddr,
-    stop: Option<tokio::sync::oneshot::Sender<()>>,
-    task: Option<tokio::task::JoinHandle<()>>,
-}
-
-impl Server {
-    async fn start(dir: &Path) -> Server {
-        Self::start_with(dir, HubConfig::default()).await
-    }
-
-    async fn start_with(dir: &Path, config: HubConfig) -> Server {
-        let hub = Arc::new(Hub::open(Storage::open(dir).unwrap(), config).unwrap());
-        semmap::service::preload_bundled(&hub).unwrap();
-        let listener = semmap::service::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
-        let addr = listener.local_addr().unwrap();
-        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-        let task = tokio::spawn(async move {
-            semmap::service::serve(hub, listener, Default::default(), async {
-                let _ = rx.await;
-            })
-            .await
-            .unwrap();
-        });
-        Server { addr, stop: Some(tx), task: Some(task) }
-    }
-
-    async fn channel(&self) -> Channel {
-        Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap()
-    }
-
-    /// Graceful stop; returns when the store is closed.
-    async fn stop(mut self) {
-        self.stop.take().unwrap().send(()).unwrap();
-        self.task.take().unwrap().await.unwrap();
-        // Blocking workers may still hold the hub for a moment.
-        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
-    }
-}
 
 struct Clients {
     ontology: OntologyServiceClient<Channel>,
@@ -422,7 +383,8 @@ async fn every_error_has_its_status_and_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start_with(
         dir.path(),
-        HubConfig { query_timeout: std::time::Duration::from_millis(300), row_limit: 50 },
+        HubConfig { query_timeout: std::time::Duration::from_millis(300), row_limit: 50, ..Default::default() },
+        Default::default(),
     )
     .await;
     let mut c = clients(&server).await;

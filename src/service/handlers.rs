@@ -14,22 +14,42 @@ use super::status::{invalid, to_status};
 use crate::hub::{Hub, HubError, SessionSpec};
 use crate::mapping::{EngineParams, Odometry, PlaceId};
 
-/// Run blocking hub work off the async threads.
+/// Admission control: at most this many calls do blocking work at once;
+/// the next is shed with RESOURCE_EXHAUSTED instead of queueing.
+pub type Admission = Arc<tokio::sync::Semaphore>;
+
+fn admit(admission: &Admission) -> Result<tokio::sync::OwnedSemaphorePermit, Status> {
+    admission.clone().try_acquire_owned().map_err(|_| {
+        Status::resource_exhausted(format!(
+            "server busy: {} calls in flight (max_inflight); retry with backoff",
+            admission.available_permits() + 1
+        ))
+    })
+}
+
+/// Run blocking hub work off the async threads, if admitted.
 async fn blocking<T: Send + 'static>(
     hub: &Arc<Hub>,
+    admission: &Admission,
     f: impl FnOnce(&Hub) -> Result<T, HubError> + Send + 'static,
 ) -> Result<T, Status> {
+    let permit = admit(admission)?;
     let hub = hub.clone();
-    tokio::task::spawn_blocking(move || f(&hub))
-        .await
-        .map_err(|e| Status::internal(format!("worker failed: {e}")))?
-        .map_err(to_status)
+    tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        f(&hub)
+    })
+    .await
+    .map_err(|e| Status::internal(format!("worker failed: {e}")))?
+    .map_err(to_status)
 }
 
 /// OntologyService.
 pub struct OntologyApi {
     /// The hub.
     pub hub: Arc<Hub>,
+    /// Shared admission control.
+    pub admit: Admission,
 }
 
 #[tonic::async_trait]
@@ -40,7 +60,7 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
     ) -> Result<Response<pb::LoadOntologyResponse>, Status> {
         let r = req.into_inner();
         let format = convert::rdf_format(r.format, &r.file_name)?;
-        let s = blocking(&self.hub, move |h| h.load_ontology(&r.name, &r.content, format)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.load_ontology(&r.name, &r.content, format)).await?;
         Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()) }))
     }
 
@@ -48,7 +68,7 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         &self,
         _: Request<pb::ListOntologiesRequest>,
     ) -> Result<Response<pb::ListOntologiesResponse>, Status> {
-        let list = blocking(&self.hub, |h| Ok(h.list_ontologies())).await?;
+        let list = blocking(&self.hub, &self.admit, |h| Ok(h.list_ontologies())).await?;
         Ok(Response::new(pb::ListOntologiesResponse { ontologies: list.iter().map(Into::into).collect() }))
     }
 
@@ -57,7 +77,7 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         req: Request<pb::GetOntologyRequest>,
     ) -> Result<Response<pb::GetOntologyResponse>, Status> {
         let r = req.into_inner();
-        let s = blocking(&self.hub, move |h| h.get_ontology(&r.name, r.version)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.get_ontology(&r.name, r.version)).await?;
         Ok(Response::new(pb::GetOntologyResponse { ontology: Some((&s).into()) }))
     }
 
@@ -66,7 +86,7 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         req: Request<pb::DeleteOntologyRequest>,
     ) -> Result<Response<pb::DeleteOntologyResponse>, Status> {
         let r = req.into_inner();
-        let n = blocking(&self.hub, move |h| h.delete_ontology(&r.name)).await?;
+        let n = blocking(&self.hub, &self.admit, move |h| h.delete_ontology(&r.name)).await?;
         Ok(Response::new(pb::DeleteOntologyResponse { versions_deleted: n as u32 }))
     }
 
@@ -76,14 +96,16 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
     ) -> Result<Response<pb::ResolveLabelResponse>, Status> {
         let r = req.into_inner();
         let lang = r.language.clone();
-        let (o, classes) = blocking(&self.hub, move |h| h.resolve(&r.ontology, &r.label, &r.language)).await?;
+        let (o, classes) =
+            blocking(&self.hub, &self.admit, move |h| h.resolve(&r.ontology, &r.label, &r.language)).await?;
         Ok(Response::new(pb::ResolveLabelResponse { classes: classes.iter().map(|&c| class(&o, c, &lang)).collect() }))
     }
 
     async fn relate(&self, req: Request<pb::RelateRequest>) -> Result<Response<pb::RelateResponse>, Status> {
         let r = req.into_inner();
         let lang = r.language.clone();
-        let (o, a, b, rel, l) = blocking(&self.hub, move |h| h.relate(&r.ontology, &r.a, &r.b, &r.language)).await?;
+        let (o, a, b, rel, l) =
+            blocking(&self.hub, &self.admit, move |h| h.relate(&r.ontology, &r.a, &r.b, &r.language)).await?;
         Ok(Response::new(pb::RelateResponse {
             a: Some(class(&o, a, &lang)),
             b: Some(class(&o, b, &lang)),
@@ -99,7 +121,8 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         let r = req.into_inner();
         let lang = r.language.clone();
         let (o, best, each) =
-            blocking(&self.hub, move |h| h.likelihood(&r.ontology, &r.observed, &r.seen, &r.language)).await?;
+            blocking(&self.hub, &self.admit, move |h| h.likelihood(&r.ontology, &r.observed, &r.seen, &r.language))
+                .await?;
         let (matched, relation, likelihood) = match best {
             Some((c, rel, l)) => (Some(class(&o, c, &lang)), Some(rel.into()), l),
             None => (None, None, 0.0),
@@ -112,6 +135,8 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
 pub struct SessionApi {
     /// The hub.
     pub hub: Arc<Hub>,
+    /// Shared admission control.
+    pub admit: Admission,
     /// Cancelled when the server shuts down: open Walk streams end.
     pub shutdown: Shutdown,
 }
@@ -126,7 +151,10 @@ impl pb::session_service_server::SessionService for SessionApi {
     ) -> Result<Response<pb::CreateSessionResponse>, Status> {
         let r = req.into_inner();
         let params = EngineParams::try_from(r.params)?;
-        let s = blocking(&self.hub, move |h| h.create_session(&r.ontology, params, &r.session_id, &r.language)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| {
+            h.create_session(&r.ontology, params, &r.session_id, &r.language)
+        })
+        .await?;
         Ok(Response::new(pb::CreateSessionResponse { session: Some((&s).into()) }))
     }
 
@@ -135,7 +163,7 @@ impl pb::session_service_server::SessionService for SessionApi {
         req: Request<pb::GetSessionRequest>,
     ) -> Result<Response<pb::GetSessionResponse>, Status> {
         let r = req.into_inner();
-        let s = blocking(&self.hub, move |h| h.get_session(&r.session_id)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.get_session(&r.session_id)).await?;
         Ok(Response::new(pb::GetSessionResponse { session: Some((&s).into()) }))
     }
 
@@ -149,7 +177,7 @@ impl pb::session_service_server::SessionService for SessionApi {
             n @ 1..=1000 => n as usize,
             n => return Err(invalid("page_size", format!("{n} is not in 1..=1000"))),
         };
-        let (items, next) = blocking(&self.hub, move |h| Ok(h.list_sessions(&r.page_token, size))).await?;
+        let (items, next) = blocking(&self.hub, &self.admit, move |h| Ok(h.list_sessions(&r.page_token, size))).await?;
         Ok(Response::new(pb::ListSessionsResponse {
             sessions: items.iter().map(Into::into).collect(),
             next_page_token: next.unwrap_or_default(),
@@ -161,14 +189,14 @@ impl pb::session_service_server::SessionService for SessionApi {
         req: Request<pb::DeleteSessionRequest>,
     ) -> Result<Response<pb::DeleteSessionResponse>, Status> {
         let r = req.into_inner();
-        blocking(&self.hub, move |h| h.delete_session(&r.session_id)).await?;
+        blocking(&self.hub, &self.admit, move |h| h.delete_session(&r.session_id)).await?;
         Ok(Response::new(pb::DeleteSessionResponse {}))
     }
 
     async fn localize(&self, req: Request<pb::LocalizeRequest>) -> Result<Response<pb::LocalizeResponse>, Status> {
         let r = req.into_inner();
         let odometry = Odometry::try_from(r.odometry)?;
-        let report = blocking(&self.hub, move |h| h.localize(&r.session_id, odometry, &r.labels)).await?;
+        let report = blocking(&self.hub, &self.admit, move |h| h.localize(&r.session_id, odometry, &r.labels)).await?;
         Ok(Response::new((&report).into()))
     }
 
@@ -177,6 +205,7 @@ impl pb::session_service_server::SessionService for SessionApi {
     async fn walk(&self, req: Request<Streaming<pb::WalkRequest>>) -> Result<Response<WalkStream>, Status> {
         let mut inbound = req.into_inner();
         let hub = self.hub.clone();
+        let admit = self.admit.clone();
         let shutdown = self.shutdown.clone();
         let (tx, rx) = tokio::sync::mpsc::channel(16);
         tokio::spawn(async move {
@@ -207,7 +236,7 @@ impl pb::session_service_server::SessionService for SessionApi {
                 }
                 session = Some(r.session_id.clone());
                 let result = match Odometry::try_from(r.odometry) {
-                    Ok(odometry) => blocking(&hub, move |h| h.localize(&r.session_id, odometry, &r.labels))
+                    Ok(odometry) => blocking(&hub, &admit, move |h| h.localize(&r.session_id, odometry, &r.labels))
                         .await
                         .map(|rep| pb::WalkResponse { step: Some((&rep).into()) }),
                     Err(e) => Err(e),
@@ -223,14 +252,14 @@ impl pb::session_service_server::SessionService for SessionApi {
 
     async fn get_map(&self, req: Request<pb::GetMapRequest>) -> Result<Response<pb::GetMapResponse>, Status> {
         let r = req.into_inner();
-        let m = blocking(&self.hub, move |h| h.get_map(&r.session_id)).await?;
+        let m = blocking(&self.hub, &self.admit, move |h| h.get_map(&r.session_id)).await?;
         Ok(Response::new((&m).into()))
     }
 
     async fn export_map(&self, req: Request<pb::ExportMapRequest>) -> Result<Response<pb::ExportMapResponse>, Status> {
         let r = req.into_inner();
         let format = convert::map_format(r.format)?;
-        let (content, media) = blocking(&self.hub, move |h| h.export_map(&r.session_id, format)).await?;
+        let (content, media) = blocking(&self.hub, &self.admit, move |h| h.export_map(&r.session_id, format)).await?;
         Ok(Response::new(pb::ExportMapResponse { content, media_type: media.to_string() }))
     }
 
@@ -240,7 +269,7 @@ impl pb::session_service_server::SessionService for SessionApi {
         let create = r.session.ok_or_else(|| invalid("session", "is required (ontology, params, id)"))?;
         let params = EngineParams::try_from(create.params)?;
         let start = (r.start_place_id != 0).then_some(PlaceId(r.start_place_id));
-        let s = blocking(&self.hub, move |h| {
+        let s = blocking(&self.hub, &self.admit, move |h| {
             let spec =
                 SessionSpec { ontology: &create.ontology, params, id: &create.session_id, language: &create.language };
             h.import_map(&r.content, format, spec, start)
@@ -254,6 +283,8 @@ impl pb::session_service_server::SessionService for SessionApi {
 pub struct QueryApi {
     /// The hub.
     pub hub: Arc<Hub>,
+    /// Shared admission control.
+    pub admit: Admission,
 }
 
 type QueryStream = Pin<Box<dyn Stream<Item = Result<pb::QueryResponse, Status>> + Send>>;
@@ -283,7 +314,9 @@ impl pb::query_service_server::QueryService for QueryApi {
         let token = oxigraph::sparql::CancellationToken::new();
         let guard = CancelOnDrop(token.clone());
         let hub = self.hub.clone();
+        let permit = admit(&self.admit)?;
         let work = tokio::task::spawn_blocking(move || {
+            let _permit = permit;
             let graphs = hub.query_graphs(&r.sessions, &r.ontologies)?;
             hub.query(&r.query, &graphs, format, rows, timeout, token)
         });

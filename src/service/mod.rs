@@ -38,11 +38,15 @@ pub const BUNDLED: &[(&str, &str, &str)] = &[
 pub struct ServiceConfig {
     /// Largest request or response message, bytes.
     pub max_message_bytes: usize,
+    /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
+    pub max_inflight: usize,
+    /// TLS identity: PEM certificate chain and PEM private key.
+    pub tls: Option<(Vec<u8>, Vec<u8>)>,
 }
 
 impl Default for ServiceConfig {
     fn default() -> Self {
-        ServiceConfig { max_message_bytes: 16 * 1024 * 1024 }
+        ServiceConfig { max_message_bytes: 16 * 1024 * 1024, max_inflight: 256, tls: None }
     }
 }
 
@@ -69,18 +73,23 @@ pub async fn serve(
 
     let stop = CancellationToken::new();
     let max = config.max_message_bytes;
+    let admit: handlers::Admission = Arc::new(tokio::sync::Semaphore::new(config.max_inflight.max(1)));
     let gzip = CompressionEncoding::Gzip;
-    let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone() })
+    let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone(), admit: admit.clone() })
         .accept_compressed(gzip)
         .send_compressed(gzip)
         .max_decoding_message_size(max)
         .max_encoding_message_size(max);
-    let session = SessionServiceServer::new(handlers::SessionApi { hub: hub.clone(), shutdown: stop.clone() })
-        .accept_compressed(gzip)
-        .send_compressed(gzip)
-        .max_decoding_message_size(max)
-        .max_encoding_message_size(max);
-    let query = QueryServiceServer::new(handlers::QueryApi { hub: hub.clone() })
+    let session = SessionServiceServer::new(handlers::SessionApi {
+        hub: hub.clone(),
+        admit: admit.clone(),
+        shutdown: stop.clone(),
+    })
+    .accept_compressed(gzip)
+    .send_compressed(gzip)
+    .max_decoding_message_size(max)
+    .max_encoding_message_size(max);
+    let query = QueryServiceServer::new(handlers::QueryApi { hub: hub.clone(), admit })
         .accept_compressed(gzip)
         .send_compressed(gzip)
         .max_decoding_message_size(max)
@@ -118,7 +127,12 @@ pub async fn serve(
 
     let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
     let stop2 = stop.clone();
-    Server::builder()
+    let mut builder = Server::builder();
+    if let Some((cert, key)) = &config.tls {
+        let identity = tonic::transport::Identity::from_pem(cert, key);
+        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))?;
+    }
+    builder
         .accept_http1(true)
         .layer(cors)
         .layer(tonic_web::GrpcWebLayer::new())

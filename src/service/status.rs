@@ -38,6 +38,7 @@ pub fn to_status(e: HubError) -> Status {
             QueryError::TooManyRows(_) => Code::ResourceExhausted,
             QueryError::Eval(_) => Code::Internal,
         },
+        HubError::ResourceExhausted(_) => Code::ResourceExhausted,
         HubError::Map(_) => Code::InvalidArgument,
         HubError::Storage(s) => match s {
             StorageError::Store(_) => Code::Unavailable,

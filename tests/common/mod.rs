@@ -1,0 +1,57 @@
+//! A real server on 127.0.0.1:0 over a RocksDB directory, for integration
+//! tests.
+#![allow(dead_code)]
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::Arc;
+
+use semmap::hub::{Hub, HubConfig};
+use semmap::service::ServiceConfig;
+use semmap::storage::Storage;
+use tonic::transport::Channel;
+
+/// A running server.
+pub struct Server {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    task: Option<tokio::task::JoinHandle<()>>,
+}
+
+impl Server {
+    /// Default limits.
+    pub async fn start(dir: &Path) -> Server {
+        Self::start_with(dir, HubConfig::default(), ServiceConfig::default()).await
+    }
+
+    /// Given limits.
+    pub async fn start_with(dir: &Path, config: HubConfig, service: ServiceConfig) -> Server {
+        let hub = Arc::new(Hub::open(Storage::open(dir).unwrap(), config).unwrap());
+        semmap::service::preload_bundled(&hub).unwrap();
+        let listener = semmap::service::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(async move {
+            semmap::service::serve(hub, listener, service, async {
+                let _ = rx.await;
+            })
+            .await
+            .unwrap();
+        });
+        Server { addr, stop: Some(tx), task: Some(task) }
+    }
+
+    /// A plaintext channel to it.
+    pub async fn channel(&self) -> Channel {
+        Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap()
+    }
+
+    /// Graceful stop; returns when the store is closed.
+    pub async fn stop(mut self) {
+        self.stop.take().unwrap().send(()).unwrap();
+        self.task.take().unwrap().await.unwrap();
+        // Blocking workers may still hold the hub for a moment.
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    }
+}
