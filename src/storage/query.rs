@@ -124,6 +124,20 @@ pub fn run(
     serialise(results, format, row_limit, timeout, &cancel)
 }
 
+/// The SPARQL results format (and media type) for solutions and booleans.
+fn results_format(
+    format: Option<ResultFormat>,
+    form: &'static str,
+) -> Result<(QueryResultsFormat, &'static str), QueryError> {
+    Ok(match format.unwrap_or(ResultFormat::Json) {
+        ResultFormat::Json => (QueryResultsFormat::Json, "application/sparql-results+json"),
+        ResultFormat::Xml => (QueryResultsFormat::Xml, "application/sparql-results+xml"),
+        ResultFormat::Csv => (QueryResultsFormat::Csv, "text/csv"),
+        ResultFormat::Tsv => (QueryResultsFormat::Tsv, "text/tab-separated-values"),
+        f => return Err(QueryError::Format { format: f, form }),
+    })
+}
+
 fn serialise(
     results: QueryResults<'_>,
     format: Option<ResultFormat>,
@@ -134,13 +148,7 @@ fn serialise(
     let io = |e: std::io::Error| QueryError::Eval(e.to_string());
     match results {
         QueryResults::Solutions(solutions) => {
-            let (rf, media_type) = match format.unwrap_or(ResultFormat::Json) {
-                ResultFormat::Json => (QueryResultsFormat::Json, "application/sparql-results+json"),
-                ResultFormat::Xml => (QueryResultsFormat::Xml, "application/sparql-results+xml"),
-                ResultFormat::Csv => (QueryResultsFormat::Csv, "text/csv"),
-                ResultFormat::Tsv => (QueryResultsFormat::Tsv, "text/tab-separated-values"),
-                f => return Err(QueryError::Format { format: f, form: "SELECT" }),
-            };
+            let (rf, media_type) = results_format(format, "SELECT")?;
             let mut ser = QueryResultsSerializer::from_format(rf)
                 .serialize_solutions_to_writer(Vec::new(), solutions.variables().to_vec())
                 .map_err(io)?;
@@ -156,13 +164,7 @@ fn serialise(
             Ok(QueryOutput { data: ser.finish().map_err(io)?, media_type, rows })
         }
         QueryResults::Boolean(b) => {
-            let (rf, media_type) = match format.unwrap_or(ResultFormat::Json) {
-                ResultFormat::Json => (QueryResultsFormat::Json, "application/sparql-results+json"),
-                ResultFormat::Xml => (QueryResultsFormat::Xml, "application/sparql-results+xml"),
-                ResultFormat::Csv => (QueryResultsFormat::Csv, "text/csv"),
-                ResultFormat::Tsv => (QueryResultsFormat::Tsv, "text/tab-separated-values"),
-                f => return Err(QueryError::Format { format: f, form: "ASK" }),
-            };
+            let (rf, media_type) = results_format(format, "ASK")?;
             let data =
                 QueryResultsSerializer::from_format(rf).serialize_boolean_to_writer(Vec::new(), b).map_err(io)?;
             Ok(QueryOutput { data, media_type, rows: 1 })
