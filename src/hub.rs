@@ -572,6 +572,9 @@ impl Hub {
         }
         self.storage.delete_session(id)?;
         s.deleted = true;
+        // Never wait for the registry while holding a session: delete_ontology
+        // holds the registry while it looks at sessions.
+        drop(s);
         self.registry.write().expect("registry lock").sessions.remove(id);
         Ok(())
     }
@@ -687,7 +690,7 @@ impl Hub {
             }
             None => Belief::from_weights(map.places().map(|p| (p.id, 1.0)).collect(), 0.0),
         };
-        let state = MapState { current: start, map, belief, steps: 0 };
+        let state = MapState { current: start, map, belief, steps: 0, heading_offset_rad: 0.0 };
         self.insert_session(meta, o, state)
     }
 
