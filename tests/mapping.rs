@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use semmap::mapping::{
     Belief, EngineParams, Leg, MapState, ObservedLabel, Odometry, PlaceId, StepError, StepInput, StepOutcome, TopoMap,
-    localize, predict_dense, predict_sparse,
+    localize, localize_recorded, predict_dense, predict_sparse,
 };
 use semmap::ontology::Ontology;
 use semmap::semantics::{ClassId, RelationTable};
@@ -129,33 +129,7 @@ fn semantics_resolves_what_motion_alone_cannot() {
 }
 
 fn random_walk(seed: u64, steps: usize, params: &EngineParams) -> (Vec<StepOutcome>, MapState) {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let spots: Vec<(Point2<f64>, ClassId)> = (0..15)
-        .map(|_| {
-            (Point2::new(rng.random_range(0.0..300.0), rng.random_range(0.0..300.0)), ClassId(rng.random_range(2..7)))
-        })
-        .collect();
-    let mut at = 0usize;
-    let mut s = MapState::new();
-    let mut outs = Vec::new();
-    for _ in 0..steps {
-        let next = rng.random_range(0..spots.len());
-        let d = spots[next].0 - spots[at].0;
-        let noise: Vector2<f64> = Vector2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
-        let input = StepInput {
-            odometry: Odometry::Legs(vec![
-                Leg {
-                    heading_rad: if d.x >= 0.0 { 0.0 } else { std::f64::consts::PI },
-                    distance_m: d.x.abs() + noise.x.abs(),
-                },
-                Leg { heading_rad: std::f64::consts::FRAC_PI_2 * d.y.signum(), distance_m: d.y.abs() + noise.y.abs() },
-            ]),
-            labels: vec![ObservedLabel { class: spots[next].1, word: "w".into() }],
-        };
-        outs.push(localize(params, &toy(), &mut s, &input).unwrap());
-        at = next;
-    }
-    (outs, s)
+    random_walk_from(seed, steps, params, MapState::new())
 }
 
 #[test]
@@ -243,7 +217,7 @@ fn sparse_and_dense_prediction_agree_within_the_truncation_bound() {
 fn snapshot(s: &MapState) -> String {
     let places: Vec<_> = s.map.places().collect();
     let edges = s.map.transitions();
-    serde_json::to_string(&(places, edges, &s.belief, s.current, s.steps)).unwrap()
+    serde_json::to_string(&(places, edges, &s.belief, s.current, s.steps, s.heading_offset_rad.to_bits())).unwrap()
 }
 
 #[test]
@@ -443,4 +417,150 @@ fn keeping_the_belief_on_create_keeps_the_outvoted_places() {
     let out = run(&plain, &mut state, &step(12.0, 0.0, ClassId(6)));
     assert!(out.created);
     assert_eq!(state.belief, Belief::certain(out.place));
+}
+
+/// A walk over 15 random spots with noisy two-leg odometry, from state `s`.
+fn random_walk_from(seed: u64, steps: usize, params: &EngineParams, mut s: MapState) -> (Vec<StepOutcome>, MapState) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let spots: Vec<(Point2<f64>, ClassId)> = (0..15)
+        .map(|_| {
+            (Point2::new(rng.random_range(0.0..300.0), rng.random_range(0.0..300.0)), ClassId(rng.random_range(2..7)))
+        })
+        .collect();
+    let mut at = 0usize;
+    let mut outs = Vec::new();
+    for _ in 0..steps {
+        let next = rng.random_range(0..spots.len());
+        let d = spots[next].0 - spots[at].0;
+        let noise: Vector2<f64> = Vector2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
+        let input = StepInput {
+            odometry: Odometry::Legs(vec![
+                Leg {
+                    heading_rad: if d.x >= 0.0 { 0.0 } else { std::f64::consts::PI },
+                    distance_m: d.x.abs() + noise.x.abs(),
+                },
+                Leg { heading_rad: std::f64::consts::FRAC_PI_2 * d.y.signum(), distance_m: d.y.abs() + noise.y.abs() },
+            ]),
+            labels: vec![ObservedLabel { class: spots[next].1, word: "w".into() }],
+        };
+        outs.push(localize(params, &toy(), &mut s, &input).unwrap());
+        at = next;
+    }
+    (outs, s)
+}
+
+/// With `heading_gain` 0 (the default, and what a params file without the
+/// field gives) the offset is neither updated nor used: a walk is bit for
+/// bit the same even from a state whose offset is not 0.
+#[test]
+fn heading_gain_zero_changes_nothing() {
+    let from_json: EngineParams = serde_json::from_str("{}").unwrap();
+    assert_eq!(from_json.heading_gain, 0.0);
+    assert_eq!(from_json, EngineParams::default());
+    let p = EngineParams::default();
+    let (a, sa) = random_walk(42, 200, &p);
+    assert_eq!(sa.heading_offset_rad.to_bits(), 0.0f64.to_bits());
+    let (b, sb) = random_walk_from(42, 200, &p, MapState { heading_offset_rad: 0.3, ..MapState::new() });
+    assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
+    assert_eq!(sb.heading_offset_rad, 0.3);
+    assert_eq!(snapshot(&sa), snapshot(&MapState { heading_offset_rad: 0.0, ..sb }));
+    assert!(a.iter().filter(|o| o.loop_closed).count() > 10, "the walk must close loops");
+}
+
+/// A 100 m square, corners 1..4 seen as four different classes. Lap 1 is
+/// walked without error, so the map is the true square; from then on every
+/// leg's heading reads 10° too far counter-clockwise (a bias the map did
+/// not see). The offset ψ̂ (rotation from odometry to map) must go to −10°.
+fn biased_square(params: &EngineParams, laps: usize, displacements: bool) -> (Vec<StepOutcome>, Vec<f64>, MapState) {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let classes = [ClassId(2), ClassId(3), BAKERY, SUPERMARKET];
+    // Heading of the leg into corner k from corner k − 1 (corner 0 follows 3).
+    let headings = [-FRAC_PI_2, 0.0, FRAC_PI_2, PI];
+    let bias = 10f64.to_radians();
+    let mut s = MapState::new();
+    let mut outs = Vec::new();
+    let mut offsets = Vec::new();
+    for k in 0..4 * laps + 1 {
+        let corner = k % 4;
+        let heading = if k == 0 { 0.0 } else { headings[corner] + if k > 4 { bias } else { 0.0 } };
+        let distance_m = if k == 0 { 0.0 } else { 100.0 };
+        let odometry = if displacements {
+            Odometry::Displacement { dx_m: distance_m * heading.cos(), dy_m: distance_m * heading.sin() }
+        } else {
+            Odometry::Legs(vec![Leg { heading_rad: heading, distance_m }])
+        };
+        let input = StepInput { odometry, labels: vec![ObservedLabel { class: classes[corner], word: "w".into() }] };
+        outs.push(localize(params, &toy(), &mut s, &input).unwrap());
+        offsets.push(s.heading_offset_rad);
+    }
+    (outs, offsets, s)
+}
+
+#[test]
+fn heading_gain_learns_a_constant_heading_bias_from_loop_closures() {
+    let g = 0.3;
+    let p = EngineParams { heading_gain: g, ..Default::default() };
+    let (outs, offsets, s) = biased_square(&p, 5, false);
+    assert_eq!(s.map.len(), 4, "every revisit is recognised: {outs:?}");
+    assert!(outs[4..].iter().all(|o| o.loop_closed));
+    // Hand-checked: no residual in lap 1; after n biased closures the
+    // residual is (−10° − ψ̂) exactly, so ψ̂ₙ = −10°·(1 − (1 − g)ⁿ).
+    for (k, &psi) in offsets.iter().enumerate() {
+        let n = k.saturating_sub(4) as i32;
+        let expected = -10f64.to_radians() * (1.0 - (1.0 - g).powi(n));
+        assert!(
+            (psi - expected).abs() < 1e-9,
+            "step {k}: ψ̂ = {}°, expected {}°",
+            psi.to_degrees(),
+            expected.to_degrees()
+        );
+    }
+    let last = offsets.last().unwrap().to_degrees();
+    assert!((last + 10.0).abs() < 0.05, "after 4 biased laps ψ̂ = {last}°");
+
+    // Without the gain the same walk keeps its 10° error (and ψ̂ stays 0):
+    // the last revisit is predicted 17 m off the corner instead of on it.
+    let (plain_outs, plain, _) = biased_square(&EngineParams::default(), 5, false);
+    assert!(plain.iter().all(|&x| x == 0.0));
+    let motion = |o: &[StepOutcome]| o.last().unwrap().top[0].motion_factor;
+    assert!(motion(&outs) > 0.98 && motion(&plain_outs) < 0.98, "{} vs {}", motion(&outs), motion(&plain_outs));
+
+    // Deterministic, and a displacement is rotated like its legs.
+    let (outs2, offsets2, s2) = biased_square(&p, 5, false);
+    assert_eq!(serde_json::to_string(&outs).unwrap(), serde_json::to_string(&outs2).unwrap());
+    assert_eq!(
+        offsets.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        offsets2.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(snapshot(&s), snapshot(&s2));
+    let (_, offsets_d, _) = biased_square(&p, 5, true);
+    for (a, b) in offsets.iter().zip(&offsets_d) {
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+}
+
+/// A refused step leaves the offset as it was; an accepted one records the
+/// value it replaced.
+#[test]
+fn heading_offset_is_recorded_and_a_refused_step_keeps_it() {
+    let p = EngineParams { heading_gain: 0.3, ..Default::default() };
+    let (_, offsets, mut s) = biased_square(&p, 3, false);
+    let psi = *offsets.last().unwrap();
+    assert!(psi < -0.1, "{psi}");
+    let bad = step(f64::NAN, 0.0, BAKERY);
+    assert!(localize(&p, &toy(), &mut s, &bad).is_err());
+    assert_eq!(s.heading_offset_rad.to_bits(), psi.to_bits());
+    let bad_params = EngineParams { heading_gain: 2.0, ..Default::default() };
+    let e = localize(&bad_params, &toy(), &mut s, &step(0.0, -100.0, ClassId(2))).unwrap_err();
+    assert!(e.to_string().contains("heading_gain"), "{e}");
+    assert_eq!(s.heading_offset_rad.to_bits(), psi.to_bits());
+    // Corner 0 → corner 1 with the 10° bias: recognised, ψ̂ moves on.
+    let input = StepInput {
+        odometry: Odometry::Legs(vec![Leg { heading_rad: 10f64.to_radians(), distance_m: 100.0 }]),
+        labels: vec![ObservedLabel { class: ClassId(3), word: "w".into() }],
+    };
+    let (out, changes) = localize_recorded(&p, &toy(), &mut s, &input).unwrap();
+    assert!(out.loop_closed, "{out:?}");
+    assert_eq!(changes.heading_offset_before.to_bits(), psi.to_bits());
+    assert_ne!(s.heading_offset_rad, psi);
 }

@@ -256,3 +256,37 @@ fn compare_from_env() {
         println!("{}: {:?}", v.name, semmap::sim::report::shape_checks(&out, &v.name));
     }
 }
+
+/// The `heading` preset (alias `heading-prototype`) is the engine's
+/// `heading_gain` = 0.3 on defaults; in a variant file the gain is an
+/// engine field.
+#[test]
+fn the_heading_preset_is_an_engine_setting() {
+    use semmap::mapping::EngineParams;
+    let h = Variant::preset("heading").unwrap();
+    assert_eq!(h.engine, EngineParams { heading_gain: 0.3, ..EngineParams::default() });
+    assert_eq!(h.sigma, SigmaMode::Engine);
+    assert_eq!(Variant::preset("heading-prototype").unwrap().engine, h.engine);
+    assert!(Variant::PRESETS.iter().all(|p| Variant::preset(p).is_some()));
+    let v: Variant = serde_json::from_str(r#"{"name": "h", "engine": {"heading_gain": 0.5}}"#).unwrap();
+    assert_eq!(v.engine.heading_gain, 0.5);
+    assert!(serde_json::from_str::<Variant>(r#"{"name": "h", "heading_gain": 0.5}"#).is_err());
+}
+
+/// On a fixed seed, heading re-estimation keeps the map purer than the
+/// default engine at ±5° (the full table: docs/simulation.md).
+#[test]
+fn heading_re_estimation_improves_purity_on_a_fixed_seed() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds: Vec<World> = builtin_worlds(&f).unwrap().into_iter().filter(|w| w.name.ends_with("-1")).collect();
+    let sim = SimParams { runs_per_world: 4, error_levels_deg: vec![5.0], seed: 99, ..SimParams::default() };
+    let variants = [default_variant(), Variant::preset("heading").unwrap()];
+    let out = run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap();
+    let purity = |name: &str| {
+        let v: Vec<f64> =
+            out.runs.iter().filter(|r| r.variant == name && r.semantic).map(|r| r.metrics.purity).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    assert!(purity("heading") > purity("default"), "{} vs {}", purity("heading"), purity("default"));
+}

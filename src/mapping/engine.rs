@@ -22,6 +22,11 @@ pub struct MapState {
     pub current: Option<PlaceId>,
     /// Steps taken.
     pub steps: u64,
+    /// ψ̂, the estimated rotation, radians in (−π, π], from the walker's
+    /// dead-reckoning frame to the map's, by which every step's legs are
+    /// turned (see [`EngineParams::heading_gain`]). 0 at the start, and
+    /// never changed or used while `heading_gain` is 0.
+    pub heading_offset_rad: f64,
 }
 
 impl MapState {
@@ -136,6 +141,8 @@ pub struct StepChanges {
     pub current_before: Option<PlaceId>,
     /// The step count before the step.
     pub steps_before: u64,
+    /// The heading offset estimate before the step.
+    pub heading_offset_before: f64,
 }
 
 /// The predicted prior: mass per existing place and for "not yet mapped".
@@ -145,6 +152,37 @@ pub struct Prediction {
     pub existing: Vec<(PlaceId, f64)>,
     /// P̄(new).
     pub new_place: f64,
+}
+
+/// The shortest |A′| a heading update is made from: below it the angle is
+/// mostly position noise.
+const HEADING_MIN_DISPLACEMENT_M: f64 = 10.0;
+
+/// An angle wrapped into (−π, π]; unchanged (bit for bit) when already in it.
+fn wrap_angle(x: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if x > -PI && x <= PI {
+        return x;
+    }
+    let y = (x + PI).rem_euclid(TAU) - PI;
+    if y <= -PI { y + TAU } else { y }
+}
+
+/// A′, the step's displacement turned by ψ̂: each leg's heading + ψ̂ (so the
+/// legs integrate exactly as the walker's would in the corrected frame), or
+/// an integrated displacement rotated by ψ̂.
+fn rotated_displacement(odometry: &Odometry, psi: f64) -> Vector2<f64> {
+    match odometry {
+        Odometry::Legs(legs) => {
+            Odometry::Legs(legs.iter().map(|l| super::Leg { heading_rad: l.heading_rad + psi, ..*l }).collect())
+                .displacement_in_map()
+        }
+        Odometry::Displacement { .. } => {
+            let a = odometry.displacement_in_map();
+            let (s, c) = psi.sin_cos();
+            Vector2::new(c * a.x - s * a.y, s * a.x + c * a.y)
+        }
+    }
 }
 
 fn spread(params: &EngineParams, path_length_m: f64) -> f64 {
@@ -378,6 +416,10 @@ pub fn observation_likelihood<R: ClassRelations>(
 ///    is certain of it (or, with `keep_belief_on_create`, the posterior with
 ///    the "new" mass on the new place); after recognition it is the
 ///    existing posterior, renormalised without the "new" mass.
+///
+/// With `heading_gain` > 0, A is A′ (the legs turned by the state's
+/// heading offset) throughout, and a recognition of a place other than the
+/// previous one updates the offset (see [`EngineParams::heading_gain`]).
 pub fn localize<R: ClassRelations>(
     params: &EngineParams,
     relations: &R,
@@ -406,7 +448,12 @@ pub fn localize_recorded<R: ClassRelations>(
         }
     }
 
-    let a = input.odometry.displacement_in_map();
+    let heading = params.heading_gain > 0.0;
+    let a = if heading {
+        rotated_displacement(&input.odometry, state.heading_offset_rad)
+    } else {
+        input.odometry.displacement_in_map()
+    };
     let prior = predict_sparse(&state.map, &state.belief, a, input.odometry.path_length_m(), params);
 
     let mut posterior: Vec<(PlaceId, f64, f64, f64, Vec<LabelMatch>)> = Vec::with_capacity(prior.existing.len());
@@ -468,6 +515,7 @@ pub fn localize_recorded<R: ClassRelations>(
         belief_before,
         current_before: previous,
         steps_before: state.steps,
+        heading_offset_before: state.heading_offset_rad,
     };
     let p = state.map.place_mut(place).expect("chosen place exists");
     for l in &input.labels {
@@ -477,6 +525,16 @@ pub fn localize_recorded<R: ClassRelations>(
     p.visits += 1;
     let position_in_map = p.position_in_map;
     if let Some(prev) = previous {
+        if heading
+            && !create
+            && prev != place
+            && a.norm() >= HEADING_MIN_DISPLACEMENT_M
+            && let Some(xj) = state.map.place(prev).map(|p| p.position_in_map)
+        {
+            let d = position_in_map - xj;
+            let phi = wrap_angle((a.x * d.y - a.y * d.x).atan2(a.dot(&d)));
+            state.heading_offset_rad = wrap_angle(state.heading_offset_rad + params.heading_gain * phi);
+        }
         state.map.record_transition(prev, place, a);
     }
     state.current = Some(place);

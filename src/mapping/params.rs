@@ -75,6 +75,22 @@ pub struct EngineParams {
     /// the "not yet mapped" mass given to the new place, so the existing
     /// hypotheses it outvoted survive to the next step.
     pub keep_belief_on_create: bool,
+    /// g, the gain of the heading re-estimation [0: off, bit for bit the
+    /// engine without it]. The walker's dead-reckoned heading drifts as a
+    /// random walk that a recognition does not reset, so her displacements
+    /// are measured in a frame rotated against the map's by an unknown ψ.
+    /// With g > 0 the session keeps an estimate ψ̂
+    /// ([`MapState::heading_offset_rad`](super::MapState::heading_offset_rad),
+    /// 0 at the start) and every leg's heading is turned by it before the
+    /// step (a displacement is rotated by it), so the step uses
+    /// A′ = R(ψ̂)·A for the prediction, a new place's position and the
+    /// walked transition; the path length is unchanged. After a step that
+    /// recognises a known place i other than the previous place j, with
+    /// |A′| ≥ 10 m (below that the angle is mostly position noise), the
+    /// residual rotation is φ = atan2(A′ × D, A′ · D) ∈ (−π, π], the angle
+    /// from A′ to the mapped D = Xᵢ − Xⱼ, and ψ̂ ← wrap(ψ̂ + g·φ) into
+    /// (−π, π]. g = 1 trusts each closure fully; small g averages over many.
+    pub heading_gain: f64,
 }
 
 impl Default for EngineParams {
@@ -93,6 +109,7 @@ impl Default for EngineParams {
             heading_sd_rad: 0.0,
             run_sigma_scale: 0.0,
             keep_belief_on_create: false,
+            heading_gain: 0.0,
         }
     }
 }
@@ -183,6 +200,7 @@ impl EngineParams {
             (0.0..=10.0).contains(&self.run_sigma_scale),
             "a number in [0, 10]",
         )?;
+        range("heading_gain", self.heading_gain, (0.0..=1.0).contains(&self.heading_gain), "a number in [0, 1]")?;
         range("top_k", self.top_k as f64, (1..=100).contains(&self.top_k), "an integer in [1, 100]")?;
         range("prune_below", self.prune_below, (0.0..=0.01).contains(&self.prune_below), "a number in [0, 0.01]")?;
         Ok(())
@@ -213,6 +231,9 @@ mod tests {
             EngineParams { heading_sd_rad: -0.1, ..Default::default() },
             EngineParams { run_sigma_scale: f64::INFINITY, ..Default::default() },
             EngineParams { run_sigma_scale: -1.0, ..Default::default() },
+            EngineParams { heading_gain: f64::NAN, ..Default::default() },
+            EngineParams { heading_gain: -0.1, ..Default::default() },
+            EngineParams { heading_gain: 1.5, ..Default::default() },
         ];
         let names = [
             "sigma0_m",
@@ -226,6 +247,9 @@ mod tests {
             "heading_sd_rad",
             "run_sigma_scale",
             "run_sigma_scale",
+            "heading_gain",
+            "heading_gain",
+            "heading_gain",
         ];
         for (p, name) in cases.iter().zip(names) {
             let e = p.validate().unwrap_err().to_string();

@@ -69,7 +69,7 @@ pub struct SimulateOptions {
     #[arg(long, default_value_t = 16.0)]
     pub horizon_legs: f64,
     /// Compare engine settings side by side: preset names (default,
-    /// matched, existing-mass, tuned, heading-prototype) or JSON files of a `Variant`
+    /// matched, existing-mass, tuned, heading, heading-0.5, heading-1) or JSON files of a `Variant`
     /// (`{"name": ..., "engine": {...}, "sigma": {...}}`), comma-separated.
     #[arg(long, value_delimiter = ',')]
     pub compare: Vec<String>,
@@ -142,14 +142,9 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
     if let Some(r) = &args.rule {
         engine.rule = if r == "existing_mass" { DecisionRule::ExistingMass } else { DecisionRule::BestPlace };
     }
-    let engine_v =
-        Variant { name: "engine-sigma".into(), engine: engine.clone(), sigma: SigmaMode::Engine, heading_gain: 0.0 };
-    let matched_v = Variant {
-        name: "matched-sigma".into(),
-        engine,
-        sigma: SigmaMode::Matched { horizon_legs: args.horizon_legs },
-        heading_gain: 0.0,
-    };
+    let engine_v = Variant { name: "engine-sigma".into(), engine: engine.clone(), sigma: SigmaMode::Engine };
+    let matched_v =
+        Variant { name: "matched-sigma".into(), engine, sigma: SigmaMode::Matched { horizon_legs: args.horizon_legs } };
     Ok(match args.sigma {
         SigmaChoice::Engine => vec![engine_v],
         SigmaChoice::Matched => vec![matched_v],

@@ -60,14 +60,6 @@ pub struct Variant {
     /// How σ is set.
     #[serde(default = "engine_sigma")]
     pub sigma: SigmaMode,
-    /// g of the mapper-side heading re-estimation prototype
-    /// ([`LocalMapper::with_heading_gain`]) [0: off]. Not an engine setting.
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub heading_gain: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 fn engine_sigma() -> SigmaMode {
@@ -92,26 +84,29 @@ impl Variant {
     /// * `matched`: defaults with σ matched to the error level (H = 16).
     /// * `existing-mass`: defaults with the "not yet mapped" rule, τ = 0.5.
     /// * `tuned`: the best setting found (see docs/simulation.md).
-    /// * `heading-prototype`: defaults, engine σ, with the mapper-side
-    ///   heading re-estimation prototype at g = 0.3 (not an engine setting:
-    ///   see [`LocalMapper::with_heading_gain`]).
+    /// * `heading` (alias `heading-prototype`, its name when it was a
+    ///   mapper-side prototype): defaults, engine σ, with the engine's heading
+    ///   re-estimation at g = 0.3 ([`EngineParams::heading_gain`]).
+    /// * `heading-0.5`, `heading-1`: the same with g = 0.5 and g = 1.
     pub fn preset(name: &str) -> Option<Variant> {
-        let v = |engine: EngineParams, sigma: SigmaMode| {
-            Some(Variant { name: name.to_string(), engine, sigma, heading_gain: 0.0 })
-        };
+        let v = |engine: EngineParams, sigma: SigmaMode| Some(Variant { name: name.to_string(), engine, sigma });
         let d = EngineParams::default();
         match name {
             "default" => v(d, SigmaMode::Engine),
             "matched" => v(d, SigmaMode::Matched { horizon_legs: 16.0 }),
             "existing-mass" => v(EngineParams { rule: DecisionRule::ExistingMass, ..d }, SigmaMode::Engine),
             "tuned" => v(Variant::tuned_engine(), SigmaMode::Engine),
-            "heading-prototype" => Some(Variant { heading_gain: 0.3, ..v(d, SigmaMode::Engine)? }),
+            "heading" | "heading-prototype" => v(EngineParams { heading_gain: 0.3, ..d }, SigmaMode::Engine),
+            "heading-0.5" => v(EngineParams { heading_gain: 0.5, ..d }, SigmaMode::Engine),
+            "heading-1" => v(EngineParams { heading_gain: 1.0, ..d }, SigmaMode::Engine),
             _ => None,
         }
     }
 
-    /// Names of the presets.
-    pub const PRESETS: [&'static str; 5] = ["default", "matched", "existing-mass", "tuned", "heading-prototype"];
+    /// Names of the presets (`heading-prototype` is also accepted, an
+    /// alias of `heading`).
+    pub const PRESETS: [&'static str; 7] =
+        ["default", "matched", "existing-mass", "tuned", "heading", "heading-0.5", "heading-1"];
 
     /// The engine parameters of the `tuned` preset: the "not yet mapped"
     /// rule (τ = 0.5 on the existing places' total mass) and a new-place
@@ -404,8 +399,7 @@ pub fn run_experiment(
                 for v in variants {
                     for semantic in [true, false] {
                         let params = v.params_for(semantic, e, &sim.noise);
-                        let mut mapper =
-                            LocalMapper::new(ontology, params, &sim.user.lang).with_heading_gain(v.heading_gain);
+                        let mut mapper = LocalMapper::new(ontology, params, &sim.user.lang);
                         let (metrics, nodes) = map_episode(&mut mapper, world, &places, &legs, &ep.words)?;
                         records.push(RunRecord {
                             variant: v.name.clone(),

@@ -57,35 +57,12 @@ pub struct LocalMapper<'o> {
     lang: String,
     state: MapState,
     words: HashMap<String, ClassId>,
-    heading_gain: f64,
-    heading_offset_rad: f64,
 }
 
 impl<'o> LocalMapper<'o> {
     /// A mapper over `ontology` with `params`, resolving words in `lang`.
     pub fn new(ontology: &'o Ontology, params: EngineParams, lang: &str) -> Self {
-        LocalMapper {
-            ontology,
-            params,
-            lang: lang.to_string(),
-            state: MapState::new(),
-            words: HashMap::new(),
-            heading_gain: 0.0,
-            heading_offset_rad: 0.0,
-        }
-    }
-
-    /// A prototype of heading re-estimation, on the client side of the
-    /// engine (the engine's `MapState` has no field for it): the mapper keeps
-    /// ψ, its estimate of the rotation from the walker's dead-reckoning frame
-    /// to the map's, and turns every leg by ψ before the step. After a step
-    /// that recognises a place i other than the previous one j, the angle φ
-    /// from the corrected displacement A′ to the mapped Xᵢ − Xⱼ is the
-    /// residual rotation, and ψ ← ψ + g·φ (only when |A′| ≥ 10 m, where the
-    /// angle is meaningful). g = 0 (the default) is off.
-    pub fn with_heading_gain(mut self, gain: f64) -> Self {
-        self.heading_gain = gain;
-        self
+        LocalMapper { ontology, params, lang: lang.to_string(), state: MapState::new(), words: HashMap::new() }
     }
 
     /// The engine state (for inspection and plots).
@@ -117,23 +94,8 @@ impl Mapper for LocalMapper<'_> {
         for w in words {
             labels.push(ObservedLabel { class: self.resolve(w)?, word: w.clone() });
         }
-        let psi = self.heading_offset_rad;
-        let legs: Vec<Leg> = legs.iter().map(|l| Leg { heading_rad: l.heading_rad + psi, ..*l }).collect();
-        let odometry = Odometry::Legs(legs);
-        let a = odometry.displacement_in_map();
-        let previous = self.state.current.and_then(|p| self.state.map.place(p)).map(|p| (p.id, p.position_in_map));
-        let input = StepInput { odometry, labels };
+        let input = StepInput { odometry: Odometry::Legs(legs.to_vec()), labels };
         let out = localize(&self.params, self.ontology, &mut self.state, &input)?;
-        if let Some((prev, xj)) = previous
-            && self.heading_gain > 0.0
-            && !out.created
-            && prev != out.place
-            && a.norm() >= 10.0
-        {
-            let d = out.position_in_map - xj;
-            let phi = (a.x * d.y - a.y * d.x).atan2(a.dot(&d));
-            self.heading_offset_rad += self.heading_gain * phi;
-        }
         Ok(MapperStep {
             node: out.place.0,
             created: out.created,

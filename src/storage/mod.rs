@@ -224,7 +224,13 @@ impl Storage {
         let reg = g(REGISTRY_GRAPH);
         let mut quads = vec![Quad::new(node.clone(), rdf_vocab::TYPE.into_owned(), smm("Session"), reg)];
         quads.extend(rdf::session_fixed_quads(meta));
-        quads.extend(rdf::session_state_quads(&meta.id, state.steps, &state.belief, state.current));
+        quads.extend(rdf::session_state_quads(
+            &meta.id,
+            state.steps,
+            &state.belief,
+            state.current,
+            state.heading_offset_rad,
+        ));
         for p in state.map.places() {
             quads.extend(rdf::place_quads(&meta.id, p, ontology));
         }
@@ -250,12 +256,17 @@ impl Storage {
         changes: &StepChanges,
         ontology: &Ontology,
     ) -> Result<(), StorageError> {
-        let mut old =
-            rdf::session_state_quads(id, changes.steps_before, &changes.belief_before, changes.current_before);
+        let mut old = rdf::session_state_quads(
+            id,
+            changes.steps_before,
+            &changes.belief_before,
+            changes.current_before,
+            changes.heading_offset_before,
+        );
         if let Some(p) = &changes.place_before {
             old.extend(rdf::place_quads(id, p, ontology));
         }
-        let mut new = rdf::session_state_quads(id, state.steps, &state.belief, state.current);
+        let mut new = rdf::session_state_quads(id, state.steps, &state.belief, state.current, state.heading_offset_rad);
         if let Some(p) = state.map.place(place) {
             new.extend(rdf::place_quads(id, p, ontology));
         }

@@ -92,13 +92,24 @@ pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
     ]
 }
 
-/// The session node's triples that change every step.
-pub fn session_state_quads(id: &str, steps: u64, belief: &Belief, current: Option<PlaceId>) -> Vec<Quad> {
+/// The session node's triples that change every step (the heading offset
+/// is written always, 0 included, so a step's old and new triples are
+/// computed the same way).
+pub fn session_state_quads(
+    id: &str,
+    steps: u64,
+    belief: &Belief,
+    current: Option<PlaceId>,
+    heading_offset_rad: f64,
+) -> Vec<Quad> {
     let g = session_iri(id);
     // The belief is one xsd:double per place with mass: doubles are stored
     // inline by oxigraph (no string to intern per step), and read back
     // bit-exact.
-    let mut v = vec![quad(&g, smm("steps"), Literal::from(steps), &g)];
+    let mut v = vec![
+        quad(&g, smm("steps"), Literal::from(steps), &g),
+        quad(&g, smm("headingOffset"), double(heading_offset_rad), &g),
+    ];
     for &(place, p) in belief.entries() {
         v.push(quad(&place_iri(id, place), smm("belief"), double(p), &g));
     }
@@ -333,6 +344,57 @@ pub fn read_session(
     }
     let belief = Belief::from_stored(entries);
     let current = object_iri(props, "currentPlace").and_then(|iri| ids.get(iri).copied());
-    let state = MapState { map, belief, current, steps: literal(s, props, "steps")? };
+    // Sessions stored before the heading offset existed have none: 0.
+    let heading_offset_rad =
+        if get(props, "headingOffset").is_some() { literal::<f64>(s, props, "headingOffset")? } else { 0.0 };
+    let state = MapState { map, belief, current, steps: literal(s, props, "steps")?, heading_offset_rad };
     Ok((meta, state))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oxigraph::store::Store;
+
+    /// The heading offset goes through the store and back bit for bit, and
+    /// a session node without it (stored before it existed) reads as 0.
+    #[test]
+    fn heading_offset_round_trips_through_the_store() {
+        let values = [0.0, -0.0, 0.1 + 0.2, -std::f64::consts::PI, std::f64::consts::PI, 1e-300, -0.17453292519943295];
+        for v in values {
+            let store = Store::new().unwrap();
+            for q in session_state_quads("s", 3, &Belief::certain(PlaceId(1)), Some(PlaceId(1)), v) {
+                store.insert(&q).unwrap();
+            }
+            let subjects = group_by_subject(store.quads_for_pattern(None, None, None, None).map(|q| q.unwrap()));
+            let node = session_iri("s");
+            let props = &subjects[node.as_str()];
+            let back: f64 = literal(node.as_str(), props, "headingOffset").unwrap();
+            assert_eq!(back.to_bits(), v.to_bits(), "{v} read back as {back}");
+        }
+    }
+
+    #[test]
+    fn a_session_stored_without_a_heading_offset_reads_as_zero() {
+        let store = Store::new().unwrap();
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/small.ttl");
+        let ontology =
+            Ontology::load_file(&store, NamedNode::new_unchecked("urn:semmap:test:small"), &path, None).unwrap();
+        let meta = SessionMeta {
+            id: "s".into(),
+            ontology_name: "small".into(),
+            ontology_version: 1,
+            ontology_hash: "0".into(),
+            params: EngineParams::default(),
+            language: "en".into(),
+            created_at: "2026-01-01T00:00:00Z".into(),
+        };
+        let mut quads = session_fixed_quads(&meta);
+        quads.extend(session_state_quads("s", 0, &Belief::default(), None, 0.25));
+        let (_, state) = read_session("s", &group_by_subject(quads.clone()), &ontology).unwrap();
+        assert_eq!(state.heading_offset_rad, 0.25);
+        quads.retain(|q| q.predicate != smm("headingOffset"));
+        let (_, state) = read_session("s", &group_by_subject(quads), &ontology).unwrap();
+        assert_eq!(state.heading_offset_rad.to_bits(), 0.0f64.to_bits());
+    }
 }
