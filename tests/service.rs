@@ -419,6 +419,22 @@ async fn every_error_has_its_status_and_changes_nothing() {
         language: String::new(),
     };
     assert_status(c.session.create_session(bad_params).await, Code::InvalidArgument, "threshold = 1.5");
+    let bad_gain = pb::CreateSessionRequest {
+        ontology: "urban".into(),
+        params: Some(pb::EngineParams { heading_gain: Some(2.0), ..Default::default() }),
+        session_id: "gain".into(),
+        language: String::new(),
+    };
+    assert_status(c.session.create_session(bad_gain).await, Code::InvalidArgument, "heading_gain = 2");
+    let gain = pb::CreateSessionRequest {
+        ontology: "urban".into(),
+        params: Some(pb::EngineParams { heading_gain: Some(0.3), ..Default::default() }),
+        session_id: "gain".into(),
+        language: String::new(),
+    };
+    let info = c.session.create_session(gain).await.unwrap().into_inner().session.unwrap();
+    assert!(info.params_json.contains("\"heading_gain\":0.3"), "{}", info.params_json);
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: "gain".into() }).await.unwrap();
     let bad_id = pb::CreateSessionRequest { ontology: "urban".into(), session_id: "a b".into(), ..Default::default() };
     assert_status(c.session.create_session(bad_id).await, Code::InvalidArgument, "session_id");
     let no_onto = pb::CreateSessionRequest { ontology: "mars".into(), ..Default::default() };
@@ -485,7 +501,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
     assert_status(
         query_text(
             &mut c,
-            "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i . ?j ?k ?l }",
+            "SELECT (COUNT(*) AS ?n) WHERE { GRAPH <urn:semmap:vocabulary> { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i . ?j ?k ?l } }",
             &["e"],
             pb::ResultFormat::Json,
         )

@@ -57,7 +57,7 @@ impl TryFrom<Option<pb::EngineParams>> for EngineParams {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = p.$f { e.$f = v; } )* };
         }
-        set!(sigma0_m, sigma_per_m, gate_sigmas, threshold);
+        set!(sigma0_m, sigma_per_m, gate_sigmas, threshold, heading_gain);
         e.rule = match pb::DecisionRule::try_from(p.rule) {
             Ok(pb::DecisionRule::Unspecified | pb::DecisionRule::BestPlace) => DecisionRule::BestPlace,
             Ok(pb::DecisionRule::ExistingMass) => DecisionRule::ExistingMass,

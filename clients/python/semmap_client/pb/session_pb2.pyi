@@ -38,7 +38,7 @@ MAP_FORMAT_JSON_LD: MapFormat
 MAP_FORMAT_GEOJSON: MapFormat
 
 class EngineParams(_message.Message):
-    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k")
+    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k", "heading_gain")
     SEMANTIC_FIELD_NUMBER: _ClassVar[int]
     SIGMA0_M_FIELD_NUMBER: _ClassVar[int]
     SIGMA_PER_M_FIELD_NUMBER: _ClassVar[int]
@@ -52,6 +52,7 @@ class EngineParams(_message.Message):
     UNRELATED_FIELD_NUMBER: _ClassVar[int]
     NEW_PLACE_LIKELIHOOD_FIELD_NUMBER: _ClassVar[int]
     TOP_K_FIELD_NUMBER: _ClassVar[int]
+    HEADING_GAIN_FIELD_NUMBER: _ClassVar[int]
     semantic: bool
     sigma0_m: float
     sigma_per_m: float
@@ -65,7 +66,8 @@ class EngineParams(_message.Message):
     unrelated: float
     new_place_likelihood: float
     top_k: int
-    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ...) -> None: ...
+    heading_gain: float
+    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ...) -> None: ...
 
 class SessionInfo(_message.Message):
     __slots__ = ("id", "ontology", "ontology_version", "ontology_hash", "params_json", "created_at", "steps", "place_count", "graph_iri", "language")
