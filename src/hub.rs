@@ -208,12 +208,33 @@ pub struct Hub {
     config: HubConfig,
 }
 
+/// A value as echoed in an error message: quoted, and cut to 64 characters
+/// (with its length) so a huge input cannot make a huge message.
+pub fn shown(value: &str) -> String {
+    if value.chars().count() <= 64 {
+        format!("{value:?}")
+    } else {
+        let head: String = value.chars().take(64).collect();
+        format!("{head:?}... ({} bytes)", value.len())
+    }
+}
+
+/// Longest label a request may carry, bytes.
+pub const MAX_LABEL_BYTES: usize = 256;
+
+fn check_label(field: &str, label: &str) -> Result<(), HubError> {
+    if label.len() > MAX_LABEL_BYTES {
+        return Err(invalid(field, format!("is {} bytes long; at most {MAX_LABEL_BYTES}", label.len())));
+    }
+    Ok(())
+}
+
 /// A name or id: 1–64 characters of `[A-Za-z0-9_.-]` (they become IRIs).
 pub fn validate_name(field: &str, value: &str) -> Result<(), HubError> {
     let ok = !value.is_empty()
         && value.len() <= 64
         && value.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-'));
-    if ok { Ok(()) } else { Err(invalid(field, format!("{value:?} must be 1-64 characters of [A-Za-z0-9_.-]"))) }
+    if ok { Ok(()) } else { Err(invalid(field, format!("{} must be 1-64 characters of [A-Za-z0-9_.-]", shown(value)))) }
 }
 
 fn now_rfc3339() -> String {
@@ -280,6 +301,7 @@ impl Hub {
     // ----- ontologies -----
 
     fn ontology_version(&self, name: &str, version: u32) -> Result<Arc<LoadedOntology>, HubError> {
+        validate_name("ontology", name)?;
         let reg = self.registry.read().expect("registry lock");
         let versions =
             reg.ontologies.get(name).ok_or_else(|| HubError::NotFound { kind: "ontology", name: name.into() })?;
@@ -385,6 +407,7 @@ impl Hub {
         label: &str,
         lang: &str,
     ) -> Result<(Arc<LoadedOntology>, Vec<ClassId>), HubError> {
+        check_label("label", label)?;
         let o = self.ontology(ontology)?;
         let classes = o
             .ontology
@@ -401,6 +424,8 @@ impl Hub {
         b: &str,
         lang: &str,
     ) -> Result<(Arc<LoadedOntology>, ClassId, ClassId, Relation, f64), HubError> {
+        check_label("a", a)?;
+        check_label("b", b)?;
         let o = self.ontology(ontology)?;
         let r = |field: &str, l: &str| {
             o.ontology
@@ -424,6 +449,13 @@ impl Hub {
     ) -> Result<(Arc<LoadedOntology>, Option<(ClassId, Relation, f64)>, Vec<f64>), HubError> {
         if seen.is_empty() {
             return Err(invalid("seen", "is empty: give at least one class seen at the place"));
+        }
+        check_label("observed", observed)?;
+        if seen.len() > 1000 {
+            return Err(invalid("seen", format!("has {} entries; at most 1000", seen.len())));
+        }
+        for (i, l) in seen.iter().enumerate() {
+            check_label(&format!("seen[{i}]"), l)?;
         }
         let o = self.ontology(ontology)?;
         let obs = o
@@ -451,6 +483,7 @@ impl Hub {
     // ----- sessions -----
 
     fn session(&self, id: &str) -> Result<Arc<Mutex<Session>>, HubError> {
+        validate_name("session_id", id)?;
         self.registry
             .read()
             .expect("registry lock")
@@ -482,7 +515,7 @@ impl Hub {
         // Empty means English; otherwise a BCP 47-looking tag.
         let tag_ok = language.len() <= 16 && language.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
         if !tag_ok {
-            return Err(invalid("language", format!("{language:?} is not a language tag")));
+            return Err(invalid("language", format!("{} is not a language tag", shown(language))));
         }
         let meta = SessionMeta {
             id,
@@ -592,9 +625,7 @@ impl Hub {
         let lang = s.meta.language.clone();
         let mut observed = Vec::with_capacity(labels.len());
         for (i, word) in labels.iter().enumerate() {
-            if word.len() > 256 {
-                return Err(invalid(&format!("labels[{i}]"), format!("is {} bytes long; at most 256", word.len())));
-            }
+            check_label(&format!("labels[{i}]"), word)?;
             let class = s
                 .ontology
                 .ontology

@@ -627,19 +627,21 @@ async fn table(t: &mut Table) {
         .load_ontology(load("x", fixture("bad/cycle_equivalent.ttl"), pb::RdfFormat::Turtle)));
 
     // ----- LoadOntology: XML entities -----
-    // Not in the table yet: tests/data/bad/billion_laughs.rdf and
-    // billion_laughs_attr.rdf (internal entity expansion) get no answer: the
-    // server expands them without a bound (the CLI reached 14 GiB in 60 s).
-    row!(t, "load ontology RDF/XML external entity", Code::InvalidArgument, "content: not valid RDF/XML", |c| c
+    // Entity declarations are refused before parsing: expansion ("billion
+    // laughs") would otherwise grow without bound, and external entities
+    // would read files.
+    row!(t, "load ontology RDF/XML billion laughs", Code::InvalidArgument, "<!ENTITY>", |c| c
+        .ontology
+        .load_ontology(load("x", fixture("bad/billion_laughs.rdf"), pb::RdfFormat::RdfXml)));
+    row!(t, "load ontology RDF/XML billion laughs in an attribute", Code::InvalidArgument, "<!ENTITY>", |c| c
+        .ontology
+        .load_ontology(load("x", fixture("bad/billion_laughs_attr.rdf"), pb::RdfFormat::RdfXml)));
+    row!(t, "load ontology RDF/XML external entity", Code::InvalidArgument, "content: refused", |c| c
         .ontology
         .load_ontology(load("x", fixture("bad/xxe.rdf"), pb::RdfFormat::RdfXml)));
-    row!(
-        t,
-        "load ontology RDF/XML external parameter entity",
-        Code::InvalidArgument,
-        "content: not valid RDF/XML",
-        |c| c.ontology.load_ontology(load("x", fixture("bad/xxe_parameter.rdf"), pb::RdfFormat::RdfXml))
-    );
+    row!(t, "load ontology RDF/XML external parameter entity", Code::InvalidArgument, "content: refused", |c| c
+        .ontology
+        .load_ontology(load("x", fixture("bad/xxe_parameter.rdf"), pb::RdfFormat::RdfXml)));
 
     // ----- Other ontology RPCs -----
     row!(t, "delete ontology in use", Code::FailedPrecondition, "used by 1 session", |c| c
@@ -657,6 +659,28 @@ async fn table(t: &mut Table) {
     row!(t, "resolve 300-byte label", Code::InvalidArgument, "label", |c| c.ontology.resolve_label(
         pb::ResolveLabelRequest { ontology: "urban".into(), label: long300.clone(), language: String::new() }
     ));
+    row!(t, "resolve 1 MiB label", Code::InvalidArgument, "label: is 1048576 bytes long; at most 256", |c| c
+        .ontology
+        .resolve_label(pb::ResolveLabelRequest {
+            ontology: "urban".into(),
+            label: mib.clone(),
+            language: String::new()
+        }));
+    row!(t, "relate 1 MiB label", Code::InvalidArgument, "a: is 1048576 bytes long", |c| c.ontology.relate(
+        pb::RelateRequest { ontology: "urban".into(), a: mib.clone(), b: "bakery".into(), language: String::new() }
+    ));
+    row!(t, "get session with a 1 MiB id", Code::InvalidArgument, "(1048576 bytes) must be 1-64 characters", |c| c
+        .session
+        .get_session(pb::GetSessionRequest { session_id: mib.clone() }));
+    row!(t, "get session with an empty id", Code::InvalidArgument, "session_id: \"\" must be", |c| c
+        .session
+        .get_session(pb::GetSessionRequest { session_id: String::new() }));
+    row!(t, "get session with a non-ASCII id", Code::InvalidArgument, "session_id", |c| c
+        .session
+        .get_session(pb::GetSessionRequest { session_id: "café".into() }));
+    row!(t, "create session on an empty ontology name", Code::InvalidArgument, "ontology", |c| c
+        .session
+        .create_session(pb::CreateSessionRequest { ontology: String::new(), ..Default::default() }));
     row!(t, "relate unknown b", Code::InvalidArgument, "b: unknown label \"zzzq\"", |c| c.ontology.relate(
         pb::RelateRequest { ontology: "urban".into(), a: "bakery".into(), b: "zzzq".into(), language: String::new() }
     ));

@@ -6,13 +6,13 @@
 #[non_exhaustive]
 pub enum OntologyError {
     /// The bytes are not RDF in the given format.
-    #[error("not valid {format}: line {line}, column {column}: {message}")]
+    #[error("not valid {format}: {}{message}", position(*line, *column))]
     Syntax {
         /// Format the data was parsed as.
         format: String,
-        /// 1-based line of the error.
+        /// 1-based line of the error (0 when the parser gives none).
         line: u64,
-        /// 1-based column of the error.
+        /// 1-based column of the error (0 when the parser gives none).
         column: u64,
         /// The parser's message.
         message: String,
@@ -25,6 +25,12 @@ pub enum OntologyError {
         /// The name or file extension that was given.
         name: String,
     },
+    /// The document is refused before parsing because parsing it is unsafe.
+    #[error("refused: {reason}")]
+    Unsafe {
+        /// Why.
+        reason: String,
+    },
     /// The graph parsed but declares or uses no class.
     #[error("the ontology has no classes (no owl:Class, rdfs:Class or rdfs:subClassOf)")]
     NoClasses,
@@ -35,7 +41,7 @@ pub enum OntologyError {
         classes: Vec<String>,
     },
     /// A label matches no class.
-    #[error("unknown label {label:?}{}", suggest(suggestions))]
+    #[error("unknown label {}{}", crate::hub::shown(label), suggest(suggestions))]
     UnknownLabel {
         /// What was asked for.
         label: String,
@@ -43,7 +49,7 @@ pub enum OntologyError {
         suggestions: Vec<String>,
     },
     /// A label is empty or only white space.
-    #[error("empty label {label:?}")]
+    #[error("empty label {}", crate::hub::shown(label))]
     EmptyLabel {
         /// What was given.
         label: String,
@@ -63,6 +69,10 @@ pub enum OntologyError {
     /// A built-in query failed to run; a bug or a storage fault.
     #[error("query error: {0}")]
     Query(String),
+}
+
+fn position(line: u64, column: u64) -> String {
+    if line == 0 { String::new() } else { format!("line {line}, column {column}: ") }
 }
 
 fn suggest(s: &[String]) -> String {

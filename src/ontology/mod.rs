@@ -68,6 +68,13 @@ pub fn format_from_name(name: &str) -> Result<RdfFormat, OntologyError> {
 /// Parse `data` into quads of `graph`. Nothing is stored; a syntax error
 /// names the line and column (1-based).
 pub fn parse(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
+    // XML entity declarations are how "billion laughs" expansion and external
+    // entities get in; RDF/XML has no need of them, so refuse them outright.
+    if matches!(format, RdfFormat::RdfXml) && data.windows(8).any(|w| w == b"<!ENTITY") {
+        return Err(OntologyError::Unsafe {
+            reason: "RDF/XML with <!ENTITY> declarations (entity expansion, external entities) is not accepted".into(),
+        });
+    }
     let parser = RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone());
     let mut quads = Vec::new();
     for quad in parser.for_slice(data) {

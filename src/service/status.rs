@@ -19,7 +19,8 @@ pub fn to_status(e: HubError) -> Status {
             | OntologyError::NoClasses
             | OntologyError::Cycle { .. }
             | OntologyError::UnknownLabel { .. }
-            | OntologyError::EmptyLabel { .. } => Code::InvalidArgument,
+            | OntologyError::EmptyLabel { .. }
+            | OntologyError::Unsafe { .. } => Code::InvalidArgument,
             OntologyError::Io { .. } | OntologyError::Query(_) => Code::Internal,
             OntologyError::Storage(_) => Code::Unavailable,
         },
