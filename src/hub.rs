@@ -74,6 +74,9 @@ pub enum HubError {
     /// A configured limit was reached.
     #[error("{0}")]
     ResourceExhausted(String),
+    /// The caller may not do this.
+    #[error("{0}")]
+    PermissionDenied(String),
     /// A stored map could not be read (import, restore).
     #[error(transparent)]
     Map(#[from] MapReadError),
@@ -84,6 +87,58 @@ pub enum HubError {
 
 fn invalid(field: &str, message: impl Into<String>) -> HubError {
     HubError::InvalidArgument { field: field.to_string(), message: message.into() }
+}
+
+/// Who is calling: the tenant whose sessions a call may see, and whether it
+/// may manage ontologies. Without authentication every call is
+/// [`Caller::local`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Caller {
+    /// Tenant name (`[A-Za-z0-9_.-]`, no `:`).
+    pub tenant: String,
+    /// May load and delete ontologies.
+    pub admin: bool,
+}
+
+/// The tenant of unauthenticated, local use.
+pub const DEFAULT_TENANT: &str = "default";
+
+impl Caller {
+    /// The single local tenant, with admin rights (authentication off).
+    pub fn local() -> Caller {
+        Caller { tenant: DEFAULT_TENANT.to_string(), admin: true }
+    }
+
+    /// The internal key of one of this tenant's sessions: the id itself for
+    /// the default tenant, `tenant:id` otherwise (`:` is never in a name),
+    /// so tenants have separate id spaces and graphs.
+    pub fn session_key(&self, id: &str) -> Result<String, HubError> {
+        validate_name("session_id", id)?;
+        Ok(if self.tenant == DEFAULT_TENANT { id.to_string() } else { format!("{}:{id}", self.tenant) })
+    }
+
+    fn owns(&self, key: &str) -> bool {
+        match key.split_once(':') {
+            Some((t, _)) => t == self.tenant,
+            None => self.tenant == DEFAULT_TENANT,
+        }
+    }
+
+    fn require_admin(&self, what: &str) -> Result<(), HubError> {
+        if self.admin {
+            Ok(())
+        } else {
+            Err(HubError::PermissionDenied(format!(
+                "{what} needs the admin scope; tenant {:?} does not have it",
+                self.tenant
+            )))
+        }
+    }
+}
+
+/// The id a caller knows a session by (its key without the tenant).
+pub fn public_id(key: &str) -> &str {
+    key.split_once(':').map(|(_, id)| id).unwrap_or(key)
 }
 
 /// Limits and defaults of the hub.
@@ -316,7 +371,14 @@ impl Hub {
 
     /// Load an ontology under `name` as a new version. If the latest version
     /// has the same content hash, nothing is loaded and it is returned.
-    pub fn load_ontology(&self, name: &str, content: &[u8], format: RdfFormat) -> Result<OntologySummary, HubError> {
+    pub fn load_ontology(
+        &self,
+        caller: &Caller,
+        name: &str,
+        content: &[u8],
+        format: RdfFormat,
+    ) -> Result<OntologySummary, HubError> {
+        caller.require_admin("LoadOntology")?;
         validate_name("name", name)?;
         let hash = hex(&Sha256::digest(content));
         // Loads of the same name are serialised by the write lock below;
@@ -380,7 +442,9 @@ impl Hub {
     }
 
     /// Delete every version of an ontology; refused while a session uses it.
-    pub fn delete_ontology(&self, name: &str) -> Result<usize, HubError> {
+    pub fn delete_ontology(&self, caller: &Caller, name: &str) -> Result<usize, HubError> {
+        caller.require_admin("DeleteOntology")?;
+        validate_name("name", name)?;
         let mut reg = self.registry.write().expect("registry lock");
         let Some(versions) = reg.ontologies.get(name) else {
             return Err(HubError::NotFound { kind: "ontology", name: name.into() });
@@ -482,19 +546,24 @@ impl Hub {
 
     // ----- sessions -----
 
-    fn session(&self, id: &str) -> Result<Arc<Mutex<Session>>, HubError> {
-        validate_name("session_id", id)?;
-        self.registry
+    /// One of the caller's sessions, by the id the caller knows; another
+    /// tenant's session is NOT_FOUND, exactly as a missing one.
+    fn session(&self, caller: &Caller, id: &str) -> Result<(String, Arc<Mutex<Session>>), HubError> {
+        let key = caller.session_key(id)?;
+        let s = self
+            .registry
             .read()
             .expect("registry lock")
             .sessions
-            .get(id)
+            .get(&key)
             .cloned()
-            .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })
+            .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?;
+        Ok((key, s))
     }
 
     fn new_session_meta(
         &self,
+        caller: &Caller,
         ontology: &str,
         params: EngineParams,
         id: &str,
@@ -507,10 +576,9 @@ impl Hub {
         params.validate().map_err(|e| invalid("params", e.to_string()))?;
         let id = if id.is_empty() {
             use rand::Rng;
-            format!("s-{:016x}", rand::rng().random::<u64>())
+            caller.session_key(&format!("s-{:016x}", rand::rng().random::<u64>()))?
         } else {
-            validate_name("session_id", id)?;
-            id.to_string()
+            caller.session_key(id)?
         };
         // Empty means English; otherwise a BCP 47-looking tag.
         let tag_ok = language.len() <= 16 && language.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
@@ -537,7 +605,7 @@ impl Hub {
     ) -> Result<SessionSummary, HubError> {
         let mut reg = self.registry.write().expect("registry lock");
         if reg.sessions.contains_key(&meta.id) {
-            return Err(HubError::AlreadyExists { kind: "session", name: meta.id });
+            return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
         }
         if reg.sessions.len() >= self.config.max_sessions {
             return Err(HubError::ResourceExhausted(format!(
@@ -557,28 +625,37 @@ impl Hub {
     /// Create a session on the latest version of an ontology.
     pub fn create_session(
         &self,
+        caller: &Caller,
         ontology: &str,
         params: EngineParams,
         id: &str,
         language: &str,
     ) -> Result<SessionSummary, HubError> {
-        let (meta, o) = self.new_session_meta(ontology, params, id, language)?;
+        let (meta, o) = self.new_session_meta(caller, ontology, params, id, language)?;
         self.insert_session(meta, o, MapState::new())
     }
 
     /// Describe a session.
-    pub fn get_session(&self, id: &str) -> Result<SessionSummary, HubError> {
-        let s = self.session(id)?;
+    pub fn get_session(&self, caller: &Caller, id: &str) -> Result<SessionSummary, HubError> {
+        let (_, s) = self.session(caller, id)?;
         let s = lock(&s);
         Ok(SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() })
     }
 
-    /// A page of sessions with ids after `after`, and whether more follow.
-    pub fn list_sessions(&self, after: &str, page_size: usize) -> (Vec<SessionSummary>, Option<String>) {
+    /// A page of the caller's sessions with ids after `after`, and the
+    /// token of the next page if more follow.
+    pub fn list_sessions(
+        &self,
+        caller: &Caller,
+        after: &str,
+        page_size: usize,
+    ) -> Result<(Vec<SessionSummary>, Option<String>), HubError> {
+        let after = if after.is_empty() { String::new() } else { caller.session_key(after)? };
         let page: Vec<(String, Arc<Mutex<Session>>)> = {
             let reg = self.registry.read().expect("registry lock");
             reg.sessions
-                .range::<str, _>((std::ops::Bound::Excluded(after), std::ops::Bound::Unbounded))
+                .range::<str, _>((std::ops::Bound::Excluded(after.as_str()), std::ops::Bound::Unbounded))
+                .filter(|(k, _)| caller.owns(k))
                 .take(page_size + 1)
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
@@ -592,29 +669,35 @@ impl Hub {
                 SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() }
             })
             .collect();
-        let next = if more { items.last().map(|s| s.meta.id.clone()) } else { None };
-        (items, next)
+        let next = if more { items.last().map(|s| public_id(&s.meta.id).to_string()) } else { None };
+        Ok((items, next))
     }
 
     /// Delete a session and its map.
-    pub fn delete_session(&self, id: &str) -> Result<(), HubError> {
-        let s = self.session(id)?;
+    pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
+        let (key, s) = self.session(caller, id)?;
         let mut s = lock(&s);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
-        self.storage.delete_session(id)?;
+        self.storage.delete_session(&key)?;
         s.deleted = true;
         // Never wait for the registry while holding a session: delete_ontology
         // holds the registry while it looks at sessions.
         drop(s);
-        self.registry.write().expect("registry lock").sessions.remove(id);
+        self.registry.write().expect("registry lock").sessions.remove(&key);
         Ok(())
     }
 
     /// One localization step, committed before it returns.
-    pub fn localize(&self, id: &str, odometry: Odometry, labels: &[String]) -> Result<StepReport, HubError> {
-        let s = self.session(id)?;
+    pub fn localize(
+        &self,
+        caller: &Caller,
+        id: &str,
+        odometry: Odometry,
+        labels: &[String],
+    ) -> Result<StepReport, HubError> {
+        let (key, s) = self.session(caller, id)?;
         let mut s = lock(&s);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
@@ -652,10 +735,10 @@ impl Hub {
                 "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
             )));
         }
-        let committed = self.storage.commit_step(id, target, outcome.place, &changes, &session.ontology.ontology);
+        let committed = self.storage.commit_step(&key, target, outcome.place, &changes, &session.ontology.ontology);
         if let Err(e) = committed {
             // Nothing was stored: put the in-memory state back as stored.
-            if let Ok(fresh) = self.read_session(id) {
+            if let Ok(fresh) = self.read_session(&key) {
                 session.state = fresh.state;
             }
             return Err(e.into());
@@ -667,20 +750,25 @@ impl Hub {
     }
 
     /// A copy of a session's map and belief.
-    pub fn get_map(&self, id: &str) -> Result<MapSnapshot, HubError> {
-        let s = self.session(id)?;
+    pub fn get_map(&self, caller: &Caller, id: &str) -> Result<MapSnapshot, HubError> {
+        let (_, s) = self.session(caller, id)?;
         let s = lock(&s);
         Ok(MapSnapshot { state: s.state.clone(), ontology: s.ontology.clone(), language: s.meta.language.clone() })
     }
 
     /// Export a session's map: its graph as Turtle or JSON-LD, or GeoJSON.
-    pub fn export_map(&self, id: &str, format: MapFormat) -> Result<(Vec<u8>, &'static str), HubError> {
-        let s = self.session(id)?;
+    pub fn export_map(
+        &self,
+        caller: &Caller,
+        id: &str,
+        format: MapFormat,
+    ) -> Result<(Vec<u8>, &'static str), HubError> {
+        let (key, s) = self.session(caller, id)?;
         let s = lock(&s);
         Ok(match format {
-            MapFormat::Turtle => (self.storage.dump_session(id, RdfFormat::Turtle)?, "text/turtle"),
+            MapFormat::Turtle => (self.storage.dump_session(&key, RdfFormat::Turtle)?, "text/turtle"),
             MapFormat::JsonLd => (
-                self.storage.dump_session(id, RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() })?,
+                self.storage.dump_session(&key, RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() })?,
                 "application/ld+json",
             ),
             MapFormat::GeoJson => {
@@ -693,6 +781,7 @@ impl Hub {
     /// starts at `start` or, if none, anywhere (uniform belief).
     pub fn import_map(
         &self,
+        caller: &Caller,
         content: &[u8],
         format: MapFormat,
         spec: SessionSpec<'_>,
@@ -703,7 +792,7 @@ impl Hub {
             MapFormat::JsonLd => RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() },
             MapFormat::GeoJson => return Err(invalid("format", "GeoJSON cannot be imported: use Turtle or JSON-LD")),
         };
-        let (meta, o) = self.new_session_meta(spec.ontology, spec.params, spec.id, spec.language)?;
+        let (meta, o) = self.new_session_meta(caller, spec.ontology, spec.params, spec.id, spec.language)?;
         let scratch = NamedNode::new_unchecked("urn:semmap:import");
         let quads = parse(content, rdf_format, &scratch)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
@@ -727,13 +816,18 @@ impl Hub {
 
     // ----- queries -----
 
-    /// The graphs a query may see: the named sessions' and ontologies'
-    /// (latest versions), and the vocabulary.
-    pub fn query_graphs(&self, sessions: &[String], ontologies: &[String]) -> Result<Vec<NamedNode>, HubError> {
+    /// The graphs a query may see: the named sessions (the caller's own
+    /// only) and ontologies (latest versions), and the vocabulary.
+    pub fn query_graphs(
+        &self,
+        caller: &Caller,
+        sessions: &[String],
+        ontologies: &[String],
+    ) -> Result<Vec<NamedNode>, HubError> {
         let mut graphs = vec![NamedNode::new_unchecked(rdf::VOCABULARY_GRAPH)];
         for id in sessions {
-            self.session(id)?;
-            graphs.push(rdf::session_iri(id));
+            let (key, _) = self.session(caller, id)?;
+            graphs.push(rdf::session_iri(&key));
         }
         for name in ontologies {
             let o = self.ontology(name)?;
@@ -806,7 +900,7 @@ fn geojson(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> String 
     }
     json!({
         "type": "FeatureCollection",
-        "properties": {"session": meta.id, "frame": "local metres: x east, y north, origin at the session start; not WGS 84",
+        "properties": {"session": public_id(&meta.id), "frame": "local metres: x east, y north, origin at the session start; not WGS 84",
                        "current_place": state.current.map(|c| c.0)},
         "features": features,
     })

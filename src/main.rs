@@ -79,9 +79,13 @@ struct ServeArgs {
     /// TLS private key (PEM).
     #[arg(long, env = "SEMMAP_TLS_KEY", requires = "tls_cert")]
     tls_key: Option<PathBuf>,
-    /// Listen on a non-loopback address although the API has no
-    /// authentication yet (anyone who can reach the port can read and write
-    /// every session).
+    /// API tokens file: lines `TOKEN TENANT [admin]` (`#` comments). With
+    /// tokens, every call needs `authorization: Bearer TOKEN`; tokens are
+    /// never logged.
+    #[arg(long, env = "SEMMAP_TOKENS_FILE")]
+    tokens_file: Option<PathBuf>,
+    /// Listen on a non-loopback address without tokens (anyone who can
+    /// reach the port can read and write every session).
     #[arg(long, env = "SEMMAP_INSECURE_ALLOW_REMOTE")]
     insecure_allow_remote: bool,
     /// Log format.
@@ -213,10 +217,20 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         LogFormat::Human => tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init(),
         LogFormat::Json => tracing_subscriber::fmt().json().with_env_filter(filter).with_writer(std::io::stderr).init(),
     }
-    if !args.listen.ip().is_loopback() && !args.insecure_allow_remote {
+    // Tokens come from --tokens-file or, inline, from SEMMAP_TOKENS (lines
+    // or `;`-separated entries); neither means authentication is off.
+    let tokens_text = match (&args.tokens_file, std::env::var("SEMMAP_TOKENS").ok()) {
+        (Some(f), _) => {
+            Some(std::fs::read_to_string(f).with_context(|| format!("reading --tokens-file {}", f.display()))?)
+        }
+        (None, Some(inline)) => Some(inline),
+        (None, None) => None,
+    };
+    let tokens = tokens_text.map(|t| semmap::service::Tokens::parse(&t)).transpose()?;
+    if tokens.is_none() && !args.listen.ip().is_loopback() && !args.insecure_allow_remote {
         anyhow::bail!(
-            "refusing to listen on {}: semmap has no authentication yet, so only loopback addresses are allowed \
-             (pass --insecure-allow-remote to override, e.g. behind an authenticating proxy)",
+            "refusing to listen on {} without API tokens (--tokens-file or SEMMAP_TOKENS): only loopback \
+             addresses may be served unauthenticated (--insecure-allow-remote overrides)",
             args.listen
         );
     }
@@ -243,7 +257,8 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         let (name, file) = spec.split_once('=').with_context(|| format!("--preload {spec:?}: expected NAME=FILE"))?;
         let format = format_from_name(file)?;
         let bytes = std::fs::read(file).with_context(|| format!("reading {file}"))?;
-        hub.load_ontology(name, &bytes, format).with_context(|| format!("loading {file} as {name}"))?;
+        hub.load_ontology(&semmap::hub::Caller::local(), name, &bytes, format)
+            .with_context(|| format!("loading {file} as {name}"))?;
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async move {
@@ -265,6 +280,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
             max_message_bytes: args.max_message_bytes,
             max_inflight: args.max_inflight,
             tls,
+            tokens,
         };
         semmap::service::serve(hub, listener, config, shutdown).await?;
         tracing::info!("stopped");

@@ -168,7 +168,7 @@ impl From<&OntologySummary> for pb::OntologyInfo {
 impl From<&SessionSummary> for pb::SessionInfo {
     fn from(s: &SessionSummary) -> Self {
         pb::SessionInfo {
-            id: s.meta.id.clone(),
+            id: crate::hub::public_id(&s.meta.id).to_string(),
             ontology: s.meta.ontology_name.clone(),
             ontology_version: s.meta.ontology_version,
             ontology_hash: s.meta.ontology_hash.clone(),

@@ -11,8 +11,13 @@ use tonic::{Request, Response, Status, Streaming};
 use super::convert::{self, class};
 use super::pb;
 use super::status::{invalid, to_status};
-use crate::hub::{Hub, HubError, SessionSpec};
+use crate::hub::{Caller, Hub, HubError, SessionSpec};
 use crate::mapping::{EngineParams, Odometry, PlaceId};
+
+/// The caller the auth interceptor attached (local use: [`Caller::local`]).
+fn caller<T>(req: &Request<T>) -> Caller {
+    req.extensions().get::<Caller>().cloned().unwrap_or_else(Caller::local)
+}
 
 /// Admission control: at most this many calls do blocking work at once;
 /// the next is shed with RESOURCE_EXHAUSTED instead of queueing.
@@ -58,9 +63,10 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         &self,
         req: Request<pb::LoadOntologyRequest>,
     ) -> Result<Response<pb::LoadOntologyResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let format = convert::rdf_format(r.format, &r.file_name)?;
-        let s = blocking(&self.hub, &self.admit, move |h| h.load_ontology(&r.name, &r.content, format)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.load_ontology(&who, &r.name, &r.content, format)).await?;
         Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()) }))
     }
 
@@ -85,8 +91,9 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         &self,
         req: Request<pb::DeleteOntologyRequest>,
     ) -> Result<Response<pb::DeleteOntologyResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
-        let n = blocking(&self.hub, &self.admit, move |h| h.delete_ontology(&r.name)).await?;
+        let n = blocking(&self.hub, &self.admit, move |h| h.delete_ontology(&who, &r.name)).await?;
         Ok(Response::new(pb::DeleteOntologyResponse { versions_deleted: n as u32 }))
     }
 
@@ -149,10 +156,11 @@ impl pb::session_service_server::SessionService for SessionApi {
         &self,
         req: Request<pb::CreateSessionRequest>,
     ) -> Result<Response<pb::CreateSessionResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let params = EngineParams::try_from(r.params)?;
         let s = blocking(&self.hub, &self.admit, move |h| {
-            h.create_session(&r.ontology, params, &r.session_id, &r.language)
+            h.create_session(&who, &r.ontology, params, &r.session_id, &r.language)
         })
         .await?;
         Ok(Response::new(pb::CreateSessionResponse { session: Some((&s).into()) }))
@@ -162,8 +170,9 @@ impl pb::session_service_server::SessionService for SessionApi {
         &self,
         req: Request<pb::GetSessionRequest>,
     ) -> Result<Response<pb::GetSessionResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
-        let s = blocking(&self.hub, &self.admit, move |h| h.get_session(&r.session_id)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.get_session(&who, &r.session_id)).await?;
         Ok(Response::new(pb::GetSessionResponse { session: Some((&s).into()) }))
     }
 
@@ -171,13 +180,15 @@ impl pb::session_service_server::SessionService for SessionApi {
         &self,
         req: Request<pb::ListSessionsRequest>,
     ) -> Result<Response<pb::ListSessionsResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let size = match r.page_size {
             0 => 100,
             n @ 1..=1000 => n as usize,
             n => return Err(invalid("page_size", format!("{n} is not in 1..=1000"))),
         };
-        let (items, next) = blocking(&self.hub, &self.admit, move |h| Ok(h.list_sessions(&r.page_token, size))).await?;
+        let (items, next) =
+            blocking(&self.hub, &self.admit, move |h| h.list_sessions(&who, &r.page_token, size)).await?;
         Ok(Response::new(pb::ListSessionsResponse {
             sessions: items.iter().map(Into::into).collect(),
             next_page_token: next.unwrap_or_default(),
@@ -188,21 +199,25 @@ impl pb::session_service_server::SessionService for SessionApi {
         &self,
         req: Request<pb::DeleteSessionRequest>,
     ) -> Result<Response<pb::DeleteSessionResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
-        blocking(&self.hub, &self.admit, move |h| h.delete_session(&r.session_id)).await?;
+        blocking(&self.hub, &self.admit, move |h| h.delete_session(&who, &r.session_id)).await?;
         Ok(Response::new(pb::DeleteSessionResponse {}))
     }
 
     async fn localize(&self, req: Request<pb::LocalizeRequest>) -> Result<Response<pb::LocalizeResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let odometry = Odometry::try_from(r.odometry)?;
-        let report = blocking(&self.hub, &self.admit, move |h| h.localize(&r.session_id, odometry, &r.labels)).await?;
+        let report =
+            blocking(&self.hub, &self.admit, move |h| h.localize(&who, &r.session_id, odometry, &r.labels)).await?;
         Ok(Response::new((&report).into()))
     }
 
     type WalkStream = WalkStream;
 
     async fn walk(&self, req: Request<Streaming<pb::WalkRequest>>) -> Result<Response<WalkStream>, Status> {
+        let who = caller(&req);
         let mut inbound = req.into_inner();
         let hub = self.hub.clone();
         let admit = self.admit.clone();
@@ -236,9 +251,12 @@ impl pb::session_service_server::SessionService for SessionApi {
                 }
                 session = Some(r.session_id.clone());
                 let result = match Odometry::try_from(r.odometry) {
-                    Ok(odometry) => blocking(&hub, &admit, move |h| h.localize(&r.session_id, odometry, &r.labels))
-                        .await
-                        .map(|rep| pb::WalkResponse { step: Some((&rep).into()) }),
+                    Ok(odometry) => {
+                        let who = who.clone();
+                        blocking(&hub, &admit, move |h| h.localize(&who, &r.session_id, odometry, &r.labels))
+                            .await
+                            .map(|rep| pb::WalkResponse { step: Some((&rep).into()) })
+                    }
                     Err(e) => Err(e),
                 };
                 let failed = result.is_err();
@@ -251,19 +269,23 @@ impl pb::session_service_server::SessionService for SessionApi {
     }
 
     async fn get_map(&self, req: Request<pb::GetMapRequest>) -> Result<Response<pb::GetMapResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
-        let m = blocking(&self.hub, &self.admit, move |h| h.get_map(&r.session_id)).await?;
+        let m = blocking(&self.hub, &self.admit, move |h| h.get_map(&who, &r.session_id)).await?;
         Ok(Response::new((&m).into()))
     }
 
     async fn export_map(&self, req: Request<pb::ExportMapRequest>) -> Result<Response<pb::ExportMapResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let format = convert::map_format(r.format)?;
-        let (content, media) = blocking(&self.hub, &self.admit, move |h| h.export_map(&r.session_id, format)).await?;
+        let (content, media) =
+            blocking(&self.hub, &self.admit, move |h| h.export_map(&who, &r.session_id, format)).await?;
         Ok(Response::new(pb::ExportMapResponse { content, media_type: media.to_string() }))
     }
 
     async fn import_map(&self, req: Request<pb::ImportMapRequest>) -> Result<Response<pb::ImportMapResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         let format = convert::map_format(r.format)?;
         let create = r.session.ok_or_else(|| invalid("session", "is required (ontology, params, id)"))?;
@@ -272,7 +294,7 @@ impl pb::session_service_server::SessionService for SessionApi {
         let s = blocking(&self.hub, &self.admit, move |h| {
             let spec =
                 SessionSpec { ontology: &create.ontology, params, id: &create.session_id, language: &create.language };
-            h.import_map(&r.content, format, spec, start)
+            h.import_map(&who, &r.content, format, spec, start)
         })
         .await?;
         Ok(Response::new(pb::ImportMapResponse { session: Some((&s).into()) }))
@@ -305,6 +327,7 @@ impl pb::query_service_server::QueryService for QueryApi {
     type QueryStream = QueryStream;
 
     async fn query(&self, req: Request<pb::QueryRequest>) -> Result<Response<QueryStream>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
         if r.query.len() > 1 << 20 {
             return Err(invalid("query", format!("is {} bytes; at most 1 MiB", r.query.len())));
@@ -317,7 +340,7 @@ impl pb::query_service_server::QueryService for QueryApi {
         let permit = admit(&self.admit)?;
         let work = tokio::task::spawn_blocking(move || {
             let _permit = permit;
-            let graphs = hub.query_graphs(&r.sessions, &r.ontologies)?;
+            let graphs = hub.query_graphs(&who, &r.sessions, &r.ontologies)?;
             hub.query(&r.query, &graphs, format, rows, timeout, token)
         });
         let out = match tokio::time::timeout(timeout, work).await {

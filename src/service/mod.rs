@@ -17,7 +17,7 @@ use tonic::codec::CompressionEncoding;
 use tonic::transport::Server;
 use tower_http::cors::{AllowOrigin, CorsLayer};
 
-use crate::hub::{Hub, HubError};
+use crate::hub::{Caller, Hub, HubError};
 
 /// Generated protobuf types and services.
 #[allow(missing_docs, clippy::all, clippy::pedantic)]
@@ -42,11 +42,107 @@ pub struct ServiceConfig {
     pub max_inflight: usize,
     /// TLS identity: PEM certificate chain and PEM private key.
     pub tls: Option<(Vec<u8>, Vec<u8>)>,
+    /// API tokens; `None` turns authentication off (one local tenant).
+    pub tokens: Option<Tokens>,
 }
 
 impl Default for ServiceConfig {
     fn default() -> Self {
-        ServiceConfig { max_message_bytes: 16 * 1024 * 1024, max_inflight: 256, tls: None }
+        ServiceConfig { max_message_bytes: 16 * 1024 * 1024, max_inflight: 256, tls: None, tokens: None }
+    }
+}
+
+/// API tokens → callers. Only SHA-256 digests of the tokens are kept, so
+/// the tokens themselves are never in memory after loading, nor in logs.
+#[derive(Clone, Default)]
+pub struct Tokens {
+    by_digest: std::collections::HashMap<[u8; 32], Caller>,
+}
+
+impl std::fmt::Debug for Tokens {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Tokens({} tokens)", self.by_digest.len())
+    }
+}
+
+/// A malformed tokens file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TokensError {
+    /// A line is not `TOKEN TENANT [admin]`.
+    #[error("tokens line {line}: {problem}")]
+    Line {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong (never the token itself).
+        problem: String,
+    },
+    /// No token at all.
+    #[error("the tokens file has no tokens")]
+    Empty,
+}
+
+fn digest(token: &str) -> [u8; 32] {
+    use sha2::Digest;
+    sha2::Sha256::digest(token.as_bytes()).into()
+}
+
+impl Tokens {
+    /// Parse `TOKEN TENANT [admin]` lines (`#` comments, blank lines and
+    /// `;` as a line separator allowed). Tokens are at least 16 characters;
+    /// tenants are names of `[A-Za-z0-9_.-]`.
+    pub fn parse(text: &str) -> Result<Tokens, TokensError> {
+        let mut by_digest = std::collections::HashMap::new();
+        for (i, line) in text.split(['\n', ';']).enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let bad = |problem: &str| TokensError::Line { line: i + 1, problem: problem.to_string() };
+            let parts: Vec<&str> = line.split_whitespace().collect();
+            let (token, tenant, admin) = match parts.as_slice() {
+                [t, n] => (*t, *n, false),
+                [t, n, "admin"] => (*t, *n, true),
+                _ => return Err(bad("expected TOKEN TENANT [admin]")),
+            };
+            if token.len() < 16 {
+                return Err(bad("token shorter than 16 characters"));
+            }
+            crate::hub::validate_name("tenant", tenant).map_err(|e| bad(&e.to_string()))?;
+            by_digest.insert(digest(token), Caller { tenant: tenant.to_string(), admin });
+        }
+        if by_digest.is_empty() {
+            return Err(TokensError::Empty);
+        }
+        Ok(Tokens { by_digest })
+    }
+
+    fn caller(&self, token: &str) -> Option<Caller> {
+        self.by_digest.get(&digest(token)).cloned()
+    }
+}
+
+/// The interceptor: `authorization: Bearer TOKEN` → the caller, attached to
+/// the request; a missing or unknown token is UNAUTHENTICATED.
+#[derive(Clone)]
+pub struct Auth(Option<Arc<Tokens>>);
+
+impl tonic::service::Interceptor for Auth {
+    fn call(&mut self, mut req: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+        let caller = match &self.0 {
+            None => Caller::local(),
+            Some(tokens) => {
+                let token = req
+                    .metadata()
+                    .get("authorization")
+                    .and_then(|v| v.to_str().ok())
+                    .and_then(|v| v.strip_prefix("Bearer "))
+                    .ok_or_else(|| tonic::Status::unauthenticated("missing authorization: Bearer <token>"))?;
+                tokens.caller(token.trim()).ok_or_else(|| tonic::Status::unauthenticated("unknown API token"))?
+            }
+        };
+        req.extensions_mut().insert(caller);
+        Ok(req)
     }
 }
 
@@ -54,7 +150,7 @@ impl Default for ServiceConfig {
 /// content hash: nothing to do).
 pub fn preload_bundled(hub: &Hub) -> Result<(), HubError> {
     for (name, _, ttl) in BUNDLED {
-        hub.load_ontology(name, ttl.as_bytes(), oxigraph::io::RdfFormat::Turtle)?;
+        hub.load_ontology(&Caller::local(), name, ttl.as_bytes(), oxigraph::io::RdfFormat::Turtle)?;
     }
     Ok(())
 }
@@ -73,6 +169,7 @@ pub async fn serve(
 
     let stop = CancellationToken::new();
     let max = config.max_message_bytes;
+    let auth = Auth(config.tokens.clone().map(Arc::new));
     let admit: handlers::Admission = Arc::new(tokio::sync::Semaphore::new(config.max_inflight.max(1)));
     let gzip = CompressionEncoding::Gzip;
     let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone(), admit: admit.clone() })
@@ -139,9 +236,9 @@ pub async fn serve(
         .add_service(health_service)
         .add_service(reflection_v1)
         .add_service(reflection_v1alpha)
-        .add_service(ontology)
-        .add_service(session)
-        .add_service(query)
+        .add_service(tonic::service::interceptor::InterceptedService::new(ontology, auth.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(session, auth.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(query, auth))
         .serve_with_incoming_shutdown(incoming, async move {
             shutdown.await;
             // End the streams so the graceful shutdown does not wait on them.

@@ -40,6 +40,7 @@ pub fn to_status(e: HubError) -> Status {
             QueryError::Eval(_) => Code::Internal,
         },
         HubError::ResourceExhausted(_) => Code::ResourceExhausted,
+        HubError::PermissionDenied(_) => Code::PermissionDenied,
         HubError::Map(_) => Code::InvalidArgument,
         HubError::Storage(s) => match s {
             StorageError::Store(_) => Code::Unavailable,
