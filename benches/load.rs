@@ -5,8 +5,11 @@
 //! Ends with the store's size per place.
 //!
 //! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each;
-//! without `--bench` (as `cargo test --all-targets` runs it) it is a short
-//! smoke run. Bounded in calls and time; loopback only.
+//! `cargo bench --profile dev --bench load -- --soak` drives 64 sessions for
+//! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
+//! throughput and store size every 30 s; without `--bench` (as `cargo test
+//! --all-targets` runs it) it is a short smoke run. Bounded in calls and
+//! time; loopback only.
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -177,7 +180,68 @@ fn dir_bytes(p: &std::path::Path) -> u64 {
         .unwrap_or(0)
 }
 
+/// Soak: 64 sessions walking for `secs`, a line of figures every 30 s.
+fn soak(secs: u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let server = ServerProcess::start(dir.path());
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let url = format!("http://{}", server.addr);
+        let ch = Channel::from_shared(url).unwrap().connect().await.unwrap();
+        let k = 64;
+        let mut c = SessionServiceClient::new(ch.clone());
+        for s in 0..k {
+            let req = pb::CreateSessionRequest {
+                ontology: "urban".into(),
+                session_id: format!("soak-{s}"),
+                ..Default::default()
+            };
+            c.create_session(req).await.unwrap();
+        }
+        let calls = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let end = Instant::now() + Duration::from_secs(secs);
+        let mut tasks = Vec::new();
+        for task in 0..k {
+            let (ch, calls) = (ch.clone(), calls.clone());
+            tasks.push(tokio::spawn(async move {
+                let mut c = SessionServiceClient::new(ch);
+                let mut i = 0;
+                while Instant::now() < end {
+                    c.localize(step_request(&format!("soak-{task}"), task, i)).await.expect("localize");
+                    calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    i += 1;
+                }
+            }));
+        }
+        let start = Instant::now();
+        let mut last = 0;
+        let mut last_t = Instant::now();
+        while Instant::now() < end {
+            tokio::time::sleep(Duration::from_secs(30).min(end.saturating_duration_since(Instant::now()))).await;
+            let n = calls.load(std::sync::atomic::Ordering::Relaxed);
+            let interval = last_t.elapsed().as_secs_f64().max(1e-3);
+            last_t = Instant::now();
+            println!(
+                "t={:>4.0}s  calls={n:<8} {:>6.0} calls/s  RSS {:>6.0} MiB  store {:>7.1} MiB",
+                start.elapsed().as_secs_f64(),
+                (n - last) as f64 / interval,
+                server.rss_mib(),
+                dir_bytes(dir.path()) as f64 / (1 << 20) as f64
+            );
+            last = n;
+        }
+        for t in tasks {
+            t.await.unwrap();
+        }
+    });
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--soak") {
+        let secs = std::env::var("SEMMAP_SOAK_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
+        soak(secs);
+        return;
+    }
     let full = std::env::args().any(|a| a == "--bench");
     let (ks, duration, max_calls): (Vec<usize>, _, _) = if full {
         (vec![1, 16, 64], Duration::from_secs(10), 200_000)
