@@ -385,11 +385,7 @@ impl Hub {
         // parsing and validation happen before it.
         let next_version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
         let graph = rdf::ontology_iri(name, next_version);
-        let quads =
-            parse(content, format, &graph).map_err(|source| HubError::Ontology { field: "content".into(), source })?;
-        let staging = oxigraph::store::Store::new().map_err(|e| StorageError::Store(e.to_string()))?;
-        staging.extend(quads.iter().cloned()).map_err(|e| StorageError::Store(e.to_string()))?;
-        let ontology = Ontology::from_store(&staging, graph)
+        let (ontology, quads) = Ontology::prepare(content, format, graph)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let mut reg = self.registry.write().expect("registry lock");
         let versions = reg.ontologies.entry(name.to_string()).or_default();

@@ -115,17 +115,24 @@ impl Ontology {
     /// what the graph held. Validation runs on a scratch in-memory store
     /// first, so a rejected ontology leaves `store` unchanged.
     pub fn load(store: &Store, graph: NamedNode, data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
-        let quads = parse(data, format, &graph)?;
-        let staging = Store::new().map_err(storage_err)?;
-        let mut loader = staging.bulk_loader();
-        loader.load_quads(quads.iter().cloned()).map_err(storage_err)?;
-        loader.commit().map_err(storage_err)?;
-        let ontology = Ontology::from_store(&staging, graph.clone())?;
+        let (ontology, quads) = Ontology::prepare(data, format, graph.clone())?;
         let mut tx = store.start_transaction().map_err(storage_err)?;
         tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref())).map_err(storage_err)?;
         tx.extend(quads.iter());
         tx.commit().map_err(storage_err)?;
         Ok(ontology)
+    }
+
+    /// Parse and validate an ontology on a scratch in-memory store, without
+    /// storing it anywhere: the index and the quads (in `graph`) to store.
+    pub fn prepare(data: &[u8], format: RdfFormat, graph: NamedNode) -> Result<(Ontology, Vec<Quad>), OntologyError> {
+        let quads = parse(data, format, &graph)?;
+        let staging = Store::new().map_err(storage_err)?;
+        let mut loader = staging.bulk_loader();
+        loader.load_quads(quads.iter().cloned()).map_err(storage_err)?;
+        loader.commit().map_err(storage_err)?;
+        let ontology = Ontology::from_store(&staging, graph)?;
+        Ok((ontology, quads))
     }
 
     /// [`Ontology::load`] from a file; the format comes from its name unless
