@@ -12,6 +12,13 @@
 
 #![warn(missing_docs)]
 
+/// The fuzz harnesses, one per layer, shared by the cargo fuzz targets in
+/// `fuzz/` and the corpus replay test (`tests/fuzz_corpus.rs`).
+pub mod fuzz {
+    pub use crate::ontology::fuzz::ontology_load;
+    pub use crate::service::fuzz::request_conversion;
+    pub use crate::storage::fuzz::sparql_gate;
+}
 pub mod hub;
 pub mod mapping;
 pub mod ontology;

@@ -622,6 +622,10 @@ async fn table(t: &mut Table) {
         fixture("bad/cycle_long.ttl"),
         pb::RdfFormat::Turtle
     )));
+    // 5,000 levels: 12.5 million (class, ancestor) pairs, over the index limit.
+    row!(t, "load ontology 5000-level subclass chain", Code::InvalidArgument, "too large to index", |c| c
+        .ontology
+        .load_ontology(load("x", deep_chain(5000), pb::RdfFormat::Turtle)));
     row!(t, "load ontology cycle through owl:equivalentClass", Code::InvalidArgument, "cycle", |c| c
         .ontology
         .load_ontology(load("x", fixture("bad/cycle_equivalent.ttl"), pb::RdfFormat::Turtle)));
@@ -857,33 +861,33 @@ async fn accepted(t: &mut Table) {
     let ((json, rows), _) = run("SELECT * WHERE { GRAPH <file:///etc/passwd> { ?s ?p ?o } }".into()).await;
     assert_eq!(rows, 0, "{json}");
 
-    // A 1,000-level subclass chain loads (the relation closure has half a
+    // A 2,000-level subclass chain loads (the relation closure has two
     // million pairs) and answers; deleting it restores the state.
     let started = Instant::now();
     let info = tokio::time::timeout(
-        Duration::from_secs(60),
-        c.ontology.load_ontology(load("deep", deep_chain(1000), pb::RdfFormat::Turtle)),
+        Duration::from_secs(120),
+        c.ontology.load_ontology(load("deep", deep_chain(2000), pb::RdfFormat::Turtle)),
     )
     .await
-    .expect("a 1000-level chain loads within 60 s")
+    .expect("a 2000-level chain loads within 120 s")
     .unwrap()
     .into_inner()
     .ontology
     .unwrap();
-    println!("1000-level chain loaded in {:.1} s", started.elapsed().as_secs_f64());
-    assert_eq!((info.class_count, info.max_depth), (1000, 999));
+    println!("2000-level chain loaded in {:.1} s", started.elapsed().as_secs_f64());
+    assert_eq!((info.class_count, info.max_depth), (2000, 1999));
     let r = c
         .ontology
         .relate(pb::RelateRequest {
             ontology: "deep".into(),
-            a: "level 999".into(),
+            a: "level 1999".into(),
             b: "level 0".into(),
             language: String::new(),
         })
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(r.relation, Some(pb::Relation { kind: pb::RelationKind::Descendant as i32, hops: 999 }));
+    assert_eq!(r.relation, Some(pb::Relation { kind: pb::RelationKind::Descendant as i32, hops: 1999 }));
     c.ontology.delete_ontology(pb::DeleteOntologyRequest { name: "deep".into() }).await.unwrap();
     assert_eq!(snapshot(&mut c).await, t.before, "the deep ontology left something behind");
 }
@@ -918,27 +922,3 @@ async fn every_bad_input_gets_its_status_and_changes_nothing() {
     assert!(t.rows >= 40, "only {} rows", t.rows);
 }
 
-/// The 2,000-level chain of the issue loads too, but slowly (about 30 s on
-/// two cores: the load time grows about with the cube of the depth), so it
-/// is not in the default suite: `cargo test --test bad_inputs -- --ignored`.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore]
-async fn a_2000_level_subclass_chain_loads() {
-    let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(dir.path());
-    let ch = Channel::from_shared(format!("http://{}", server.addr)).unwrap().connect().await.unwrap();
-    let mut c = OntologyServiceClient::new(ch);
-    let started = Instant::now();
-    let info = tokio::time::timeout(
-        Duration::from_secs(300),
-        c.load_ontology(load("deep", deep_chain(2000), pb::RdfFormat::Turtle)),
-    )
-    .await
-    .expect("loads within 300 s")
-    .unwrap()
-    .into_inner()
-    .ontology
-    .unwrap();
-    println!("2000-level chain loaded in {:.1} s", started.elapsed().as_secs_f64());
-    assert_eq!((info.class_count, info.max_depth), (2000, 1999));
-}

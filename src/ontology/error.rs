@@ -40,6 +40,10 @@ pub enum OntologyError {
         /// IRIs of the classes in the cycle.
         classes: Vec<String>,
     },
+    /// The subclass hierarchy is too deep or too tangled to index: its
+    /// closure would hold more (class, ancestor) pairs than allowed.
+    #[error("too large to index: {0} (a chain of n classes has n(n-1)/2)")]
+    TooLarge(#[from] crate::semantics::TooManyAncestors),
     /// A label matches no class.
     #[error("unknown label {}{}", crate::hub::shown(label), suggest(suggestions))]
     UnknownLabel {

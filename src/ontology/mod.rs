@@ -5,9 +5,14 @@
 //! ontology lives in its own named graph; every question about classes is a
 //! SPARQL query from [`sparql`] run on that graph. Loading runs those queries
 //! once and keeps their answers as a [`RelationTable`] and a [`LabelIndex`],
-//! so localization never queries the store.
+//! so localization never queries the store. The one exception is the
+//! closure (`ancestor.rq`): loading computes it by breadth-first search over
+//! the direct-parent answers, because the property-path query costs about
+//! the cube of the depth; the tests check the two agree for every pair.
 
 mod error;
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
 mod labels;
 pub mod sparql;
 
@@ -22,6 +27,11 @@ pub use error::{OntologyError, OntologyWarning};
 pub use labels::{LabelEntry, LabelIndex, LabelKind, normalize};
 
 use crate::semantics::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, find_cycles};
+
+/// Most (class, ancestor) pairs an ontology's index may hold: 8 bytes each,
+/// so at most 80 MB. A tree of 10⁵ classes of depth 10 needs 10⁶; a single
+/// chain of 4,473 classes exceeds the limit.
+pub const MAX_ANCESTOR_PAIRS: usize = 10_000_000;
 
 /// One class: an equivalence group of IRIs (the canonical, smallest, first).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -219,8 +229,10 @@ impl Ontology {
                 classes: cycle.iter().map(|c| classes[c.index()].iris[0].clone()).collect(),
             });
         }
-        let closure = to_ids(iris(sparql::ANCESTOR)?);
-        let relations = RelationTable::new(classes.len(), &parent_edges, &closure);
+        // The closure by breadth-first search over the parent edges, which is
+        // what ancestor.rq defines; the property-path query itself costs about
+        // the cube of the depth (2,000 levels: 28 s), the search O(pairs).
+        let relations = RelationTable::from_parent_edges(classes.len(), &parent_edges, MAX_ANCESTOR_PAIRS)?;
 
         // Labels, plus each IRI's local name.
         let mut entries = Vec::new();
@@ -324,7 +336,7 @@ impl Ontology {
     }
     /// The longest chain from any class to a root.
     pub fn max_depth(&self) -> u32 {
-        (0..self.classes.len()).map(|i| self.relations.depth(ClassId(i as u32))).max().unwrap_or(0)
+        self.relations.max_depth()
     }
 
     /// A class's `rdfs:label` in `lang` (else English, else any, else its

@@ -9,4 +9,4 @@ mod likelihood;
 mod relation;
 
 pub use likelihood::{HopDecay, LikelihoodError, LikelihoodModel, Likelihoods, PaperTable};
-pub use relation::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, find_cycles};
+pub use relation::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, TooManyAncestors, find_cycles};

@@ -172,14 +172,84 @@ pub struct RelationTable {
     is_root: Vec<bool>,
     /// Every ancestor of each class with its shortest hop count, sorted by id.
     ancestors: Vec<Vec<(ClassId, u32)>>,
+    /// Longest chain of direct parents from each class up to a root.
+    depths: Vec<u32>,
+}
+
+/// An ontology whose subclass closure is larger than allowed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the subclass closure of the {class_count} classes has more than {limit} (class, ancestor) pairs")]
+pub struct TooManyAncestors {
+    /// The limit that was passed.
+    pub limit: usize,
+    /// Classes in the ontology.
+    pub class_count: usize,
+}
+
+/// Depth of every class of an acyclic parent graph, iteratively (a chain of
+/// 10⁵ classes would overflow the stack by recursion): Kahn's order from the
+/// roots down, depth(c) = 1 + max depth of c's parents, roots 0.
+fn depths(parents: &[Vec<ClassId>]) -> Vec<u32> {
+    let n = parents.len();
+    let mut children: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut waiting: Vec<usize> = parents.iter().map(Vec::len).collect();
+    for (c, ps) in parents.iter().enumerate() {
+        for p in ps {
+            children[p.index()].push(c as u32);
+        }
+    }
+    let mut depth = vec![0u32; n];
+    let mut ready: Vec<u32> = (0..n as u32).filter(|&c| waiting[c as usize] == 0).collect();
+    while let Some(c) = ready.pop() {
+        for &k in &children[c as usize] {
+            depth[k as usize] = depth[k as usize].max(depth[c as usize] + 1);
+            waiting[k as usize] -= 1;
+            if waiting[k as usize] == 0 {
+                ready.push(k);
+            }
+        }
+    }
+    depth
 }
 
 impl RelationTable {
     /// Build the index from the direct-parent edges `(child, parent)` and the
     /// transitive closure pairs `(descendant, ancestor)`. Hop counts are the
-    /// breadth-first distance over the direct edges. The graph must be acyclic
-    /// (check with [`find_cycles`] first); self-edges are ignored.
+    /// breadth-first distance over the direct edges; only ancestors the
+    /// closure confirms are kept. The graph must be acyclic (check with
+    /// [`find_cycles`] first); self-edges are ignored.
     pub fn new(class_count: usize, parent_edges: &[(ClassId, ClassId)], closure: &[(ClassId, ClassId)]) -> Self {
+        let mut in_closure: Vec<BTreeSet<ClassId>> = vec![BTreeSet::new(); class_count];
+        for &(desc, anc) in closure {
+            if desc != anc {
+                in_closure[desc.index()].insert(anc);
+            }
+        }
+        Self::build(class_count, parent_edges, Some(&in_closure), usize::MAX).expect("no pair limit")
+    }
+
+    /// Build the index from the direct-parent edges `(child, parent)` alone:
+    /// the ancestors of a class are every class reached by breadth-first
+    /// search up the edges, which is the closure `ancestor.rq` defines (the
+    /// ontology tests check the two agree pair by pair). Cost O(N + A) for
+    /// A ancestor pairs, against the closure query's ~cubic cost in depth.
+    /// Refuses with [`TooManyAncestors`] once A would exceed `max_pairs`
+    /// (a chain of n classes has n(n−1)/2 pairs; memory is 8 bytes a pair).
+    /// The graph must be acyclic (check with [`find_cycles`] first).
+    pub fn from_parent_edges(
+        class_count: usize,
+        parent_edges: &[(ClassId, ClassId)],
+        max_pairs: usize,
+    ) -> Result<Self, TooManyAncestors> {
+        Self::build(class_count, parent_edges, None, max_pairs)
+    }
+
+    fn build(
+        class_count: usize,
+        parent_edges: &[(ClassId, ClassId)],
+        confirmed: Option<&[BTreeSet<ClassId>]>,
+        max_pairs: usize,
+    ) -> Result<Self, TooManyAncestors> {
         let mut parents: Vec<BTreeSet<ClassId>> = vec![BTreeSet::new(); class_count];
         for &(child, parent) in parent_edges {
             if child != parent {
@@ -187,19 +257,14 @@ impl RelationTable {
             }
         }
         let parents: Vec<Vec<ClassId>> = parents.into_iter().map(|s| s.into_iter().collect()).collect();
-        let is_root = parents.iter().map(Vec::is_empty).collect();
+        let is_root: Vec<bool> = parents.iter().map(Vec::is_empty).collect();
 
-        let mut in_closure: Vec<BTreeSet<ClassId>> = vec![BTreeSet::new(); class_count];
-        for &(desc, anc) in closure {
-            if desc != anc {
-                in_closure[desc.index()].insert(anc);
-            }
-        }
         // Breadth-first search upwards from each class gives the fewest hops.
         let mut ancestors = Vec::with_capacity(class_count);
         let mut seen = vec![u32::MAX; class_count];
         let mut touched = Vec::new();
-        for (start, closure_of_start) in in_closure.iter().enumerate() {
+        let mut pairs = 0usize;
+        for start in 0..class_count {
             let mut frontier = vec![ClassId(start as u32)];
             let mut hops = 0;
             let mut found = Vec::new();
@@ -211,9 +276,12 @@ impl RelationTable {
                         if seen[p.index()] == u32::MAX && p.index() != start {
                             seen[p.index()] = hops;
                             touched.push(p);
-                            // Only what the closure query confirmed counts.
-                            if closure_of_start.contains(&p) {
+                            if confirmed.is_none_or(|sets| sets[start].contains(&p)) {
                                 found.push((p, hops));
+                                pairs += 1;
+                                if pairs > max_pairs {
+                                    return Err(TooManyAncestors { limit: max_pairs, class_count });
+                                }
                             }
                             next.push(p);
                         }
@@ -227,7 +295,8 @@ impl RelationTable {
             found.sort_unstable();
             ancestors.push(found);
         }
-        RelationTable { parents, is_root, ancestors }
+        let depths = depths(&parents);
+        Ok(RelationTable { parents, is_root, ancestors, depths })
     }
 
     /// Direct parents of `class`, sorted.
@@ -257,15 +326,12 @@ impl RelationTable {
     /// Depth of `class`: the longest chain of direct parents up to a root
     /// (roots have depth 0).
     pub fn depth(&self, class: ClassId) -> u32 {
-        fn go(t: &RelationTable, c: ClassId, memo: &mut Vec<Option<u32>>) -> u32 {
-            if let Some(d) = memo[c.index()] {
-                return d;
-            }
-            let d = t.parents[c.index()].iter().map(|&p| go(t, p, memo) + 1).max().unwrap_or(0);
-            memo[c.index()] = Some(d);
-            d
-        }
-        go(self, class, &mut vec![None; self.parents.len()])
+        self.depths[class.index()]
+    }
+
+    /// The largest depth of any class (0 for an empty table).
+    pub fn max_depth(&self) -> u32 {
+        self.depths.iter().copied().max().unwrap_or(0)
     }
 
     /// The facts for a pair, from the index.

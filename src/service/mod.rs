@@ -2,6 +2,8 @@
 //! gRPC-Web (HTTP/1.1 + CORS) and gzip. The only code that knows protobuf.
 
 pub mod convert;
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
 pub mod handlers;
 pub mod status;
 

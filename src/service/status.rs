@@ -20,7 +20,8 @@ pub fn to_status(e: HubError) -> Status {
             | OntologyError::Cycle { .. }
             | OntologyError::UnknownLabel { .. }
             | OntologyError::EmptyLabel { .. }
-            | OntologyError::Unsafe { .. } => Code::InvalidArgument,
+            | OntologyError::Unsafe { .. }
+            | OntologyError::TooLarge(_) => Code::InvalidArgument,
             OntologyError::Io { .. } | OntologyError::Query(_) => Code::Internal,
             OntologyError::Storage(_) => Code::Unavailable,
         },

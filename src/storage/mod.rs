@@ -11,6 +11,8 @@
 //! step. RocksDB transactions do not detect write-write conflicts: callers
 //! serialise writes per session (the hub holds the session's lock).
 
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
 pub mod query;
 pub mod rdf;
 
@@ -67,6 +69,7 @@ fn g(iri: &str) -> NamedNode {
 
 impl Storage {
     /// Open (or create) the RocksDB store in `dir`.
+    #[cfg(feature = "rocksdb")]
     pub fn open(dir: &std::path::Path) -> Result<Storage, StorageError> {
         std::fs::create_dir_all(dir).map_err(|e| StorageError::Store(format!("{}: {e}", dir.display())))?;
         let s = Storage { store: Store::open(dir).map_err(store_err)? };
