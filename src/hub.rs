@@ -136,6 +136,11 @@ impl Caller {
     }
 }
 
+/// The tenant a session key belongs to.
+fn tenant_of(key: &str) -> &str {
+    key.split_once(':').map(|(t, _)| t).unwrap_or(DEFAULT_TENANT)
+}
+
 /// The id a caller knows a session by (its key without the tenant).
 pub fn public_id(key: &str) -> &str {
     key.split_once(':').map(|(_, id)| id).unwrap_or(key)
@@ -153,6 +158,9 @@ pub struct HubConfig {
     pub max_places_per_session: usize,
     /// Sessions the server holds.
     pub max_sessions: usize,
+    /// Sessions one tenant holds, so that one tenant cannot take the whole
+    /// of `max_sessions`.
+    pub max_sessions_per_tenant: usize,
 }
 
 impl Default for HubConfig {
@@ -162,6 +170,7 @@ impl Default for HubConfig {
             row_limit: 10_000,
             max_places_per_session: 100_000,
             max_sessions: 10_000,
+            max_sessions_per_tenant: 1_000,
         }
     }
 }
@@ -607,6 +616,13 @@ impl Hub {
             return Err(HubError::ResourceExhausted(format!(
                 "the server holds {} sessions, its limit (max_sessions); delete some first",
                 reg.sessions.len()
+            )));
+        }
+        let tenant = tenant_of(&meta.id);
+        let held = reg.sessions.keys().filter(|k| tenant_of(k) == tenant).count();
+        if held >= self.config.max_sessions_per_tenant {
+            return Err(HubError::ResourceExhausted(format!(
+                "tenant {tenant:?} holds {held} sessions, its limit (max_sessions_per_tenant); delete some first"
             )));
         }
         if !reg.ontologies.get(&meta.ontology_name).is_some_and(|v| v.iter().any(|o| Arc::ptr_eq(o, &ontology))) {

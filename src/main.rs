@@ -70,9 +70,15 @@ struct ServeArgs {
     /// Sessions the server holds.
     #[arg(long, env = "SEMMAP_MAX_SESSIONS", default_value_t = 10_000)]
     max_sessions: usize,
+    /// Sessions one tenant holds.
+    #[arg(long, env = "SEMMAP_MAX_SESSIONS_PER_TENANT", default_value_t = 1_000)]
+    max_sessions_per_tenant: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
     #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
     max_inflight: usize,
+    /// Calls in progress on one connection; more are shed with RESOURCE_EXHAUSTED.
+    #[arg(long, env = "SEMMAP_MAX_INFLIGHT_PER_CONNECTION", default_value_t = 64)]
+    max_inflight_per_connection: usize,
     /// TLS certificate chain (PEM); with --tls-key, serve over TLS.
     #[arg(long, env = "SEMMAP_TLS_CERT", requires = "tls_key")]
     tls_cert: Option<PathBuf>,
@@ -248,6 +254,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         row_limit: args.row_limit,
         max_places_per_session: args.max_places_per_session,
         max_sessions: args.max_sessions,
+        max_sessions_per_tenant: args.max_sessions_per_tenant,
     };
     let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
     if !args.no_bundled {
@@ -279,6 +286,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         let config = semmap::service::ServiceConfig {
             max_message_bytes: args.max_message_bytes,
             max_inflight: args.max_inflight,
+            max_inflight_per_connection: args.max_inflight_per_connection,
             tls,
             tokens,
         };

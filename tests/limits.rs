@@ -108,6 +108,54 @@ async fn calls_beyond_max_inflight_are_shed_not_queued() {
     server.stop().await;
 }
 
+/// A slow query (a cross join over the vocabulary graph, cancelled at the
+/// 400 ms timeout of the test servers) on its own task; its final code.
+fn slow_query(ch: &Channel) -> tokio::task::JoinHandle<Code> {
+    let mut q = QueryServiceClient::new(ch.clone());
+    tokio::spawn(async move {
+        let req = pb::QueryRequest {
+            query: "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }".into(),
+            sessions: vec!["q".into()],
+            ..Default::default()
+        };
+        match q.query(req).await {
+            Ok(mut s) => loop {
+                match s.get_mut().message().await {
+                    Ok(Some(_)) => continue,
+                    Ok(None) => break Code::Ok,
+                    Err(e) => break e.code(),
+                }
+            },
+            Err(e) => e.code(),
+        }
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn calls_beyond_the_per_connection_limit_are_shed_and_other_connections_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = HubConfig { query_timeout: Duration::from_millis(400), ..Default::default() };
+    let service = ServiceConfig { max_inflight_per_connection: 2, ..Default::default() };
+    let server = Server::start_with(dir.path(), config, service).await;
+    let busy = server.channel().await;
+    create(&mut SessionServiceClient::new(busy.clone()), "q").await.unwrap();
+    let tasks: Vec<_> = (0..6).map(|_| slow_query(&busy)).collect();
+    // Meanwhile a second connection is not affected by the first one's load.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let mut other = OntologyServiceClient::new(server.channel().await);
+    other.list_ontologies(pb::ListOntologiesRequest {}).await.unwrap();
+    let mut codes = Vec::new();
+    for t in tasks {
+        codes.push(t.await.unwrap());
+    }
+    let shed = codes.iter().filter(|c| **c == Code::ResourceExhausted).count();
+    assert!(shed >= 3, "at most 2 of 6 run on one connection: {codes:?}");
+    assert!(codes.iter().any(|c| matches!(c, Code::DeadlineExceeded | Code::Ok)), "{codes:?}");
+    // Nothing queued: the connection serves again once its calls are done.
+    OntologyServiceClient::new(busy).list_ontologies(pb::ListOntologiesRequest {}).await.unwrap();
+    server.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oversized_messages_are_refused() {
     let dir = tempfile::tempdir().unwrap();

@@ -209,3 +209,35 @@ fn malformed_token_files_are_refused_without_echoing_tokens() {
     assert!(Tokens::parse("secret-token-0123456789 alice root").is_err());
     assert!(Tokens::parse("a-token-0123456789abc alice; b-token-0123456789abc bob admin").is_ok());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sessions_per_tenant_are_limited_without_touching_other_tenants() {
+    let tokens = Tokens::parse(&format!("{ALICE} alice\n{BOB} bob\n")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let config = HubConfig { max_sessions_per_tenant: 2, ..Default::default() };
+    let server =
+        Server::start_with(dir.path(), config, ServiceConfig { tokens: Some(tokens), ..Default::default() }).await;
+    let ch = server.channel().await;
+    let (mut alice, _, _) = as_(&ch, Some(ALICE));
+    let (mut bob, _, _) = as_(&ch, Some(BOB));
+    let create =
+        |id: &str| pb::CreateSessionRequest { ontology: "urban".into(), session_id: id.into(), ..Default::default() };
+    alice.create_session(create("a1")).await.unwrap();
+    alice.create_session(create("a2")).await.unwrap();
+    let e = alice.create_session(create("a3")).await.unwrap_err();
+    assert_eq!(e.code(), Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().contains("max_sessions_per_tenant") && e.message().contains("alice"), "{}", e.message());
+    // The refusal created nothing, and bob's quota is his own.
+    let e = alice.get_session(pb::GetSessionRequest { session_id: "a3".into() }).await.unwrap_err();
+    assert_eq!(e.code(), Code::NotFound);
+    bob.create_session(create("a3")).await.unwrap();
+    bob.create_session(create("b2")).await.unwrap();
+    // Deleting one frees a slot.
+    alice.delete_session(pb::DeleteSessionRequest { session_id: "a1".into() }).await.unwrap();
+    alice.create_session(create("a3")).await.unwrap();
+    let listed = alice.list_sessions(pb::ListSessionsRequest::default()).await.unwrap().into_inner();
+    let mut ids: Vec<String> = listed.sessions.iter().map(|s| s.id.clone()).collect();
+    ids.sort();
+    assert_eq!(ids, ["a2", "a3"]);
+    server.stop().await;
+}

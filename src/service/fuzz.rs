@@ -80,6 +80,7 @@ impl Fixture {
             row_limit: 100,
             max_places_per_session: 8,
             max_sessions: 4,
+            max_sessions_per_tenant: 3,
         };
         let hub = Arc::new(Hub::open(Storage::in_memory().expect("store"), config).expect("hub"));
         let admit = Arc::new(tokio::sync::Semaphore::new(4));

@@ -42,6 +42,11 @@ pub struct ServiceConfig {
     pub max_message_bytes: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
     pub max_inflight: usize,
+    /// Calls in progress on one connection (until the response starts;
+    /// a Walk stream holds no slot once open); more are shed with
+    /// RESOURCE_EXHAUSTED, so one client cannot take every slot of
+    /// `max_inflight` by multiplexing.
+    pub max_inflight_per_connection: usize,
     /// TLS identity: PEM certificate chain and PEM private key.
     pub tls: Option<(Vec<u8>, Vec<u8>)>,
     /// API tokens; `None` turns authentication off (one local tenant).
@@ -50,7 +55,13 @@ pub struct ServiceConfig {
 
 impl Default for ServiceConfig {
     fn default() -> Self {
-        ServiceConfig { max_message_bytes: 16 * 1024 * 1024, max_inflight: 256, tls: None, tokens: None }
+        ServiceConfig {
+            max_message_bytes: 16 * 1024 * 1024,
+            max_inflight: 256,
+            max_inflight_per_connection: 64,
+            tls: None,
+            tokens: None,
+        }
     }
 }
 
@@ -231,7 +242,11 @@ pub async fn serve(
         let identity = tonic::transport::Identity::from_pem(cert, key);
         builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))?;
     }
+    // tonic's per-connection limit with load shedding answers
+    // RESOURCE_EXHAUSTED at once instead of queueing the call.
     builder
+        .concurrency_limit_per_connection(config.max_inflight_per_connection.max(1))
+        .load_shed(true)
         .accept_http1(true)
         .layer(cors)
         .layer(tonic_web::GrpcWebLayer::new())
