@@ -1,0 +1,258 @@
+//! Storage faults: a disk that fills up under a running server, and a data
+//! dir that is read-only when the server starts. A step that cannot be
+//! stored is refused with UNAVAILABLE and a message saying it is the
+//! storage, the server does not panic, the map stays as it was, and after a
+//! restart on the same dir every step that was answered is there and the
+//! walk goes on.
+//!
+//! As root the faults are real file systems: a small tmpfs (ENOSPC) and a
+//! tmpfs remounted read-only (EROFS). Without mount rights the same faults
+//! come from RLIMIT_FSIZE (EFBIG) and removing write permission. (A file
+//! system cannot be remounted read-only while the server holds files open
+//! for writing, so "turns read-only while running" is the full-disk path:
+//! RocksDB reports both as an I/O error on write.)
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use semmap::service::pb;
+use semmap::service::pb::session_service_client::SessionServiceClient;
+use tonic::Code;
+use tonic::transport::Channel;
+
+/// A directory on a file system the test can fill or make read-only.
+struct Disk {
+    dir: PathBuf,
+    mounted: bool,
+}
+
+impl Disk {
+    fn new(parent: &Path, bytes: u64) -> Disk {
+        let dir = parent.join("disk");
+        std::fs::create_dir_all(&dir).unwrap();
+        // SEMMAP_TEST_NO_MOUNT=1 takes the unprivileged path even as root.
+        let ok = std::env::var_os("SEMMAP_TEST_NO_MOUNT").is_none()
+            && Command::new("mount")
+                .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+                .arg(&dir)
+                .stderr(Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success());
+        Disk { dir, mounted: ok }
+    }
+
+    fn remount(&self, options: &str) {
+        if self.mounted {
+            let s = Command::new("mount").args(["-o", &format!("remount,{options}")]).arg(&self.dir).status().unwrap();
+            assert!(s.success(), "remount {options}");
+        } else {
+            let mode = if options.contains("ro") { "a-w" } else { "u+w" };
+            let s = Command::new("chmod").args(["-R", mode]).arg(&self.dir).status().unwrap();
+            assert!(s.success(), "chmod {mode}");
+        }
+    }
+}
+
+impl Drop for Disk {
+    fn drop(&mut self) {
+        if self.mounted {
+            let _ = Command::new("umount").arg("-l").arg(&self.dir).status();
+        } else {
+            let _ = Command::new("chmod").args(["-R", "u+w"]).arg(&self.dir).status();
+        }
+    }
+}
+
+struct ServerProcess {
+    child: Child,
+    addr: String,
+    stderr: Arc<Mutex<String>>,
+}
+
+impl ServerProcess {
+    /// Start `semmap serve` on `data`; `file_limit` sets RLIMIT_FSIZE (with
+    /// SIGXFSZ ignored, so a write past it fails with EFBIG instead of
+    /// killing the process).
+    fn start(data: &Path, file_limit: Option<u64>) -> Result<ServerProcess, String> {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_semmap"));
+        cmd.args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(data)
+            .env("SEMMAP_LOG", "error")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        if let Some(limit) = file_limit {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: only async-signal-safe calls between fork and exec.
+            unsafe {
+                cmd.pre_exec(move || {
+                    libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+                    let r = libc::rlimit { rlim_cur: limit, rlim_max: limit };
+                    if libc::setrlimit(libc::RLIMIT_FSIZE, &r) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
+        let mut child = cmd.spawn().expect("start semmap serve");
+        let stderr = Arc::new(Mutex::new(String::new()));
+        let mut err = child.stderr.take().unwrap();
+        let sink = stderr.clone();
+        std::thread::spawn(move || {
+            let mut buf = String::new();
+            let _ = err.read_to_string(&mut buf);
+            sink.lock().unwrap().push_str(&buf);
+        });
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        match line.trim().strip_prefix("listening on ") {
+            Some(addr) => {
+                std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
+                Ok(ServerProcess { child, addr: addr.to_string(), stderr })
+            }
+            None => {
+                let status = child.wait().unwrap();
+                std::thread::sleep(Duration::from_millis(100));
+                let text = stderr.lock().unwrap().clone();
+                Err(format!("exit {status}: {text}"))
+            }
+        }
+    }
+
+    async fn client(&self) -> SessionServiceClient<Channel> {
+        let ch = Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap();
+        SessionServiceClient::new(ch)
+    }
+
+    fn alive(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
+    fn stop(mut self) -> String {
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let _ = self.child.wait();
+        std::thread::sleep(Duration::from_millis(100));
+        let text = self.stderr.lock().unwrap().clone();
+        assert!(!text.contains("panicked"), "the server panicked:\n{text}");
+        text
+    }
+}
+
+impl Drop for ServerProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Step `i` of a walk along a straight street: always a new place.
+fn step(i: usize) -> pb::LocalizeRequest {
+    let words = ["bakery", "church", "chemist", "butcher", "bookstore", "cafe", "pub", "dentist"];
+    let legs = if i == 0 { vec![] } else { vec![pb::Leg { heading_rad: 0.0, distance_m: 150.0 }] };
+    pb::LocalizeRequest {
+        session_id: "w".into(),
+        odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),
+        labels: vec![words[i % words.len()].into()],
+    }
+}
+
+async fn create(c: &mut SessionServiceClient<Channel>) {
+    let req = pb::CreateSessionRequest { ontology: "urban".into(), session_id: "w".into(), ..Default::default() };
+    c.create_session(req).await.unwrap();
+}
+
+async fn steps_of(c: &mut SessionServiceClient<Channel>) -> (u64, String) {
+    let s = c.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap().into_inner();
+    let m = c.get_map(pb::GetMapRequest { session_id: "w".into() }).await.unwrap().into_inner();
+    (s.session.unwrap().steps, format!("{m:?}"))
+}
+
+/// A refusal that blames the storage, as the issue asks: UNAVAILABLE or
+/// INTERNAL with a message that says so.
+fn assert_storage_refusal(e: &tonic::Status) {
+    assert!(matches!(e.code(), Code::Unavailable | Code::Internal), "{e:?}");
+    assert!(e.message().contains("storage"), "{}", e.message());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered() {
+    let tmp = tempfile::tempdir().unwrap();
+    let disk = Disk::new(tmp.path(), 3 << 20);
+    let data = disk.dir.join("data");
+    let limit = (!disk.mounted).then_some(3 << 20);
+    let mut server = ServerProcess::start(&data, limit).expect("starts on the small disk");
+    let mut c = server.client().await;
+    create(&mut c).await;
+    let mut answered = 0usize;
+    let mut refusal = None;
+    for i in 0..5_000 {
+        match c.localize(step(i)).await {
+            Ok(_) => answered += 1,
+            Err(e) => {
+                refusal = Some(e);
+                break;
+            }
+        }
+    }
+    let e = refusal.expect("the disk fills up within 5,000 steps");
+    println!("disk full after {answered} steps: {:?}: {}", e.code(), e.message());
+    assert_storage_refusal(&e);
+    assert!(answered > 0);
+    assert!(server.alive(), "the server died on a full disk");
+    // The map did not take the refused step, and further steps are refused
+    // the same way rather than half-applied.
+    let (steps, map) = steps_of(&mut c).await;
+    assert_eq!(steps, answered as u64);
+    for i in 0..3 {
+        assert_storage_refusal(&c.localize(step(answered + i)).await.unwrap_err());
+    }
+    assert_eq!(steps_of(&mut c).await, (steps, map.clone()));
+    server.stop();
+
+    // More room, restart: every answered step is there and the walk goes on.
+    if disk.mounted {
+        disk.remount("size=64m");
+    }
+    let server = ServerProcess::start(&data, None).expect("restarts");
+    let mut c = server.client().await;
+    let (steps_after, map_after) = steps_of(&mut c).await;
+    assert_eq!(steps_after, answered as u64, "answered steps lost");
+    assert_eq!(map_after, map);
+    c.localize(step(answered)).await.expect("the walk goes on");
+    server.stop();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_read_only_data_dir_is_refused_at_start_with_a_clear_message_and_nothing_is_lost() {
+    let tmp = tempfile::tempdir().unwrap();
+    let disk = Disk::new(tmp.path(), 64 << 20);
+    let data = disk.dir.join("data");
+    let server = ServerProcess::start(&data, None).expect("starts");
+    let mut c = server.client().await;
+    create(&mut c).await;
+    for i in 0..5 {
+        c.localize(step(i)).await.unwrap();
+    }
+    let before = steps_of(&mut c).await;
+    server.stop();
+
+    // The volume comes back read-only: the server will not start on it, and
+    // says why (the path and the cause), without a panic.
+    disk.remount("ro");
+    let e = ServerProcess::start(&data, None).err().expect("refuses to start on a read-only data dir");
+    println!("read-only start: {e}");
+    assert!(e.contains(&data.display().to_string()), "{e}");
+    assert!(e.contains("Read-only file system") || e.contains("Permission denied"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+
+    disk.remount("rw");
+    let server = ServerProcess::start(&data, None).expect("restarts");
+    let mut c = server.client().await;
+    assert_eq!(steps_of(&mut c).await, before, "answered steps lost");
+    c.localize(step(5)).await.expect("the walk goes on");
+    server.stop();
+}
