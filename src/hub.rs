@@ -153,6 +153,8 @@ pub struct HubConfig {
     pub query_timeout: Duration,
     /// Default and maximum rows of a query result.
     pub row_limit: usize,
+    /// Largest serialised query result, bytes.
+    pub query_max_bytes: usize,
     /// Places a session's map may hold; a step that would add one more is
     /// refused with RESOURCE_EXHAUSTED (recognising known places goes on).
     pub max_places_per_session: usize,
@@ -168,6 +170,7 @@ impl Default for HubConfig {
         HubConfig {
             query_timeout: Duration::from_secs(10),
             row_limit: 10_000,
+            query_max_bytes: 64 << 20,
             max_places_per_session: 100_000,
             max_sessions: 10_000,
             max_sessions_per_tenant: 1_000,
@@ -848,15 +851,16 @@ impl Hub {
         Ok(graphs)
     }
 
-    /// Effective timeout and row limit for a request (0 = default; capped).
-    pub fn query_limits(&self, timeout_ms: u32, row_limit: u32) -> (Duration, usize) {
+    /// Effective limits for a request's timeout and row limit (0 = the
+    /// server's; never above it) and the server's size limit.
+    pub fn query_limits(&self, timeout_ms: u32, row_limit: u32) -> query::Limits {
         let t = if timeout_ms == 0 {
             self.config.query_timeout
         } else {
             Duration::from_millis(timeout_ms.into()).min(self.config.query_timeout)
         };
         let r = if row_limit == 0 { self.config.row_limit } else { (row_limit as usize).min(self.config.row_limit) };
-        (t, r)
+        query::Limits { rows: r, bytes: self.config.query_max_bytes, timeout: t }
     }
 
     /// Run a read-only query (blocking; cancel through `cancel`).
@@ -865,11 +869,10 @@ impl Hub {
         text: &str,
         graphs: &[NamedNode],
         format: Option<ResultFormat>,
-        row_limit: usize,
-        timeout: Duration,
+        limits: query::Limits,
         cancel: CancellationToken,
     ) -> Result<QueryOutput, HubError> {
-        Ok(query::run(self.storage.store(), text, graphs, format, row_limit, timeout, cancel)?)
+        Ok(query::run(self.storage.store(), text, graphs, format, limits, cancel)?)
     }
 }
 

@@ -61,6 +61,9 @@ struct ServeArgs {
     /// Default and maximum rows of a SPARQL result.
     #[arg(long, env = "SEMMAP_ROW_LIMIT", default_value_t = 10_000)]
     row_limit: usize,
+    /// Largest serialised SPARQL result, bytes.
+    #[arg(long, env = "SEMMAP_QUERY_MAX_BYTES", default_value_t = 64 << 20)]
+    query_max_bytes: usize,
     /// Largest gRPC message, bytes.
     #[arg(long, env = "SEMMAP_MAX_MESSAGE_BYTES", default_value_t = 16 * 1024 * 1024)]
     max_message_bytes: usize,
@@ -252,6 +255,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let config = semmap::hub::HubConfig {
         query_timeout: std::time::Duration::from_millis(args.query_timeout_ms),
         row_limit: args.row_limit,
+        query_max_bytes: args.query_max_bytes,
         max_places_per_session: args.max_places_per_session,
         max_sessions: args.max_sessions,
         max_sessions_per_tenant: args.max_sessions_per_tenant,

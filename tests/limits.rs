@@ -157,6 +157,40 @@ async fn calls_beyond_the_per_connection_limit_are_shed_and_other_connections_go
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn query_results_beyond_the_size_limit_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = HubConfig { query_max_bytes: 4096, ..Default::default() };
+    let server = Server::start_with(dir.path(), config, ServiceConfig::default()).await;
+    let mut q = QueryServiceClient::new(server.channel().await);
+    let ask = |text: &str| pb::QueryRequest {
+        query: text.into(),
+        ontologies: vec!["urban".into()],
+        format: pb::ResultFormat::Tsv as i32,
+        ..Default::default()
+    };
+    async fn drain(q: &mut QueryServiceClient<Channel>, req: pb::QueryRequest) -> Result<(usize, u64), tonic::Status> {
+        let mut s = q.query(req).await?.into_inner();
+        let (mut bytes, mut rows) = (0, 0);
+        while let Some(m) = s.message().await? {
+            bytes += m.data.len();
+            rows += m.row_count;
+        }
+        Ok((bytes, rows))
+    }
+    // Many rows, and one enormous row: both over 4 KiB, both refused.
+    for text in
+        ["SELECT * WHERE { ?s ?p ?o }", "SELECT (GROUP_CONCAT(STR(?o); separator=\" \") AS ?all) WHERE { ?s ?p ?o }"]
+    {
+        let e = drain(&mut q, ask(text)).await.unwrap_err();
+        assert_eq!(e.code(), Code::ResourceExhausted, "{text}: {e:?}");
+        assert!(e.message().contains("size limit of 4096 bytes"), "{}", e.message());
+    }
+    let (bytes, rows) = drain(&mut q, ask("SELECT ?s WHERE { ?s ?p ?o } LIMIT 10")).await.unwrap();
+    assert!(bytes <= 4096 && rows == 10, "{bytes} bytes, {rows} rows");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn oversized_messages_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let service = ServiceConfig { max_message_bytes: 64 * 1024, ..Default::default() };

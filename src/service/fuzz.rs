@@ -78,6 +78,7 @@ impl Fixture {
         let config = HubConfig {
             query_timeout: Duration::from_millis(200),
             row_limit: 100,
+            query_max_bytes: 1 << 20,
             max_places_per_session: 8,
             max_sessions: 4,
             max_sessions_per_tenant: 3,

@@ -333,7 +333,8 @@ impl pb::query_service_server::QueryService for QueryApi {
             return Err(invalid("query", format!("is {} bytes; at most 1 MiB", r.query.len())));
         }
         let format = convert::result_format(r.format)?;
-        let (timeout, rows) = self.hub.query_limits(r.timeout_ms, r.row_limit);
+        let limits = self.hub.query_limits(r.timeout_ms, r.row_limit);
+        let timeout = limits.timeout;
         let token = oxigraph::sparql::CancellationToken::new();
         let guard = CancelOnDrop(token.clone());
         let hub = self.hub.clone();
@@ -341,7 +342,7 @@ impl pb::query_service_server::QueryService for QueryApi {
         let work = tokio::task::spawn_blocking(move || {
             let _permit = permit;
             let graphs = hub.query_graphs(&who, &r.sessions, &r.ontologies)?;
-            hub.query(&r.query, &graphs, format, rows, timeout, token)
+            hub.query(&r.query, &graphs, format, limits, token)
         });
         let out = match tokio::time::timeout(timeout, work).await {
             Ok(joined) => joined.map_err(|e| Status::internal(format!("worker failed: {e}")))?.map_err(to_status)?,

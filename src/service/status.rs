@@ -37,7 +37,7 @@ pub fn to_status(e: HubError) -> Status {
             QueryError::Syntax(_) | QueryError::Format { .. } => Code::InvalidArgument,
             QueryError::Update | QueryError::Service => Code::FailedPrecondition,
             QueryError::Timeout(_) => Code::DeadlineExceeded,
-            QueryError::TooManyRows(_) => Code::ResourceExhausted,
+            QueryError::TooManyRows(_) | QueryError::TooLarge(_) => Code::ResourceExhausted,
             QueryError::Eval(_) => Code::Internal,
         },
         HubError::ResourceExhausted(_) => Code::ResourceExhausted,

@@ -20,7 +20,7 @@ use oxigraph::model::{GraphName, Literal, NamedNode, Quad};
 use oxigraph::sparql::CancellationToken;
 use oxigraph::store::Store;
 
-use super::query::{QueryError, ResultFormat, run};
+use super::query::{Limits, QueryError, ResultFormat, run};
 
 /// Wall-clock budget of one run.
 pub const BUDGET: Duration = Duration::from_millis(200);
@@ -114,7 +114,8 @@ fn outcome(store: &Store, text: &str, format: Option<ResultFormat>) -> Outcome {
     let graphs = [n(PUBLIC), n(ONTOLOGY)];
     let token = CancellationToken::new();
     let _watch = watch(token.clone());
-    match run(store, text, &graphs, format, 1_000, BUDGET, token) {
+    let limits = Limits { rows: 1_000, bytes: 1 << 20, timeout: BUDGET };
+    match run(store, text, &graphs, format, limits, token) {
         Ok(out) => {
             let text = String::from_utf8(out.data).expect("results are UTF-8");
             let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
@@ -128,6 +129,7 @@ fn outcome(store: &Store, text: &str, format: Option<ResultFormat>) -> Outcome {
             QueryError::Service => "service",
             QueryError::Format { .. } => "format",
             QueryError::TooManyRows(_) => "rows",
+            QueryError::TooLarge(_) => "bytes",
             QueryError::Eval(_) => "eval",
             _ => "other",
         }),

@@ -57,6 +57,9 @@ pub enum QueryError {
     /// The timeout passed.
     #[error("query exceeded its timeout of {0:?} and was cancelled")]
     Timeout(Duration),
+    /// A larger result document than allowed.
+    #[error("query result exceeded the size limit of {0} bytes; narrow it (LIMIT, fewer variables) or ask for less")]
+    TooLarge(usize),
     /// More rows than allowed.
     #[error("query returned more than the row limit of {0} rows; narrow it (LIMIT) or raise row_limit")]
     TooManyRows(usize),
@@ -74,6 +77,37 @@ pub struct QueryOutput {
     pub media_type: &'static str,
     /// Solutions or triples in it (1 for a boolean).
     pub rows: u64,
+}
+
+/// Bounds on one query's evaluation and result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Solutions or triples.
+    pub rows: usize,
+    /// Bytes of the serialised result.
+    pub bytes: usize,
+    /// Wall-clock time (enforced by the caller cancelling).
+    pub timeout: Duration,
+}
+
+/// A `Vec` writer that refuses to grow past `cap` bytes, so that one huge
+/// row (a GROUP_CONCAT over everything, say) cannot exhaust memory.
+struct Capped {
+    buf: Vec<u8>,
+    cap: usize,
+}
+
+impl std::io::Write for Capped {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        if self.buf.len() + data.len() > self.cap {
+            return Err(std::io::Error::new(std::io::ErrorKind::FileTooLarge, "result size limit"));
+        }
+        self.buf.extend_from_slice(data);
+        Ok(data.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Parse, gate and scope a query: returns the prepared query or why not.
@@ -108,20 +142,19 @@ fn eval_err(e: QueryEvaluationError, timeout: Duration, cancel: &CancellationTok
     if cancel.is_cancelled() { QueryError::Timeout(timeout) } else { QueryError::Eval(e.to_string()) }
 }
 
-/// Run a query over `graphs` with a row limit; `cancel` stops it (the
-/// caller cancels it when `timeout` passes or the client goes away).
+/// Run a query over `graphs` within `limits`; `cancel` stops it (the
+/// caller cancels it when the timeout passes or the client goes away).
 pub fn run(
     store: &Store,
     text: &str,
     graphs: &[NamedNode],
     format: Option<ResultFormat>,
-    row_limit: usize,
-    timeout: Duration,
+    limits: Limits,
     cancel: CancellationToken,
 ) -> Result<QueryOutput, QueryError> {
     let prepared = prepare(text, graphs, cancel.clone())?;
-    let results = prepared.on_store(store).execute().map_err(|e| eval_err(e, timeout, &cancel))?;
-    serialise(results, format, row_limit, timeout, &cancel)
+    let results = prepared.on_store(store).execute().map_err(|e| eval_err(e, limits.timeout, &cancel))?;
+    serialise(results, format, limits, &cancel)
 }
 
 /// The SPARQL results format (and media type) for solutions and booleans.
@@ -141,16 +174,23 @@ fn results_format(
 fn serialise(
     results: QueryResults<'_>,
     format: Option<ResultFormat>,
-    row_limit: usize,
-    timeout: Duration,
+    limits: Limits,
     cancel: &CancellationToken,
 ) -> Result<QueryOutput, QueryError> {
-    let io = |e: std::io::Error| QueryError::Eval(e.to_string());
+    let (row_limit, timeout) = (limits.rows, limits.timeout);
+    let io = |e: std::io::Error| {
+        if e.kind() == std::io::ErrorKind::FileTooLarge {
+            QueryError::TooLarge(limits.bytes)
+        } else {
+            QueryError::Eval(e.to_string())
+        }
+    };
+    let out = || Capped { buf: Vec::new(), cap: limits.bytes };
     match results {
         QueryResults::Solutions(solutions) => {
             let (rf, media_type) = results_format(format, "SELECT")?;
             let mut ser = QueryResultsSerializer::from_format(rf)
-                .serialize_solutions_to_writer(Vec::new(), solutions.variables().to_vec())
+                .serialize_solutions_to_writer(out(), solutions.variables().to_vec())
                 .map_err(io)?;
             let mut rows = 0u64;
             for s in solutions {
@@ -161,12 +201,11 @@ fn serialise(
                 }
                 ser.serialize(&s).map_err(io)?;
             }
-            Ok(QueryOutput { data: ser.finish().map_err(io)?, media_type, rows })
+            Ok(QueryOutput { data: ser.finish().map_err(io)?.buf, media_type, rows })
         }
         QueryResults::Boolean(b) => {
             let (rf, media_type) = results_format(format, "ASK")?;
-            let data =
-                QueryResultsSerializer::from_format(rf).serialize_boolean_to_writer(Vec::new(), b).map_err(io)?;
+            let data = QueryResultsSerializer::from_format(rf).serialize_boolean_to_writer(out(), b).map_err(io)?.buf;
             Ok(QueryOutput { data, media_type, rows: 1 })
         }
         QueryResults::Graph(triples) => {
@@ -178,7 +217,7 @@ fn serialise(
                 }
                 f => return Err(QueryError::Format { format: f, form: "CONSTRUCT/DESCRIBE" }),
             };
-            let mut ser = RdfSerializer::from_format(rf).for_writer(Vec::new());
+            let mut ser = RdfSerializer::from_format(rf).for_writer(out());
             let mut rows = 0u64;
             for t in triples {
                 let t = t.map_err(|e| eval_err(e, timeout, cancel))?;
@@ -188,7 +227,7 @@ fn serialise(
                 }
                 ser.serialize_triple(&t).map_err(io)?;
             }
-            Ok(QueryOutput { data: ser.finish().map_err(io)?, media_type, rows })
+            Ok(QueryOutput { data: ser.finish().map_err(io)?.buf, media_type, rows })
         }
     }
 }
