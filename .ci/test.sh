@@ -15,5 +15,7 @@ echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets --locked -- -D warnings
 echo "== cargo test --all-targets (benches run once each, as smoke tests)"
 cargo test --all-targets --locked
+echo "== fuzz: each cargo fuzz target for 30 s from the seed corpus"
+bash .ci/fuzz.sh 30
 echo "== clients: Python (pytest), TypeScript (node --test, gRPC and gRPC-Web), browser page (Chromium)"
 bash clients/test.sh
