@@ -22,6 +22,9 @@ use semmap::service::pb;
 use semmap::service::pb::session_service_client::SessionServiceClient;
 use tonic::Code;
 use tonic::transport::Channel;
+use tonic_health::pb::HealthCheckRequest;
+use tonic_health::pb::health_check_response::ServingStatus;
+use tonic_health::pb::health_client::HealthClient;
 
 /// A directory on a file system the test can fill or make read-only.
 struct Disk {
@@ -171,6 +174,24 @@ async fn steps_of(c: &mut SessionServiceClient<Channel>) -> (u64, String) {
     (s.session.unwrap().steps, format!("{m:?}"))
 }
 
+/// The health of `service`, once it stops changing (the server checks for
+/// storage faults twice a second).
+async fn health(server: &ServerProcess, service: &str) -> ServingStatus {
+    let ch = Channel::from_shared(format!("http://{}", server.addr)).unwrap().connect().await.unwrap();
+    let mut h = HealthClient::new(ch);
+    let mut last = None;
+    for _ in 0..20 {
+        let r = h.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
+        let status = ServingStatus::try_from(r.status).unwrap();
+        if last == Some(status) && status != ServingStatus::Serving {
+            return status;
+        }
+        last = Some(status);
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    last.unwrap()
+}
+
 /// A refusal that blames the storage, as the issue asks: UNAVAILABLE or
 /// INTERNAL with a message that says so.
 fn assert_storage_refusal(e: &tonic::Status) {
@@ -211,6 +232,10 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
         assert_storage_refusal(&c.localize(step(answered + i)).await.unwrap_err());
     }
     assert_eq!(steps_of(&mut c).await, (steps, map.clone()));
+    // The store stays refusing writes until reopened, so health says so.
+    assert_eq!(health(&server, "").await, ServingStatus::NotServing);
+    assert_eq!(health(&server, "semmap.v1.SessionService").await, ServingStatus::NotServing);
+    assert_eq!(health(&server, "semmap.v1.QueryService").await, ServingStatus::Serving);
     server.stop();
 
     // More room, restart: every answered step is there and the walk goes on.

@@ -209,6 +209,28 @@ pub async fn serve(
     health.set_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;
     health.set_serving::<SessionServiceServer<handlers::SessionApi>>().await;
     health.set_serving::<QueryServiceServer<handlers::QueryApi>>().await;
+    // After a failed write the store refuses writes until reopened: report
+    // the writing services and the server as NOT_SERVING (queries still
+    // work), so that a supervisor restarts it once the disk is fixed.
+    let watched = hub.clone();
+    let reporter = health.clone();
+    let watch_stop = stop.clone();
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_millis(500));
+        loop {
+            tokio::select! {
+                _ = watch_stop.cancelled() => return,
+                _ = tick.tick() => {}
+            }
+            if let Some(fault) = watched.storage().write_fault() {
+                tracing::error!(%fault, "storage writes are failing; reporting NOT_SERVING until restarted");
+                reporter.set_not_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+                reporter.set_not_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;
+                reporter.set_service_status("", tonic_health::ServingStatus::NotServing).await;
+                return;
+            }
+        }
+    });
 
     let reflection_v1 = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)

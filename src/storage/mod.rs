@@ -61,6 +61,11 @@ pub struct OntologyRecord {
 #[derive(Clone)]
 pub struct Storage {
     store: Store,
+    /// The first failed write, if any. RocksDB does not recover from a
+    /// failed write (a full disk, a read-only file system) by itself: later
+    /// writes fail too until the store is reopened, so the service reports
+    /// itself unhealthy from then on.
+    fault: std::sync::Arc<std::sync::Mutex<Option<String>>>,
 }
 
 fn g(iri: &str) -> NamedNode {
@@ -72,14 +77,14 @@ impl Storage {
     #[cfg(feature = "rocksdb")]
     pub fn open(dir: &std::path::Path) -> Result<Storage, StorageError> {
         std::fs::create_dir_all(dir).map_err(|e| StorageError::Store(format!("{}: {e}", dir.display())))?;
-        let s = Storage { store: Store::open(dir).map_err(store_err)? };
+        let s = Storage { store: Store::open(dir).map_err(store_err)?, fault: Default::default() };
         s.write_vocabulary()?;
         Ok(s)
     }
 
     /// An in-memory store (tests, throwaway servers).
     pub fn in_memory() -> Result<Storage, StorageError> {
-        let s = Storage { store: Store::new().map_err(store_err)? };
+        let s = Storage { store: Store::new().map_err(store_err)?, fault: Default::default() };
         s.write_vocabulary()?;
         Ok(s)
     }
@@ -107,9 +112,21 @@ impl Storage {
         &self,
         f: impl FnOnce(&mut Transaction<'_>) -> Result<(), oxigraph::store::StorageError>,
     ) -> Result<(), StorageError> {
-        let mut tx = self.store.start_transaction().map_err(store_err)?;
-        f(&mut tx).map_err(store_err)?;
-        tx.commit().map_err(store_err)
+        let result = (|| {
+            let mut tx = self.store.start_transaction().map_err(store_err)?;
+            f(&mut tx).map_err(store_err)?;
+            tx.commit().map_err(store_err)
+        })();
+        if let Err(e) = &result {
+            let mut fault = self.fault.lock().unwrap_or_else(|p| p.into_inner());
+            fault.get_or_insert_with(|| e.to_string());
+        }
+        result
+    }
+
+    /// The first write that failed since the store was opened, if any.
+    pub fn write_fault(&self) -> Option<String> {
+        self.fault.lock().unwrap_or_else(|p| p.into_inner()).clone()
     }
 
     fn subjects_of(&self, graph: &NamedNode) -> Result<Subjects, StorageError> {
