@@ -162,7 +162,15 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Simulate(args) => semmap::sim::cli::run(*args)?,
+        Command::Simulate(args) => semmap::sim::cli::run_with(*args, &|spec, content| {
+            let f = semmap::service::remote::RemoteFactory::connect(
+                &spec.url,
+                spec.token.as_deref(),
+                &spec.ontology,
+                content,
+            )?;
+            Ok(Box::new(f))
+        })?,
         Command::Serve(args) => serve(args)?,
         Command::Ontology { command: OntologyCommand::Check { file, format } } => {
             let (o, secs) = load(&file, format.as_deref())?;

@@ -5,6 +5,7 @@ pub mod convert;
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
 pub mod handlers;
+pub mod remote;
 pub mod status;
 
 use std::future::Future;

@@ -9,7 +9,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
 
-use super::experiment::{SigmaMode, SimConfig, Variant, run_experiment};
+use super::experiment::{SigmaMode, SimConfig, Variant, run_experiment_with};
+use super::mapper::{InProcess, MapperError, MapperFactory};
 use super::walk::HeadingNoise;
 use super::world::{World, builtin_worlds};
 use super::{plot, report, user};
@@ -106,7 +107,33 @@ pub struct SimulateOptions {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Map through a running semmap server (`http://127.0.0.1:50051`)
+    /// instead of the in-process engine: one session per mapped episode.
+    #[arg(long, value_name = "URL")]
+    pub server: Option<String>,
+    /// The server's name for `--ontology` [its file stem]; the server's copy
+    /// must be the same file (checked by SHA-256).
+    #[arg(long, value_name = "NAME", requires = "server")]
+    pub server_ontology: Option<String>,
+    /// API token for `--server`.
+    #[arg(long, env = "SEMMAP_TOKEN", hide_env_values = true, requires = "server")]
+    pub token: Option<String>,
 }
+
+/// Where `--server` points, for the caller that can build a remote mapper.
+#[derive(Clone, Debug)]
+pub struct RemoteSpec {
+    /// The server's URL.
+    pub url: String,
+    /// The ontology's name on the server.
+    pub ontology: String,
+    /// API token, if any.
+    pub token: Option<String>,
+}
+
+/// Builds the remote mapper factory from a [`RemoteSpec`] and the bytes of
+/// the simulator's ontology file.
+pub type RemoteMaker<'a> = &'a dyn Fn(&RemoteSpec, &[u8]) -> Result<Box<dyn MapperFactory>, MapperError>;
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -152,8 +179,13 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
     })
 }
 
-/// Run `semmap simulate`.
+/// Run `semmap simulate` in process (`--server` is refused: see [`run_with`]).
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    run_with(args, &|_, _| Err(MapperError::Remote("this build cannot map through a server".into())))
+}
+
+/// Run `semmap simulate`; `remote` makes the mapper factory for `--server`.
+pub fn run_with(args: SimulateArgs, remote: RemoteMaker<'_>) -> anyhow::Result<()> {
     let args = *args.options;
     let started = Instant::now();
     let store = Store::new()?;
@@ -219,7 +251,20 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build()?;
-    let outcome = pool.install(|| run_experiment(&ontology, &worlds, &variants, &sim, &progress))?;
+    let factory: Box<dyn MapperFactory> = match &args.server {
+        None => Box::new(InProcess),
+        Some(url) => {
+            let name = args.server_ontology.clone().unwrap_or_else(|| {
+                args.ontology.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
+            });
+            let content =
+                std::fs::read(&args.ontology).with_context(|| format!("reading {}", args.ontology.display()))?;
+            let spec = RemoteSpec { url: url.clone(), ontology: name, token: args.token.clone() };
+            remote(&spec, &content)?
+        }
+    };
+    let outcome =
+        pool.install(|| run_experiment_with(factory.as_ref(), &ontology, &worlds, &variants, &sim, &progress))?;
     bar.finish_and_clear();
     let mapped = t0.elapsed();
 

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::mapper::{LocalMapper, Mapper, MapperError};
+use super::mapper::{InProcess, Mapper, MapperError, MapperFactory};
 use super::metrics::{MeanStd, RunMetrics, score};
 use super::user::{UserModel, utter};
 use super::walk::{NoiseDraws, OdometryNoise, noisy_legs, random_walk};
@@ -312,7 +312,7 @@ fn episode(world: &World, features: &[Vec<ClassId>], ontology: &Ontology, sim: &
 
 /// Map one episode at one error level with one mapper; the visits' scores
 /// and the final node positions.
-pub fn map_episode<M: Mapper>(
+pub fn map_episode<M: Mapper + ?Sized>(
     mapper: &mut M,
     world: &World,
     walk_places: &[usize],
@@ -334,13 +334,26 @@ pub fn map_episode<M: Mapper>(
         }
         _ => 0.0,
     };
-    let nodes = mapper.nodes().into_iter().map(|n| n.1).collect();
+    let nodes = mapper.nodes()?.into_iter().map(|n| n.1).collect();
     Ok((score(&visits, final_error_m), nodes))
 }
 
-/// Run the whole experiment. `progress` is called once per (world, run)
-/// finished, from any thread.
+/// Run the whole experiment with the in-process engine. `progress` is
+/// called once per (world, run) finished, from any thread.
 pub fn run_experiment(
+    ontology: &Ontology,
+    worlds: &[World],
+    variants: &[Variant],
+    sim: &SimParams,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Outcome, SimError> {
+    run_experiment_with(&InProcess, ontology, worlds, variants, sim, progress)
+}
+
+/// [`run_experiment`] with the mappers `factory` makes (the service, say):
+/// the episodes, and so the numbers for the same mapper, are the same.
+pub fn run_experiment_with(
+    factory: &dyn MapperFactory,
     ontology: &Ontology,
     worlds: &[World],
     variants: &[Variant],
@@ -399,8 +412,8 @@ pub fn run_experiment(
                 for v in variants {
                     for semantic in [true, false] {
                         let params = v.params_for(semantic, e, &sim.noise);
-                        let mut mapper = LocalMapper::new(ontology, params, &sim.user.lang);
-                        let (metrics, nodes) = map_episode(&mut mapper, world, &places, &legs, &ep.words)?;
+                        let mut mapper = factory.make(ontology, params, &sim.user.lang)?;
+                        let (metrics, nodes) = map_episode(mapper.as_mut(), world, &places, &legs, &ep.words)?;
                         records.push(RunRecord {
                             variant: v.name.clone(),
                             world: world.name.clone(),

@@ -2,8 +2,10 @@
 //!
 //! The runner speaks only this trait, in the terms a client of the service
 //! would use (the words as said, the legs as measured), so the same
-//! experiment can later run through the gRPC API by a second implementation
-//! (`--server URL`, not built yet). [`LocalMapper`] is the in-process engine.
+//! experiment runs through the gRPC API by a second implementation
+//! (`semmap simulate --server URL`: `service::remote::RemoteMapper`).
+//! [`LocalMapper`] is the in-process engine. A [`MapperFactory`] makes one
+//! mapper per (run, error level, variant, mode).
 
 use std::collections::HashMap;
 
@@ -37,6 +39,35 @@ pub enum MapperError {
     /// The engine refused the step.
     #[error(transparent)]
     Step(#[from] StepError),
+    /// A remote mapper (the service) failed or refused.
+    #[error("remote mapper: {0}")]
+    Remote(String),
+}
+
+/// Makes the mapper of one mapped episode. Shared by the runner's threads.
+pub trait MapperFactory: Sync {
+    /// A fresh mapper over `ontology` with `params`, resolving words in `lang`.
+    fn make<'o>(
+        &'o self,
+        ontology: &'o Ontology,
+        params: EngineParams,
+        lang: &str,
+    ) -> Result<Box<dyn Mapper + 'o>, MapperError>;
+}
+
+/// The in-process engine as a factory of [`LocalMapper`]s.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InProcess;
+
+impl MapperFactory for InProcess {
+    fn make<'o>(
+        &'o self,
+        ontology: &'o Ontology,
+        params: EngineParams,
+        lang: &str,
+    ) -> Result<Box<dyn Mapper + 'o>, MapperError> {
+        Ok(Box::new(LocalMapper::new(ontology, params, lang)))
+    }
 }
 
 /// A mapping session the runner can drive.
@@ -46,7 +77,7 @@ pub trait Mapper {
     /// One step: the legs walked since the last place and the words said here.
     fn step(&mut self, legs: &[Leg], words: &[String]) -> Result<MapperStep, MapperError>;
     /// Every node of the map: id and position, metres, map frame.
-    fn nodes(&self) -> Vec<(u64, [f64; 2])>;
+    fn nodes(&self) -> Result<Vec<(u64, [f64; 2])>, MapperError>;
 }
 
 /// The in-process engine: [`localize`] on a [`MapState`], words resolved
@@ -103,7 +134,7 @@ impl Mapper for LocalMapper<'_> {
         })
     }
 
-    fn nodes(&self) -> Vec<(u64, [f64; 2])> {
-        self.state.map.places().map(|p| (p.id.0, [p.position_in_map.x, p.position_in_map.y])).collect()
+    fn nodes(&self) -> Result<Vec<(u64, [f64; 2])>, MapperError> {
+        Ok(self.state.map.places().map(|p| (p.id.0, [p.position_in_map.x, p.position_in_map.y])).collect())
     }
 }

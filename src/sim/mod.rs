@@ -24,8 +24,10 @@ pub mod user;
 pub mod walk;
 pub mod world;
 
-pub use experiment::{Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, run_experiment};
-pub use mapper::{LocalMapper, Mapper, MapperError, MapperStep};
+pub use experiment::{
+    Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, run_experiment, run_experiment_with,
+};
+pub use mapper::{InProcess, LocalMapper, Mapper, MapperError, MapperFactory, MapperStep};
 pub use metrics::{MeanStd, RunMetrics, score};
 pub use user::{UserModel, feature_classes};
 pub use walk::{HeadingNoise, OdometryNoise};
