@@ -116,8 +116,7 @@ impl Fixture {
 
     /// Every quad of the store, and the `walk` map as the service shows it.
     async fn snapshot(&self) -> (Vec<String>, Option<pb::GetMapResponse>) {
-        let mut quads: Vec<String> = self.hub.storage().store().iter().map(|q| q.expect("quad").to_string()).collect();
-        quads.sort();
+        let quads = self.hub.storage().dump().expect("in-memory store");
         let map = self.session.get_map(Request::new(pb::GetMapRequest { session_id: "walk".into() })).await;
         (quads, map.ok().map(|m| m.into_inner()))
     }

@@ -124,6 +124,15 @@ impl Storage {
         result
     }
 
+    /// Every quad of the store as N-Quads text, sorted: a snapshot to
+    /// compare (tests, fuzzing), not for big stores.
+    pub fn dump(&self) -> Result<Vec<String>, StorageError> {
+        let mut quads =
+            self.store.iter().map(|q| q.map(|q| q.to_string())).collect::<Result<Vec<_>, _>>().map_err(store_err)?;
+        quads.sort();
+        Ok(quads)
+    }
+
     /// The first write that failed since the store was opened, if any.
     pub fn write_fault(&self) -> Option<String> {
         self.fault.lock().unwrap_or_else(|p| p.into_inner()).clone()
