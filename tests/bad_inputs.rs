@@ -921,4 +921,3 @@ async fn every_bad_input_gets_its_status_and_changes_nothing() {
     assert!(t.failures.is_empty(), "{} of {} rows failed:\n{}", t.failures.len(), t.rows, t.failures.join("\n"));
     assert!(t.rows >= 40, "only {} rows", t.rows);
 }
-
