@@ -70,31 +70,8 @@ async fn calls_beyond_max_inflight_are_shed_not_queued() {
     let server = Server::start_with(dir.path(), config, service).await;
     let ch = server.channel().await;
     create(&mut SessionServiceClient::new(ch.clone()), "q").await.unwrap();
-    // Each slow query (a cross join over the vocabulary graph, cancelled at
-    // its 400 ms timeout) holds the only slot while it runs.
-    let slow = "SELECT (COUNT(*) AS ?n) WHERE { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i }";
-    let mut tasks = Vec::new();
-    for _ in 0..6 {
-        let mut q = QueryServiceClient::new(ch.clone());
-        tasks.push(tokio::spawn(async move {
-            let req = pb::QueryRequest {
-                query: slow.into(),
-                sessions: vec!["q".into()],
-                ontologies: vec![],
-                ..Default::default()
-            };
-            match q.query(req).await {
-                Ok(mut s) => loop {
-                    match s.get_mut().message().await {
-                        Ok(Some(_)) => continue,
-                        Ok(None) => break Code::Ok,
-                        Err(e) => break e.code(),
-                    }
-                },
-                Err(e) => e.code(),
-            }
-        }));
-    }
+    // Each slow query holds the only slot while it runs.
+    let tasks: Vec<_> = (0..6).map(|_| slow_query(&ch)).collect();
     let mut codes = Vec::new();
     for t in tasks {
         codes.push(t.await.unwrap());
