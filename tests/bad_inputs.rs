@@ -753,6 +753,11 @@ async fn table(t: &mut Table) {
         F::Json
     ));
     row!(t, "query malformed", Code::InvalidArgument, "SPARQL", |c| q(&mut c, "SELECT ?x WHERE {".into(), F::Json));
+    row!(t, "query unknown custom function", Code::InvalidArgument, "custom function", |c| q(
+        &mut c,
+        "SELECT (<http://example.org/f>(1) AS ?x) WHERE {}".into(),
+        F::Json
+    ));
     row!(t, "query format 99", Code::InvalidArgument, "format: 99", |c| run_query(
         &mut c.query,
         pb::QueryRequest { format: 99, ..sparql("ASK {}", &["probe"], F::Json) }

@@ -34,7 +34,7 @@ pub fn to_status(e: HubError) -> Status {
         HubError::AlreadyExists { .. } => Code::AlreadyExists,
         HubError::FailedPrecondition(_) => Code::FailedPrecondition,
         HubError::Query(q) => match q {
-            QueryError::Syntax(_) | QueryError::Format { .. } => Code::InvalidArgument,
+            QueryError::Syntax(_) | QueryError::Format { .. } | QueryError::Unsupported(_) => Code::InvalidArgument,
             QueryError::Update | QueryError::Service => Code::FailedPrecondition,
             QueryError::Timeout(_) => Code::DeadlineExceeded,
             QueryError::TooManyRows(_) | QueryError::TooLarge(_) => Code::ResourceExhausted,

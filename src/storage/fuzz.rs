@@ -130,6 +130,7 @@ fn outcome(store: &Store, text: &str, format: Option<ResultFormat>) -> Outcome {
             QueryError::Format { .. } => "format",
             QueryError::TooManyRows(_) => "rows",
             QueryError::TooLarge(_) => "bytes",
+            QueryError::Unsupported(_) => "unsupported",
             QueryError::Eval(_) => "eval",
             _ => "other",
         }),

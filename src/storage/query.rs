@@ -63,6 +63,10 @@ pub enum QueryError {
     /// More rows than allowed.
     #[error("query returned more than the row limit of {0} rows; narrow it (LIMIT) or raise row_limit")]
     TooManyRows(usize),
+    /// The query uses something this server does not provide (a custom
+    /// function, a service): the caller's to change.
+    #[error("query uses what this server does not support: {0}")]
+    Unsupported(String),
     /// Evaluation failed.
     #[error("query evaluation failed: {0}")]
     Eval(String),
@@ -139,7 +143,21 @@ pub fn prepare(
 }
 
 fn eval_err(e: QueryEvaluationError, timeout: Duration, cancel: &CancellationToken) -> QueryError {
-    if cancel.is_cancelled() { QueryError::Timeout(timeout) } else { QueryError::Eval(e.to_string()) }
+    use QueryEvaluationError as E;
+    if cancel.is_cancelled() {
+        return QueryError::Timeout(timeout);
+    }
+    match e {
+        // What the query asked for, not what went wrong in the server:
+        // a function or service this server does not have.
+        E::UnsupportedCustomFunction(_)
+        | E::UnsupportedCustomFunctionArity { .. }
+        | E::UnsupportedService(_)
+        | E::UnboundService
+        | E::InvalidServiceName(_)
+        | E::Service(_) => QueryError::Unsupported(e.to_string()),
+        e => QueryError::Eval(e.to_string()),
+    }
 }
 
 /// Run a query over `graphs` within `limits`; `cancel` stops it (the
