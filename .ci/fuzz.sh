@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every cargo fuzz target (fuzz/) for SECONDS seconds each (default 30)
-# from the committed seed corpus; fails on any crash, oracle violation,
+# from the committed seed corpus and regressions; fails on any crash, oracle violation,
 # timeout or memory blow-up. `bash .ci/fuzz.sh 600` is the long run whose
 # figures the README reports. Installs cargo-fuzz (crates.io) if missing;
 # cargo fuzz needs nightly flags, which RUSTC_BOOTSTRAP=1 allows on stable.
@@ -23,6 +23,7 @@ bin="$CARGO_TARGET_DIR/x86_64-unknown-linux-gnu/release"
 for target in ontology_load sparql_gate request_conversion; do
   mkdir -p "$work/$target" "$work/artifacts/$target"
   cp fuzz/corpus/"$target"/* "$work/$target/"
+  if [ -d fuzz/regressions/"$target" ]; then cp fuzz/regressions/"$target"/* "$work/$target/"; fi
   if ! "$bin/$target" "$work/$target" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 \
       -artifact_prefix="$work/artifacts/$target/" -print_final_stats=1 >"$work/$target.log" 2>&1; then
     tail -40 "$work/$target.log" >&2
