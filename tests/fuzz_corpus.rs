@@ -168,6 +168,11 @@ fn query_seeds() -> Vec<(String, Vec<u8>)> {
         ("load", "LOAD <http://example.org/x.ttl>".into()),
         ("bind-concat", format!("{ex}SELECT ?v WHERE {{ ?s ex:label ?l BIND(CONCAT(STR(?s), ?l) AS ?v) }}")),
         ("syntax-error", "SELECT * WHERE { ?s ?p ".into()),
+        ("custom-function", "SELECT (<http://example.org/f>(1) AS ?x) WHERE {}".into()),
+        (
+            "functions",
+            format!("{ex}SELECT (STRLEN(?l) AS ?n) (UCASE(?l) AS ?u) (LANG(?l) AS ?g) WHERE {{ ?s ex:label ?l }}"),
+        ),
     ];
     for (name, q) in hand {
         seeds.push((format!("hand-{name}.rq"), q.into_bytes()));
@@ -275,7 +280,20 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
         pb::ImportMapRequest { content: export, format: 1, session: Some(create("s4", None)), start_place_id: 1 }
             .encode_to_vec(),
     ));
-    seeds.into_iter().map(|(name, sel, body)| (name.to_string(), [&[sel][..], &body].concat())).collect()
+    let mut out: Vec<(String, Vec<u8>)> =
+        seeds.into_iter().map(|(name, sel, body)| (name.to_string(), [&[sel][..], &body].concat())).collect();
+    // Every SPARQL seed as a Query request over the fixture's session.
+    for (name, text) in query_seeds() {
+        let req = pb::QueryRequest {
+            query: String::from_utf8(text).unwrap(),
+            sessions: vec!["walk".into()],
+            ontologies: vec!["tiny".into()],
+            format: pb::ResultFormat::Tsv as i32,
+            ..Default::default()
+        };
+        out.push((format!("query-{name}"), [&[14u8][..], &req.encode_to_vec()].concat()));
+    }
+    out
 }
 
 #[test]
