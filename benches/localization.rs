@@ -19,20 +19,15 @@ use semmap::semantics::{ClassId, RelationTable};
 /// A two-level taxonomy: root 0, 8 categories, 64 leaves.
 fn relations() -> RelationTable {
     let mut edges = Vec::new();
-    let mut closure = Vec::new();
     for c in 1..=8u32 {
         edges.push((ClassId(c), ClassId(0)));
-        closure.push((ClassId(c), ClassId(0)));
         for k in 0..8u32 {
             let leaf = ClassId(9 + (c - 1) * 8 + k);
             edges.push((leaf, ClassId(c)));
-            closure.push((leaf, ClassId(c)));
-            closure.push((leaf, ClassId(0)));
         }
     }
     edges.sort();
-    closure.sort();
-    RelationTable::new(73, &edges, &closure)
+    RelationTable::new(73, &edges)
 }
 
 /// N places on a square grid 25 m apart, each with one leaf class.

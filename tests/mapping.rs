@@ -22,23 +22,7 @@ use semmap::semantics::{ClassId, RelationTable};
 fn toy() -> RelationTable {
     let e = |c: u32, p: u32| (ClassId(c), ClassId(p));
     let edges = [e(1, 0), e(2, 1), e(3, 1), e(4, 2), e(5, 2), e(6, 3)];
-    let closure = [
-        e(1, 0),
-        e(2, 1),
-        e(2, 0),
-        e(3, 1),
-        e(3, 0),
-        e(4, 2),
-        e(4, 1),
-        e(4, 0),
-        e(5, 2),
-        e(5, 1),
-        e(5, 0),
-        e(6, 3),
-        e(6, 1),
-        e(6, 0),
-    ];
-    RelationTable::new(7, &edges, &closure)
+    RelationTable::new(7, &edges)
 }
 const BAKERY: ClassId = ClassId(4);
 const SUPERMARKET: ClassId = ClassId(5);

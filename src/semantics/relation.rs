@@ -213,19 +213,10 @@ fn depths(parents: &[Vec<ClassId>]) -> Vec<u32> {
 }
 
 impl RelationTable {
-    /// Build the index from the direct-parent edges `(child, parent)` and the
-    /// transitive closure pairs `(descendant, ancestor)`. Hop counts are the
-    /// breadth-first distance over the direct edges; only ancestors the
-    /// closure confirms are kept. The graph must be acyclic (check with
-    /// [`find_cycles`] first); self-edges are ignored.
-    pub fn new(class_count: usize, parent_edges: &[(ClassId, ClassId)], closure: &[(ClassId, ClassId)]) -> Self {
-        let mut in_closure: Vec<BTreeSet<ClassId>> = vec![BTreeSet::new(); class_count];
-        for &(desc, anc) in closure {
-            if desc != anc {
-                in_closure[desc.index()].insert(anc);
-            }
-        }
-        Self::build(class_count, parent_edges, Some(&in_closure), usize::MAX).expect("no pair limit")
+    /// [`RelationTable::from_parent_edges`] without a pair limit (small,
+    /// trusted hierarchies: tests, benches).
+    pub fn new(class_count: usize, parent_edges: &[(ClassId, ClassId)]) -> Self {
+        Self::from_parent_edges(class_count, parent_edges, usize::MAX).expect("no pair limit")
     }
 
     /// Build the index from the direct-parent edges `(child, parent)` alone:
@@ -239,15 +230,6 @@ impl RelationTable {
     pub fn from_parent_edges(
         class_count: usize,
         parent_edges: &[(ClassId, ClassId)],
-        max_pairs: usize,
-    ) -> Result<Self, TooManyAncestors> {
-        Self::build(class_count, parent_edges, None, max_pairs)
-    }
-
-    fn build(
-        class_count: usize,
-        parent_edges: &[(ClassId, ClassId)],
-        confirmed: Option<&[BTreeSet<ClassId>]>,
         max_pairs: usize,
     ) -> Result<Self, TooManyAncestors> {
         let mut parents: Vec<BTreeSet<ClassId>> = vec![BTreeSet::new(); class_count];
@@ -276,12 +258,10 @@ impl RelationTable {
                         if seen[p.index()] == u32::MAX && p.index() != start {
                             seen[p.index()] = hops;
                             touched.push(p);
-                            if confirmed.is_none_or(|sets| sets[start].contains(&p)) {
-                                found.push((p, hops));
-                                pairs += 1;
-                                if pairs > max_pairs {
-                                    return Err(TooManyAncestors { limit: max_pairs, class_count });
-                                }
+                            found.push((p, hops));
+                            pairs += 1;
+                            if pairs > max_pairs {
+                                return Err(TooManyAncestors { limit: max_pairs, class_count });
                             }
                             next.push(p);
                         }
@@ -393,22 +373,7 @@ mod tests {
     fn table() -> RelationTable {
         let e = |c: u32, p: u32| (ClassId(c), ClassId(p));
         let edges = [e(1, 0), e(2, 0), e(3, 1), e(4, 1), e(5, 3), e(6, 3), e(6, 2)];
-        let closure = [
-            e(1, 0),
-            e(2, 0),
-            e(3, 1),
-            e(3, 0),
-            e(4, 1),
-            e(4, 0),
-            e(5, 3),
-            e(5, 1),
-            e(5, 0),
-            e(6, 3),
-            e(6, 2),
-            e(6, 1),
-            e(6, 0),
-        ];
-        RelationTable::new(7, &edges, &closure)
+        RelationTable::new(7, &edges)
     }
 
     #[test]
