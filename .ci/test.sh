@@ -3,7 +3,10 @@
 # and the benches' smoke runs. Does its own set-up (see setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SEMMAP_NEED_NODE=1 source .ci/setup.sh
+SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 source .ci/setup.sh
+
+echo "== setup.sh: a missing prerequisite stops it in seconds, naming the package (.ci/test-setup.sh)"
+bash .ci/test-setup.sh
 
 echo "== buf lint proto/ (@bufbuild/buf from npm, pinned in .ci/tools)"
 (cd .ci/tools && npm ci --no-audit --no-fund --loglevel=error >/dev/null)

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Every client test: Python (pytest), TypeScript (node --test over gRPC and
 # gRPC-Web) and the browser page (headless Chromium). Does its own set-up and
-# is idempotent: installs Debian's chromium if missing, a venv in
+# is idempotent: ../.ci/setup.sh checks (and installs with apt-get) Debian's
+# chromium, python3-venv and the build prerequisites, then a venv in
 # python/.venv, and the npm workspace with `npm ci`. Each test suite starts
 # its own `semmap serve` on a free loopback port with a temporary data dir,
 # so nothing is left running.
 #
-# Needs: python3 (>= 3.10, with venv), node >= 20 with npm, cargo (unless
-# SEMMAP_BIN is set), apt-get (only if chromium is missing).
+# Needs: node >= 20 with npm and cargo; root or sudo for apt-get when a
+# Debian package is missing (setup.sh names it and stops otherwise).
 # Env:
 #   SEMMAP_BIN        the server binary to test, used as is (default:
 #                     $CARGO_TARGET_DIR/debug/semmap, brought up to date with cargo build)
@@ -17,7 +18,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 CLIENTS="$PWD"
 
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/semmap-target}"
+SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 source ../.ci/setup.sh
 if [[ -z "${SEMMAP_BIN:-}" ]]; then
   SEMMAP_BIN="$CARGO_TARGET_DIR/debug/semmap"
   # Always ask cargo: a no-op when the binary is current, and an old binary
@@ -28,13 +29,6 @@ fi
 export SEMMAP_BIN
 [[ -x "$SEMMAP_BIN" ]] || { echo "semmap binary not found at $SEMMAP_BIN" >&2; exit 1; }
 export CHROMIUM_BIN="${CHROMIUM_BIN:-/usr/bin/chromium}"
-
-if [[ ! -x "$CHROMIUM_BIN" ]]; then
-  echo "== apt-get install chromium (for the browser test)"
-  export DEBIAN_FRONTEND=noninteractive
-  apt-get update -qq
-  apt-get install -y -qq chromium chromium-driver >/dev/null
-fi
 
 echo "== python: venv and pinned packages"
 VENV="$CLIENTS/python/.venv"
