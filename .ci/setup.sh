@@ -64,7 +64,7 @@ semmap_have_clang_headers() {
   return 1
 }
 semmap_have_node20() {
-  command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1 || return 1
+  semmap_runs npm --version || return 1
   local major
   major="$(node -p 'process.versions.node.split(".")[0]' 2>/dev/null)" || return 1
   [ "${major:-0}" -ge 20 ] 2>/dev/null
@@ -81,7 +81,10 @@ semmap_have_python_venv() {
 semmap_apt=()     # Debian packages to install
 semmap_why=()     # one line per missing prerequisite
 semmap_other=()   # missing things apt cannot install
-if ! command -v cc >/dev/null 2>&1 || ! command -v c++ >/dev/null 2>&1 || ! command -v make >/dev/null 2>&1; then
+# Run, not looked up: bash's `command -v` also answers with a file that
+# exists but cannot be executed.
+semmap_runs() { "$@" >/dev/null 2>&1; }
+if ! semmap_runs cc --version || ! semmap_runs c++ --version || ! semmap_runs make --version; then
   semmap_apt+=(build-essential)
   semmap_why+=("build-essential: no C/C++ compiler (cc, c++) or make for RocksDB and libFuzzer")
 fi
@@ -99,7 +102,7 @@ if [ "${SEMMAP_NEED_CLIENTS:-0}" = "1" ]; then
     semmap_why+=("chromium: the browser test drives Debian's chromium (${CHROMIUM_BIN:-/usr/bin/chromium})")
   fi
 fi
-if ! command -v cargo >/dev/null 2>&1; then
+if ! semmap_runs cargo --version; then
   semmap_other+=("cargo not found: install Rust with rustup (https://rustup.rs), then open a new shell")
 fi
 if [ "${SEMMAP_NEED_NODE:-0}" = "1" ] && ! semmap_have_node20; then

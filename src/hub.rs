@@ -83,6 +83,10 @@ pub enum HubError {
     /// The store failed.
     #[error(transparent)]
     Storage(#[from] StorageError),
+    /// A bug was caught (a panic); what it touched was restored or
+    /// quarantined.
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 fn invalid(field: &str, message: impl Into<String>) -> HubError {
@@ -225,6 +229,8 @@ pub struct StepReport {
     pub ontology: Arc<LoadedOntology>,
     /// The session's language.
     pub language: String,
+    /// The session instance stepped (see [`Hub::localize_instance`]).
+    pub instance: u64,
 }
 
 /// A session's map, copied out.
@@ -262,17 +268,67 @@ pub enum MapFormat {
     GeoJson,
 }
 
+/// A session in the registry: what the registry needs without the lock
+/// (so that counting a name's users never waits behind a slow step), and
+/// the session behind its own mutex.
+struct SessionSlot {
+    /// The session's ontology name; fixed for its life.
+    ontology_name: String,
+    /// Unique among the slots this process made: a session deleted and
+    /// re-created under the same id is another instance.
+    instance: u64,
+    cell: Mutex<Session>,
+}
+
+impl std::ops::Deref for SessionSlot {
+    type Target = Mutex<Session>;
+    fn deref(&self) -> &Mutex<Session> {
+        &self.cell
+    }
+}
+
+fn slot(session: Session) -> Arc<SessionSlot> {
+    static NEXT_INSTANCE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    let instance = NEXT_INSTANCE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    Arc::new(SessionSlot { ontology_name: session.meta.ontology_name.clone(), instance, cell: Mutex::new(session) })
+}
+
 #[derive(Default)]
 struct Registry {
     ontologies: BTreeMap<String, Vec<Arc<LoadedOntology>>>,
-    sessions: BTreeMap<String, Arc<Mutex<Session>>>,
+    sessions: BTreeMap<String, Arc<SessionSlot>>,
+    /// Sessions that could not be restored at start-up, with why: kept
+    /// stored, refused with FAILED_PRECONDITION, deletable.
+    quarantined: BTreeMap<String, String>,
 }
+
+/// The most labels one step may carry. A step's response lists, for each of
+/// at most `top_k` (≤ 100) hypotheses, one match per label, so this bounds
+/// the response (≈ 100 · 64 · 60 bytes ≈ 0.4 MB, far below any message
+/// limit) before anything is committed.
+pub const MAX_LABELS_PER_STEP: usize = 64;
+
+/// The most entries a query's `sessions` or `ontologies` list may have
+/// (after removing repeats); the raw list may have at most 4 times as many.
+pub const MAX_QUERY_GRAPHS: usize = 256;
 
 /// The hub.
 pub struct Hub {
     storage: Storage,
     registry: RwLock<Registry>,
     config: HubConfig,
+    /// Serialises ontology loads (each name's versions are numbered in
+    /// order) without holding the registry while a large ontology is stored.
+    loading: Mutex<()>,
+}
+
+/// The text of a panic's payload, for logs and errors.
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic".into())
 }
 
 /// A value as echoed in an error message: quoted, and cut to 64 characters
@@ -317,7 +373,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 impl Hub {
     /// Open a hub over a storage, restoring every ontology and session.
     pub fn open(storage: Storage, config: HubConfig) -> Result<Hub, HubError> {
-        let hub = Hub { storage, registry: RwLock::new(Registry::default()), config };
+        let hub = Hub { storage, registry: RwLock::new(Registry::default()), config, loading: Mutex::new(()) };
         let records = hub.storage.ontology_records()?;
         {
             let mut reg = hub.registry.write().expect("registry lock");
@@ -330,10 +386,29 @@ impl Hub {
             }
         }
         for id in hub.storage.session_ids()? {
-            let session = hub.read_session(&id)?;
-            hub.registry.write().expect("registry lock").sessions.insert(id, Arc::new(Mutex::new(session)));
+            // One session that cannot be restored must not keep the server
+            // (and every other session) down: it is quarantined, and a
+            // panic while reading it counts as a failure to restore.
+            let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| hub.read_session(&id)));
+            let why = match restored {
+                Ok(Ok(session)) => {
+                    hub.registry.write().expect("registry lock").sessions.insert(id, slot(session));
+                    continue;
+                }
+                Ok(Err(HubError::Storage(StorageError::Store(e)))) => return Err(StorageError::Store(e).into()),
+                Ok(Err(e)) => e.to_string(),
+                Err(payload) => format!("restoring it panicked: {}", panic_text(payload.as_ref())),
+            };
+            tracing::error!(session = %id, reason = %why, "session quarantined: it could not be restored");
+            hub.registry.write().expect("registry lock").quarantined.insert(id, why);
         }
         Ok(hub)
+    }
+
+    /// Sessions that could not be restored at start-up, as (key, reason).
+    pub fn quarantined(&self) -> Vec<(String, String)> {
+        let reg = self.registry.read().expect("registry lock");
+        reg.quarantined.iter().map(|(k, v)| (k.clone(), v.clone())).collect()
     }
 
     fn read_session(&self, id: &str) -> Result<Session, HubError> {
@@ -357,6 +432,7 @@ impl Hub {
             .ok_or_else(|| StorageError::Corrupt(format!("session {id} has no ontology version")))?;
         let ontology = self.ontology_version(&name, version)?;
         let (meta, state) = rdf::read_session(id, &subjects, &ontology.ontology)?;
+        meta.params.validate().map_err(|e| invalid("params", format!("stored engine parameters are invalid: {e}")))?;
         Ok(Session { meta, ontology, state, deleted: false })
     }
 
@@ -393,46 +469,47 @@ impl Hub {
         caller.require_admin("LoadOntology")?;
         validate_name("name", name)?;
         let hash = hex(&Sha256::digest(content));
-        // Loads of the same name are serialised by the write lock below;
-        // parsing and validation happen before it.
-        let next_version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
-        let graph = rdf::ontology_iri(name, next_version);
-        let (ontology, quads) = Ontology::prepare(content, format, graph)
-            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
-        let mut reg = self.registry.write().expect("registry lock");
-        let versions = reg.ontologies.entry(name.to_string()).or_default();
-        if let Some(last) = versions.last()
+        // Loads are serialised by `loading` (so versions are numbered in
+        // order); the registry is locked only to read the latest version and
+        // to publish the new one, never while parsing or storing, so a large
+        // load does not stall other tenants' calls.
+        let _loading = lock(&self.loading);
+        if let Ok(last) = self.ontology(name)
             && last.record.hash == hash
         {
-            let loaded = last.clone();
-            drop(reg);
-            return Ok(self.summary(loaded));
+            return Ok(self.summary(caller, last));
         }
-        let version = versions.last().map(|o| o.record.version + 1).unwrap_or(1);
-        if version != next_version {
-            return Err(HubError::FailedPrecondition(format!("ontology {name:?} was reloaded concurrently; retry")));
-        }
+        let version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
+        let graph = rdf::ontology_iri(name, version);
+        let (ontology, quads) = Ontology::prepare(content, format, graph)
+            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
         self.storage.save_ontology(&record, &quads)?;
         let loaded = Arc::new(LoadedOntology { record, ontology });
-        versions.push(loaded.clone());
-        drop(reg);
-        Ok(self.summary(loaded))
+        self.registry
+            .write()
+            .expect("registry lock")
+            .ontologies
+            .entry(name.to_string())
+            .or_default()
+            .push(loaded.clone());
+        Ok(self.summary(caller, loaded))
     }
 
-    fn summary(&self, loaded: Arc<LoadedOntology>) -> OntologySummary {
-        let session_count = self.sessions_using(&loaded.record.name);
+    fn summary(&self, caller: &Caller, loaded: Arc<LoadedOntology>) -> OntologySummary {
+        let session_count = self.sessions_using(caller, &loaded.record.name);
         OntologySummary { loaded, session_count }
     }
 
-    fn sessions_using(&self, name: &str) -> usize {
-        let sessions: Vec<Arc<Mutex<Session>>> =
-            self.registry.read().expect("registry lock").sessions.values().cloned().collect();
-        sessions.iter().filter(|s| lock(s).meta.ontology_name == name).count()
+    /// The caller's sessions on any version of `name` (other tenants'
+    /// sessions are not theirs to count). Takes no session lock.
+    fn sessions_using(&self, caller: &Caller, name: &str) -> usize {
+        let reg = self.registry.read().expect("registry lock");
+        reg.sessions.iter().filter(|(k, s)| s.ontology_name == name && caller.owns(k)).count()
     }
 
     /// Latest version of every ontology, by name.
-    pub fn list_ontologies(&self) -> Vec<OntologySummary> {
+    pub fn list_ontologies(&self, caller: &Caller) -> Vec<OntologySummary> {
         let latest: Vec<Arc<LoadedOntology>> = self
             .registry
             .read()
@@ -441,24 +518,27 @@ impl Hub {
             .values()
             .filter_map(|v| v.last().cloned())
             .collect();
-        latest.into_iter().map(|l| self.summary(l)).collect()
+        latest.into_iter().map(|l| self.summary(caller, l)).collect()
     }
 
     /// One ontology version (0 = latest).
-    pub fn get_ontology(&self, name: &str, version: u32) -> Result<OntologySummary, HubError> {
-        Ok(self.summary(self.ontology_version(name, version)?))
+    pub fn get_ontology(&self, caller: &Caller, name: &str, version: u32) -> Result<OntologySummary, HubError> {
+        Ok(self.summary(caller, self.ontology_version(name, version)?))
     }
 
     /// Delete every version of an ontology; refused while a session uses it.
     pub fn delete_ontology(&self, caller: &Caller, name: &str) -> Result<usize, HubError> {
         caller.require_admin("DeleteOntology")?;
         validate_name("name", name)?;
+        let _loading = lock(&self.loading);
         let mut reg = self.registry.write().expect("registry lock");
-        let Some(versions) = reg.ontologies.get(name) else {
+        if !reg.ontologies.contains_key(name) {
             return Err(HubError::NotFound { kind: "ontology", name: name.into() });
-        };
+        }
+        // The slots know their ontology without their locks: no session
+        // lock is taken while the registry is held.
         let users: Vec<String> =
-            reg.sessions.iter().filter(|(_, s)| lock(s).meta.ontology_name == name).map(|(id, _)| id.clone()).collect();
+            reg.sessions.iter().filter(|(_, s)| s.ontology_name == name).map(|(id, _)| id.clone()).collect();
         if !users.is_empty() {
             return Err(HubError::FailedPrecondition(format!(
                 "ontology {name:?} is used by {} session(s) ({}); delete them first",
@@ -466,9 +546,15 @@ impl Hub {
                 users.iter().take(5).cloned().collect::<Vec<_>>().join(", ")
             )));
         }
+        // Unpublished first (no new session can pick it), stored outside the
+        // registry lock, put back if the store fails.
+        let versions = reg.ontologies.remove(name).expect("checked above");
+        drop(reg);
         let vs: Vec<u32> = versions.iter().map(|o| o.record.version).collect();
-        self.storage.delete_ontology(name, &vs)?;
-        reg.ontologies.remove(name);
+        if let Err(e) = self.storage.delete_ontology(name, &vs) {
+            self.registry.write().expect("registry lock").ontologies.insert(name.to_string(), versions);
+            return Err(e.into());
+        }
         Ok(vs.len())
     }
 
@@ -556,12 +642,15 @@ impl Hub {
 
     /// One of the caller's sessions, by the id the caller knows; another
     /// tenant's session is NOT_FOUND, exactly as a missing one.
-    fn session(&self, caller: &Caller, id: &str) -> Result<(String, Arc<Mutex<Session>>), HubError> {
+    fn session(&self, caller: &Caller, id: &str) -> Result<(String, Arc<SessionSlot>), HubError> {
         let key = caller.session_key(id)?;
-        let s = self
-            .registry
-            .read()
-            .expect("registry lock")
+        let reg = self.registry.read().expect("registry lock");
+        if let Some(why) = reg.quarantined.get(&key) {
+            return Err(HubError::FailedPrecondition(format!(
+                "session {id:?} is quarantined: it could not be restored at start-up ({why}); DeleteSession removes it"
+            )));
+        }
+        let s = reg
             .sessions
             .get(&key)
             .cloned()
@@ -612,10 +701,10 @@ impl Hub {
         state: MapState,
     ) -> Result<SessionSummary, HubError> {
         let mut reg = self.registry.write().expect("registry lock");
-        if reg.sessions.contains_key(&meta.id) {
+        if reg.sessions.contains_key(&meta.id) || reg.quarantined.contains_key(&meta.id) {
             return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
         }
-        if reg.sessions.len() >= self.config.max_sessions {
+        if reg.sessions.len() + reg.quarantined.len() >= self.config.max_sessions {
             return Err(HubError::ResourceExhausted(format!(
                 "the server holds {} sessions, its limit (max_sessions); delete some first",
                 reg.sessions.len()
@@ -631,9 +720,25 @@ impl Hub {
         if !reg.ontologies.get(&meta.ontology_name).is_some_and(|v| v.iter().any(|o| Arc::ptr_eq(o, &ontology))) {
             return Err(HubError::NotFound { kind: "ontology", name: meta.ontology_name });
         }
-        self.storage.create_session(&meta, &state, &ontology.ontology)?;
+        // The id is taken in the registry now, by a slot whose lock this call
+        // holds; the registry is released before storing (an imported map
+        // can take seconds), so only callers of this very id wait.
+        let key = meta.id.clone();
         let summary = SessionSummary { meta: meta.clone(), steps: state.steps, places: state.map.len() };
-        reg.sessions.insert(meta.id.clone(), Arc::new(Mutex::new(Session { meta, ontology, state, deleted: false })));
+        let new = slot(Session { meta, ontology, state, deleted: false });
+        let mut guard = lock(&new);
+        reg.sessions.insert(key.clone(), new.clone());
+        drop(reg);
+        let stored = self.storage.create_session(&guard.meta, &guard.state, &guard.ontology.ontology);
+        if let Err(e) = stored {
+            guard.deleted = true;
+            drop(guard);
+            let mut reg = self.registry.write().expect("registry lock");
+            if reg.sessions.get(&key).is_some_and(|s| Arc::ptr_eq(s, &new)) {
+                reg.sessions.remove(&key);
+            }
+            return Err(e.into());
+        }
         Ok(summary)
     }
 
@@ -666,7 +771,7 @@ impl Hub {
         page_size: usize,
     ) -> Result<(Vec<SessionSummary>, Option<String>), HubError> {
         let after = if after.is_empty() { String::new() } else { caller.session_key(after)? };
-        let page: Vec<(String, Arc<Mutex<Session>>)> = {
+        let page: Vec<(String, Arc<SessionSlot>)> = {
             let reg = self.registry.read().expect("registry lock");
             reg.sessions
                 .range::<str, _>((std::ops::Bound::Excluded(after.as_str()), std::ops::Bound::Unbounded))
@@ -688,19 +793,29 @@ impl Hub {
         Ok((items, next))
     }
 
-    /// Delete a session and its map.
+    /// Delete a session and its map (a quarantined one too).
     pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
-        let (key, s) = self.session(caller, id)?;
-        let mut s = lock(&s);
+        let key = caller.session_key(id)?;
+        if self.registry.read().expect("registry lock").quarantined.contains_key(&key) {
+            self.storage.delete_session(&key)?;
+            self.registry.write().expect("registry lock").quarantined.remove(&key);
+            return Ok(());
+        }
+        let (key, s_slot) = self.session(caller, id)?;
+        let mut s = lock(&s_slot);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
         self.storage.delete_session(&key)?;
         s.deleted = true;
-        // Never wait for the registry while holding a session: delete_ontology
-        // holds the registry while it looks at sessions.
+        // Never wait for the registry while holding a session (the lock
+        // order is registry, then session). Only this slot is removed: a
+        // session re-created under the same id since is another slot.
         drop(s);
-        self.registry.write().expect("registry lock").sessions.remove(&key);
+        let mut reg = self.registry.write().expect("registry lock");
+        if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &s_slot)) {
+            reg.sessions.remove(&key);
+        }
         Ok(())
     }
 
@@ -712,8 +827,32 @@ impl Hub {
         odometry: Odometry,
         labels: &[String],
     ) -> Result<StepReport, HubError> {
-        let (key, s) = self.session(caller, id)?;
-        let mut s = lock(&s);
+        self.localize_instance(caller, id, None, odometry, labels)
+    }
+
+    /// [`Hub::localize`] on one instance of the session: with
+    /// `expected_instance` set (a Walk stream's first step's
+    /// [`StepReport::instance`]), a session deleted and re-created under the
+    /// same id since is NOT_FOUND, not stepped.
+    pub fn localize_instance(
+        &self,
+        caller: &Caller,
+        id: &str,
+        expected_instance: Option<u64>,
+        odometry: Odometry,
+        labels: &[String],
+    ) -> Result<StepReport, HubError> {
+        if labels.len() > MAX_LABELS_PER_STEP {
+            return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
+        }
+        let (key, slot) = self.session(caller, id)?;
+        if expected_instance.is_some_and(|i| i != slot.instance) {
+            return Err(HubError::NotFound {
+                kind: "session",
+                name: format!("{id} (deleted since this stream's first step; the new one needs a new stream)"),
+            });
+        }
+        let mut s = lock(&slot);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
@@ -733,6 +872,52 @@ impl Hub {
         }
         let input = StepInput { odometry, labels: observed };
         let session = &mut *s;
+        // The engine checks everything before it changes the state, so it
+        // should never panic; if it does anyway (a bug), the state may be
+        // half-changed: it is put back as stored, and the call fails.
+        let stepped =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.step_locked(&key, id, session, &input)));
+        let outcome = match stepped {
+            Ok(result) => result?,
+            Err(payload) => {
+                let why = panic_text(payload.as_ref());
+                tracing::error!(session = %key, panic = %why, "a step panicked; restoring the session as stored");
+                match self.read_session(&key) {
+                    Ok(fresh) => session.state = fresh.state,
+                    Err(e) => {
+                        // Neither memory nor store can be trusted: quarantine.
+                        session.deleted = true;
+                        drop(s);
+                        let mut reg = self.registry.write().expect("registry lock");
+                        if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &slot)) {
+                            reg.sessions.remove(&key);
+                        }
+                        reg.quarantined
+                            .insert(key.clone(), format!("a step panicked ({why}) and reloading failed: {e}"));
+                        return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
+                    }
+                }
+                return Err(HubError::Internal(format!("the step failed ({why}); the session is unchanged")));
+            }
+        };
+        Ok(StepReport {
+            outcome,
+            step: session.state.steps,
+            ontology: session.ontology.clone(),
+            language: lang,
+            instance: slot.instance,
+        })
+    }
+
+    /// The step and its commit, with the session locked. On any error the
+    /// in-memory state is as stored.
+    fn step_locked(
+        &self,
+        key: &str,
+        id: &str,
+        session: &mut Session,
+        input: &StepInput,
+    ) -> Result<StepOutcome, HubError> {
         // At the place limit, step a copy: if the step would add a place it
         // is refused and nothing changes.
         let places_before = session.state.map.len();
@@ -743,17 +928,17 @@ impl Hub {
             &session.meta.params,
             session.ontology.ontology.relations(),
             target,
-            &input,
+            input,
         )?;
         if at_limit && outcome.created {
             return Err(HubError::ResourceExhausted(format!(
                 "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
             )));
         }
-        let committed = self.storage.commit_step(&key, target, outcome.place, &changes, &session.ontology.ontology);
+        let committed = self.storage.commit_step(key, target, outcome.place, &changes, &session.ontology.ontology);
         if let Err(e) = committed {
             // Nothing was stored: put the in-memory state back as stored.
-            if let Ok(fresh) = self.read_session(&key) {
+            if let Ok(fresh) = self.read_session(key) {
                 session.state = fresh.state;
             }
             return Err(e.into());
@@ -761,7 +946,7 @@ impl Hub {
         if let Some(t) = trial {
             session.state = t;
         }
-        Ok(StepReport { outcome, step: session.state.steps, ontology: session.ontology.clone(), language: lang })
+        Ok(outcome)
     }
 
     /// A copy of a session's map and belief.
@@ -812,9 +997,24 @@ impl Hub {
         let quads = parse(content, rdf_format, &scratch)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let subjects = rdf::group_by_subject(quads);
+        // The limits a walk obeys, checked before anything is built or
+        // stored: the place count, then (in read_map) ids, positions and
+        // counts, then the words.
+        let places = rdf::count_places(&subjects);
+        if places > self.config.max_places_per_session {
+            return Err(HubError::ResourceExhausted(format!(
+                "content holds {places} places; a session may hold {} (max_places_per_session)",
+                self.config.max_places_per_session
+            )));
+        }
         let (map, _) = rdf::read_map(&subjects, &o.ontology)?;
         if map.is_empty() {
             return Err(invalid("content", "holds no smm:Place"));
+        }
+        for p in map.places() {
+            for word in p.words.keys() {
+                check_label(&format!("content: place {} word", p.id.0), word)?;
+            }
         }
         let belief = match start {
             Some(p) => {
@@ -839,12 +1039,27 @@ impl Hub {
         sessions: &[String],
         ontologies: &[String],
     ) -> Result<Vec<NamedNode>, HubError> {
+        // A name given twice is one graph; the lists are capped, raw and
+        // without repeats, so a huge list is refused before any lookup.
+        let unique = |field: &str, list: &[String]| -> Result<std::collections::BTreeSet<String>, HubError> {
+            let too_many =
+                |n: usize| invalid(field, format!("names {n} graphs; at most {MAX_QUERY_GRAPHS} (without repeats)"));
+            if list.len() > 4 * MAX_QUERY_GRAPHS {
+                return Err(too_many(list.len()));
+            }
+            let set: std::collections::BTreeSet<String> = list.iter().cloned().collect();
+            if set.len() > MAX_QUERY_GRAPHS {
+                return Err(too_many(set.len()));
+            }
+            Ok(set)
+        };
+        let (sessions, ontologies) = (unique("sessions", sessions)?, unique("ontologies", ontologies)?);
         let mut graphs = vec![NamedNode::new_unchecked(rdf::VOCABULARY_GRAPH)];
-        for id in sessions {
+        for id in &sessions {
             let (key, _) = self.session(caller, id)?;
             graphs.push(rdf::session_iri(&key));
         }
-        for name in ontologies {
+        for name in &ontologies {
             let o = self.ontology(name)?;
             graphs.push(rdf::ontology_iri(name, o.record.version));
         }

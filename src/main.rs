@@ -97,6 +97,12 @@ struct ServeArgs {
     /// reach the port can read and write every session).
     #[arg(long, env = "SEMMAP_INSECURE_ALLOW_REMOTE")]
     insecure_allow_remote: bool,
+    /// After SIGINT/SIGTERM, how long in-flight calls may take to finish,
+    /// milliseconds; then the process exits (code 1) whatever is running.
+    /// Every answered step is already committed, so nothing acknowledged is
+    /// lost by that exit.
+    #[arg(long, env = "SEMMAP_SHUTDOWN_GRACE_MS", default_value_t = 10_000)]
+    shutdown_grace_ms: u64,
     /// Log format.
     #[arg(long, env = "SEMMAP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Human)]
     log_format: LogFormat,
@@ -280,20 +286,33 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
             .with_context(|| format!("loading {file} as {name}"))?;
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
-    runtime.block_on(async move {
+    let served = runtime.block_on(async move {
         let listener = semmap::service::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;
         let addr = listener.local_addr()?;
         tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
         // Printed for scripts and tests that start the server on port 0.
         println!("listening on {addr}");
-        let shutdown = async {
+        let grace = std::time::Duration::from_millis(args.shutdown_grace_ms);
+        let shutdown = async move {
             let mut term =
                 tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
             tokio::select! {
                 _ = tokio::signal::ctrl_c() => {},
                 _ = term.recv() => {},
             }
-            tracing::info!("shutting down: finishing in-flight calls");
+            tracing::info!(grace_ms = grace.as_millis() as u64, "shutting down: finishing in-flight calls");
+            // The graceful shutdown waits for every in-flight call, and a
+            // call stuck in blocking work (a query that does not notice its
+            // cancellation, a huge import) would hold it forever: a plain
+            // thread, outside the runtime, ends the process at the deadline.
+            std::thread::spawn(move || {
+                std::thread::sleep(grace);
+                tracing::error!(
+                    grace_ms = grace.as_millis() as u64,
+                    "shutdown grace period over: exiting with calls still running"
+                );
+                std::process::exit(1);
+            });
         };
         let config = semmap::service::ServiceConfig {
             max_message_bytes: args.max_message_bytes,
@@ -305,5 +324,10 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         semmap::service::serve(hub, listener, config, shutdown).await?;
         tracing::info!("stopped");
         anyhow::Ok(())
-    })
+    });
+    // Dropping a runtime waits for every blocking task; one still busy with
+    // work whose call has already ended (a query past its deadline winding
+    // down) must not keep the process alive. Answered steps are committed.
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    served
 }

@@ -1,7 +1,7 @@
 //! One localization step: prediction (eq. 1), observation update (eq. 2),
 //! and the decision between a known place and a new one.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -67,6 +67,29 @@ pub enum StepError {
     /// No label was given: the method updates only when something is seen.
     #[error("labels is empty: a step needs at least one observed label")]
     NoLabels,
+    /// A number the step computed is not finite, or out of the range the map
+    /// can hold (a new place beyond [`super::MAX_COORDINATE_M`], a
+    /// normaliser that underflowed to 0): the step is refused and changes
+    /// nothing.
+    #[error("the step is refused: {what} = {} is not usable ({why}); the session is unchanged", super::show_number(*.value))]
+    NotFinite {
+        /// The quantity.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        why: &'static str,
+    },
+    /// A counter of the map would overflow (a class's or word's count or a
+    /// place's visits at u32::MAX, the next place id past
+    /// [`super::MAX_PLACE_ID`]): the step is refused and changes nothing.
+    #[error("the step is refused: {what} is at its maximum {max}; the session is unchanged")]
+    CountOverflow {
+        /// The counter, e.g. `place 3 visits`.
+        what: String,
+        /// Its maximum.
+        max: u64,
+    },
     /// A class id outside the ontology.
     #[error("labels[{index}].class = {class} is not a class of the ontology (it has {class_count})")]
     UnknownClass {
@@ -402,6 +425,37 @@ pub fn observation_likelihood<R: ClassRelations>(
     (product, matches)
 }
 
+fn finite(what: &'static str, value: f64, why: &'static str) -> Result<(), StepError> {
+    if value.is_finite() { Ok(()) } else { Err(StepError::NotFinite { what, value, why }) }
+}
+
+/// Refuse a step whose counts at a known place would overflow u32: its
+/// visits, and each class's and word's count plus this step's occurrences.
+fn check_counts(place: &Place, input: &StepInput) -> Result<(), StepError> {
+    let max = u64::from(u32::MAX);
+    let overflow = |what: String| Err(StepError::CountOverflow { what, max });
+    if u64::from(place.visits) + 1 > max {
+        return overflow(format!("place {} visits", place.id));
+    }
+    let mut classes: BTreeMap<ClassId, u64> = BTreeMap::new();
+    let mut words: BTreeMap<&str, u64> = BTreeMap::new();
+    for l in &input.labels {
+        *classes.entry(l.class).or_insert(0) += 1;
+        *words.entry(l.word.as_str()).or_insert(0) += 1;
+    }
+    for (c, n) in classes {
+        if u64::from(place.classes.get(&c).copied().unwrap_or(0)) + n > max {
+            return overflow(format!("place {} class {} count", place.id, c.0));
+        }
+    }
+    for (w, n) in words {
+        if u64::from(place.words.get(w).copied().unwrap_or(0)) + n > max {
+            return overflow(format!("place {} word {w:?} count", place.id));
+        }
+    }
+    Ok(())
+}
+
 /// One step of Markov localization and mapping. Validates everything first:
 /// on error `state` is unchanged; on success the whole step is applied.
 ///
@@ -454,46 +508,102 @@ pub fn localize_recorded<R: ClassRelations>(
     } else {
         input.odometry.displacement_in_map()
     };
-    let prior = predict_sparse(&state.map, &state.belief, a, input.odometry.path_length_m(), params);
+    let path_length_m = input.odometry.path_length_m();
+    // Validated odometry integrates to finite numbers (each leg at most
+    // MAX_STEP_M, at most 10,000 legs); a state restored from outside could
+    // still hold anything, so every intermediate is checked before use.
+    finite("displacement.x", a.x, "a finite number")?;
+    finite("displacement.y", a.y, "a finite number")?;
+    finite("path length", path_length_m, "a finite number")?;
+    finite("heading offset", state.heading_offset_rad, "a finite number")?;
+    let prior = predict_sparse(&state.map, &state.belief, a, path_length_m, params);
 
-    let mut posterior: Vec<(PlaceId, f64, f64, f64, Vec<LabelMatch>)> = Vec::with_capacity(prior.existing.len());
+    let mut posterior: Vec<Hypothesis> = Vec::with_capacity(prior.existing.len());
     for &(i, p) in &prior.existing {
         let place = state.map.place(i).expect("predicted place exists");
         let (l, matches) = observation_likelihood(place, &input.labels, relations, params);
-        posterior.push((i, l * p, p, l, matches));
+        posterior.push(Hypothesis { place: i, posterior: l * p, motion_factor: p, observation_factor: l, matches });
     }
-    let new_weight = params.new_place_likelihood().powi(input.labels.len() as i32) * prior.new_place;
-    let z: f64 = posterior.iter().map(|h| h.1).sum::<f64>() + new_weight;
+    let labels = i32::try_from(input.labels.len()).unwrap_or(i32::MAX);
+    let new_weight = params.new_place_likelihood().powi(labels) * prior.new_place;
+    let z: f64 = posterior.iter().map(|h| h.posterior).sum::<f64>() + new_weight;
+    // z = Σ P(O|i) P̄(i) + L_new^m P̄(new): with tiny configured likelihoods
+    // and many labels it can underflow to 0, and 0/0 is NaN.
+    if !(z.is_finite() && z > 0.0) {
+        return Err(StepError::NotFinite {
+            what: "the posterior's normaliser",
+            value: z,
+            why: "a finite number > 0; fewer labels or larger likelihoods",
+        });
+    }
     for h in &mut posterior {
-        h.1 /= z;
+        h.posterior /= z;
     }
     let new_place_probability = new_weight / z;
-    let existing_mass: f64 = posterior.iter().map(|h| h.1).sum();
-    let best = posterior.iter().fold(None::<&(PlaceId, f64, f64, f64, Vec<LabelMatch>)>, |b, h| match b {
-        Some(b) if b.1 >= h.1 => Some(b),
+    finite("new_place_probability", new_place_probability, "a probability")?;
+    let existing_mass: f64 = posterior.iter().map(|h| h.posterior).sum();
+    let best = posterior.iter().fold(None::<&Hypothesis>, |b, h| match b {
+        Some(b) if b.posterior >= h.posterior => Some(b),
         _ => Some(h),
     });
 
     let create = match best {
         None => true,
         Some(b) => match params.rule {
-            DecisionRule::BestPlace => b.1 < params.threshold,
+            DecisionRule::BestPlace => b.posterior < params.threshold,
             DecisionRule::ExistingMass => existing_mass < params.threshold,
         },
     };
 
+    // Everything that could fail is checked before the state is touched, so
+    // a refused step leaves it exactly as it was.
     let previous = state.current;
-    let belief_before = state.belief.clone();
-    let place = if create {
+    let new_position = if create {
         let origin = state
             .belief
             .argmax()
             .and_then(|j| state.map.place(j))
             .map(|p| p.position_in_map)
             .unwrap_or_else(Point2::origin);
-        let id = state.map.add_place(origin + a);
+        let at = origin + a;
+        if let Err((axis, value)) = super::check_position(at) {
+            return Err(StepError::NotFinite {
+                what: if axis == "x" { "the new place's x" } else { "the new place's y" },
+                value,
+                why: "within 1e9 m of the origin",
+            });
+        }
+        let next = state.map.next_id().0;
+        if next > super::MAX_PLACE_ID {
+            return Err(StepError::CountOverflow { what: "the next place id".into(), max: super::MAX_PLACE_ID });
+        }
+        Some(at)
+    } else {
+        None
+    };
+    if let Some(existing) = best.filter(|_| !create).and_then(|b| state.map.place(b.place)) {
+        check_counts(existing, input)?;
+    }
+    if let Some(prev) = previous {
+        let to = if create { state.map.next_id() } else { best.expect("not creating means a best place").place };
+        if let Some(t) = state.map.transition(prev, to)
+            && t.count == u32::MAX
+        {
+            return Err(StepError::CountOverflow {
+                what: format!("transition {prev} -> {to} count"),
+                max: u32::MAX.into(),
+            });
+        }
+    }
+    if state.steps == u64::MAX {
+        return Err(StepError::CountOverflow { what: "the step count".into(), max: u64::MAX });
+    }
+
+    let belief_before = state.belief.clone();
+    let place = if let Some(at) = new_position {
+        let id = state.map.add_place(at);
         state.belief = if params.keep_belief_on_create {
-            let mut w: Vec<(PlaceId, f64)> = posterior.iter().map(|h| (h.0, h.1)).collect();
+            let mut w: Vec<(PlaceId, f64)> = posterior.iter().map(|h| (h.place, h.posterior)).collect();
             w.push((id, new_place_probability));
             Belief::from_weights(w, params.prune_below)
         } else {
@@ -501,8 +611,9 @@ pub fn localize_recorded<R: ClassRelations>(
         };
         id
     } else {
-        let id = best.expect("not creating means a best place").0;
-        state.belief = Belief::from_weights(posterior.iter().map(|h| (h.0, h.1)).collect(), params.prune_below);
+        let id = best.expect("not creating means a best place").place;
+        state.belief =
+            Belief::from_weights(posterior.iter().map(|h| (h.place, h.posterior)).collect(), params.prune_below);
         id
     };
 
@@ -518,6 +629,7 @@ pub fn localize_recorded<R: ClassRelations>(
         heading_offset_before: state.heading_offset_rad,
     };
     let p = state.map.place_mut(place).expect("chosen place exists");
+    // check_counts proved none of these overflows.
     for l in &input.labels {
         *p.classes.entry(l.class).or_insert(0) += 1;
         *p.words.entry(l.word.clone()).or_insert(0) += 1;
@@ -540,18 +652,9 @@ pub fn localize_recorded<R: ClassRelations>(
     state.current = Some(place);
     state.steps += 1;
 
-    posterior.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
-    let top = posterior
-        .into_iter()
-        .take(params.top_k)
-        .map(|(place, posterior, motion_factor, observation_factor, matches)| Hypothesis {
-            place,
-            posterior,
-            motion_factor,
-            observation_factor,
-            matches,
-        })
-        .collect();
+    posterior.sort_by(|x, y| y.posterior.total_cmp(&x.posterior).then(x.place.cmp(&y.place)));
+    posterior.truncate(params.top_k);
+    let top = posterior;
     let outcome = StepOutcome {
         place,
         position_in_map,

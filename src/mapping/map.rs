@@ -47,6 +47,76 @@ pub struct Transition {
     pub count: u32,
 }
 
+/// The largest place id: 2⁵³ − 1, the largest integer a JSON number (and so
+/// a JavaScript client) holds exactly. Ids are handed out 1, 2, 3, ..., so a
+/// real map never comes near it; an imported map may not go past it, and a
+/// map whose next id would pass it adds no place.
+pub const MAX_PLACE_ID: u64 = (1 << 53) - 1;
+
+/// The largest |x| or |y| of a place, metres (10⁹ m: 25 times round the
+/// Earth). Positions beyond it, or not finite, are refused: the R-tree
+/// cannot order NaN, and sums of such numbers overflow.
+pub const MAX_COORDINATE_M: f64 = 1e9;
+
+/// A place that cannot be put on the map.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MapError {
+    /// The id is 0 or above [`MAX_PLACE_ID`].
+    #[error("place id {0} is out of range: ids are 1..={MAX_PLACE_ID}")]
+    IdOutOfRange(u64),
+    /// Two places with one id.
+    #[error("place id {0} is used twice")]
+    DuplicateId(u64),
+    /// A coordinate is not finite or beyond [`MAX_COORDINATE_M`].
+    #[error(
+        "place {id} has {axis} = {}: a position must be finite and at most {MAX_COORDINATE_M} m from the origin on each axis",
+        super::show_number(*.value)
+    )]
+    Position {
+        /// The place.
+        id: u64,
+        /// "x" or "y".
+        axis: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A transition's displacement is not finite or out of range.
+    #[error(
+        "transition {from} -> {to} has {axis} = {}: a displacement must be finite and at most {} m on each axis",
+        super::show_number(*.value),
+        2.0 * MAX_COORDINATE_M
+    )]
+    Displacement {
+        /// Its source.
+        from: u64,
+        /// Its target.
+        to: u64,
+        /// "dx" or "dy".
+        axis: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// A transition names a place the map does not have.
+    #[error("transition {from} -> {to} names a place that is not on the map")]
+    DanglingTransition {
+        /// Its source.
+        from: u64,
+        /// Its target.
+        to: u64,
+    },
+}
+
+/// Whether a position may be on the map: both coordinates finite and within
+/// [`MAX_COORDINATE_M`]. Returns the offending axis and value.
+pub fn check_position(p: Point2<f64>) -> Result<(), (&'static str, f64)> {
+    for (axis, v) in [("x", p.x), ("y", p.y)] {
+        if !(v.is_finite() && v.abs() <= MAX_COORDINATE_M) {
+            return Err((axis, v));
+        }
+    }
+    Ok(())
+}
+
 type Indexed = GeomWithData<[f64; 2], PlaceId>;
 
 /// Places on a petgraph `StableGraph`, with an id index and an R-tree over
@@ -80,7 +150,9 @@ impl TopoMap {
         PlaceId(self.next_id.max(1))
     }
 
-    /// Add a place at `position_in_map`; returns its new id.
+    /// Add a place at `position_in_map`; returns its new id. The caller
+    /// checks the position ([`check_position`]) and that the next id is at
+    /// most [`MAX_PLACE_ID`] first (the engine does).
     pub fn add_place(&mut self, position_in_map: Point2<f64>) -> PlaceId {
         let id = self.next_id();
         self.next_id = id.0 + 1;
@@ -88,14 +160,54 @@ impl TopoMap {
         id
     }
 
+    /// Insert a whole place from outside (an import, a stored map): refused,
+    /// with the map unchanged, when its id is out of range or taken or its
+    /// position is unusable, so that nothing read can make the R-tree or the
+    /// id counter fail later.
+    pub fn try_insert_place(&mut self, place: Place) -> Result<(), MapError> {
+        let id = place.id.0;
+        if id == 0 || id > MAX_PLACE_ID {
+            return Err(MapError::IdOutOfRange(id));
+        }
+        if self.node_of.contains_key(&place.id) {
+            return Err(MapError::DuplicateId(id));
+        }
+        check_position(place.position_in_map).map_err(|(axis, value)| MapError::Position { id, axis, value })?;
+        self.insert_place(place);
+        Ok(())
+    }
+
+    /// Insert a saved transition as it is, refused (map unchanged) when an
+    /// end is missing or the displacement is unusable.
+    pub fn try_insert_transition(
+        &mut self,
+        from: PlaceId,
+        to: PlaceId,
+        transition: Transition,
+    ) -> Result<(), MapError> {
+        if !self.node_of.contains_key(&from) || !self.node_of.contains_key(&to) {
+            return Err(MapError::DanglingTransition { from: from.0, to: to.0 });
+        }
+        let d = transition.displacement_in_map;
+        for (axis, value) in [("dx", d.x), ("dy", d.y)] {
+            if !(value.is_finite() && value.abs() <= 2.0 * MAX_COORDINATE_M) {
+                return Err(MapError::Displacement { from: from.0, to: to.0, axis, value });
+            }
+        }
+        self.insert_transition(from, to, transition);
+        Ok(())
+    }
+
     /// Insert a whole place (restoring a saved map). Ids after it are
-    /// handed out above the largest id seen.
+    /// handed out above the largest id seen. The caller guarantees what
+    /// [`TopoMap::try_insert_place`] checks (a NaN position panics in the
+    /// R-tree).
     pub fn insert_place(&mut self, place: Place) {
         let id = place.id;
         self.spatial.insert(GeomWithData::new([place.position_in_map.x, place.position_in_map.y], id));
         let node = self.graph.add_node(place);
         self.node_of.insert(id, node);
-        self.next_id = self.next_id.max(id.0 + 1);
+        self.next_id = self.next_id.max(id.0.saturating_add(1));
     }
 
     /// A place by id.

@@ -17,6 +17,14 @@ pub use engine::{
     Hypothesis, LabelMatch, MapState, ObservedLabel, Prediction, StepChanges, StepError, StepInput, StepOutcome,
     localize, localize_recorded, observation_likelihood, predict_dense, predict_sparse,
 };
-pub use map::{Place, PlaceId, TopoMap, Transition};
-pub use odometry::{Leg, Odometry, OdometryError};
+pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap, Transition, check_position};
+pub use odometry::{Leg, MAX_HEADING_RAD, MAX_STEP_M, Odometry, OdometryError};
 pub use params::{DecisionRule, EngineParams, ParamError};
+
+/// A number as error messages show it: as Rust prints it when that is
+/// short, in exponent form when it is very large or very small (Rust's
+/// `Display` writes 1e308 with 309 digits and 1e-300 with 300 zeros).
+pub fn show_number(v: f64) -> String {
+    let a = v.abs();
+    if v.is_finite() && a != 0.0 && !(1e-5..1e16).contains(&a) { format!("{v:e}") } else { v.to_string() }
+}

@@ -119,7 +119,7 @@ impl Default for EngineParams {
 #[non_exhaustive]
 pub enum ParamError {
     /// A number outside its range.
-    #[error("parameter {field} = {value} is out of range: {expected}")]
+    #[error("parameter {field} = {} is out of range: {expected}", super::show_number(*.value))]
     OutOfRange {
         /// The parameter.
         field: &'static str,
@@ -162,8 +162,10 @@ impl EngineParams {
                 Err(ParamError::OutOfRange { field, value, expected: expected.to_string() })
             }
         };
-        range("sigma0_m", self.sigma0_m, self.sigma0_m > 0.0, "a finite number > 0")?;
-        range("sigma_per_m", self.sigma_per_m, self.sigma_per_m >= 0.0, "a finite number >= 0")?;
+        // σ enters as 1/(2σ²): below a millimetre that overflows to ∞ for
+        // ordinary distances and the prediction becomes 0·∞ = NaN.
+        range("sigma0_m", self.sigma0_m, (1e-3..=1e6).contains(&self.sigma0_m), "a number in [0.001, 1e6] metres")?;
+        range("sigma_per_m", self.sigma_per_m, (0.0..=10.0).contains(&self.sigma_per_m), "a number in [0, 10]")?;
         range(
             "gate_sigmas",
             self.gate_sigmas,
@@ -222,6 +224,8 @@ mod tests {
         let cases = [
             EngineParams { sigma0_m: f64::NAN, ..Default::default() },
             EngineParams { sigma0_m: -1.0, ..Default::default() },
+            EngineParams { sigma0_m: 1e-300, ..Default::default() },
+            EngineParams { sigma_per_m: 1e300, ..Default::default() },
             EngineParams { threshold: 1.0, ..Default::default() },
             EngineParams { threshold: 0.0, ..Default::default() },
             EngineParams { threshold: 0.9999, gate_sigmas: 1.0, ..Default::default() },
@@ -238,6 +242,8 @@ mod tests {
         let names = [
             "sigma0_m",
             "sigma0_m",
+            "sigma0_m = 1e-300",
+            "sigma_per_m = 1e300",
             "threshold",
             "threshold",
             "threshold",

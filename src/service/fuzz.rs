@@ -11,7 +11,9 @@
 //! request is refused with a client-side status (never INTERNAL, UNKNOWN,
 //! UNAVAILABLE or DATA_LOSS, which would mean a bad request broke
 //! something) and a non-empty message, and leaves every quad of the store
-//! and the `walk` map exactly as they were.
+//! and the `walk` map exactly as they were; an accepted request that stored
+//! something must survive a restart: a new hub over the same store restores
+//! every session (none quarantined) and the same `walk` map.
 
 use std::sync::{Arc, OnceLock};
 use std::time::Duration;
@@ -75,19 +77,16 @@ struct Fixture {
 
 impl Fixture {
     async fn new() -> Fixture {
-        let config = HubConfig {
-            query_timeout: Duration::from_millis(200),
-            row_limit: 100,
-            query_max_bytes: 1 << 20,
-            max_places_per_session: 8,
-            max_sessions: 4,
-            max_sessions_per_tenant: 3,
-        };
-        let hub = Arc::new(Hub::open(Storage::in_memory().expect("store"), config).expect("hub"));
+        let hub = Arc::new(Hub::open(Storage::in_memory().expect("store"), fixture_config()).expect("hub"));
         let admit = Arc::new(tokio::sync::Semaphore::new(4));
         let f = Fixture {
             ontology: OntologyApi { hub: hub.clone(), admit: admit.clone() },
-            session: SessionApi { hub: hub.clone(), admit: admit.clone(), shutdown: CancellationToken::new() },
+            session: SessionApi {
+                hub: hub.clone(),
+                admit: admit.clone(),
+                shutdown: CancellationToken::new(),
+                max_response_bytes: 16 << 20,
+            },
             query: QueryApi { hub: hub.clone(), admit },
             hub,
         };
@@ -219,8 +218,46 @@ pub fn request_conversion(data: &[u8]) {
                 status.message()
             );
         }
+        if before != after {
+            // Something was stored: a restart must bring every session back
+            // (none quarantined) and the `walk` map as the service showed it.
+            restart_oracle(&f, RPCS[rpc], &after).await;
+        }
         if before == after {
             *KEPT.lock().unwrap_or_else(|e| e.into_inner()) = Some((f, before));
         }
     });
+}
+
+/// "Then restart": a new hub over the same store restores every session
+/// (nothing quarantined), and the `walk` map is what the old hub showed.
+async fn restart_oracle(f: &Fixture, rpc: &str, after: &(Vec<String>, Option<pb::GetMapResponse>)) {
+    let storage = f.hub.storage().clone();
+    let reopened = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Hub::open(storage, fixture_config())));
+    let hub = match reopened {
+        Ok(Ok(hub)) => Arc::new(hub),
+        Ok(Err(e)) => panic!("after an accepted {rpc}, a restart fails: {e}"),
+        Err(_) => panic!("after an accepted {rpc}, a restart panics"),
+    };
+    let quarantined = hub.quarantined();
+    assert!(quarantined.is_empty(), "after an accepted {rpc}, a restart quarantines {quarantined:?}");
+    let session = SessionApi {
+        hub,
+        admit: Arc::new(tokio::sync::Semaphore::new(4)),
+        shutdown: CancellationToken::new(),
+        max_response_bytes: 16 << 20,
+    };
+    let map = session.get_map(Request::new(pb::GetMapRequest { session_id: "walk".into() })).await;
+    assert!(map.ok().map(|m| m.into_inner()) == after.1, "after an accepted {rpc}, a restart shows another walk map");
+}
+
+fn fixture_config() -> HubConfig {
+    HubConfig {
+        query_timeout: Duration::from_millis(200),
+        row_limit: 100,
+        query_max_bytes: 1 << 20,
+        max_places_per_session: 8,
+        max_sessions: 4,
+        max_sessions_per_tenant: 3,
+    }
 }

@@ -25,10 +25,9 @@ pub type Admission = Arc<tokio::sync::Semaphore>;
 
 fn admit(admission: &Admission) -> Result<tokio::sync::OwnedSemaphorePermit, Status> {
     admission.clone().try_acquire_owned().map_err(|_| {
-        Status::resource_exhausted(format!(
-            "server busy: {} calls in flight (max_inflight); retry with backoff",
-            admission.available_permits() + 1
-        ))
+        // The semaphore knows no total, and the number free is 0 by
+        // definition here: name the setting, not a count.
+        Status::resource_exhausted("server busy: every max_inflight slot is taken; retry with backoff")
     })
 }
 
@@ -72,9 +71,10 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
 
     async fn list_ontologies(
         &self,
-        _: Request<pb::ListOntologiesRequest>,
+        req: Request<pb::ListOntologiesRequest>,
     ) -> Result<Response<pb::ListOntologiesResponse>, Status> {
-        let list = blocking(&self.hub, &self.admit, |h| Ok(h.list_ontologies())).await?;
+        let who = caller(&req);
+        let list = blocking(&self.hub, &self.admit, move |h| Ok(h.list_ontologies(&who))).await?;
         Ok(Response::new(pb::ListOntologiesResponse { ontologies: list.iter().map(Into::into).collect() }))
     }
 
@@ -82,8 +82,9 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         &self,
         req: Request<pb::GetOntologyRequest>,
     ) -> Result<Response<pb::GetOntologyResponse>, Status> {
+        let who = caller(&req);
         let r = req.into_inner();
-        let s = blocking(&self.hub, &self.admit, move |h| h.get_ontology(&r.name, r.version)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| h.get_ontology(&who, &r.name, r.version)).await?;
         Ok(Response::new(pb::GetOntologyResponse { ontology: Some((&s).into()) }))
     }
 
@@ -146,6 +147,21 @@ pub struct SessionApi {
     pub admit: Admission,
     /// Cancelled when the server shuts down: open Walk streams end.
     pub shutdown: Shutdown,
+    /// The largest response, bytes of the encoded (uncompressed) message:
+    /// one limit whatever the compression, checked here before sending.
+    pub max_response_bytes: usize,
+}
+
+/// Refuse a response larger than `max` bytes encoded, naming its size.
+fn bounded<M: prost::Message>(what: &str, msg: M, max: usize) -> Result<Response<M>, Status> {
+    let len = msg.encoded_len();
+    if len > max {
+        return Err(Status::resource_exhausted(format!(
+            "{what} response would be {len} bytes, above the server's max_message_bytes of {max}; \
+             ask for less (ExportMap, Query with LIMIT)"
+        )));
+    }
+    Ok(Response::new(msg))
 }
 
 type WalkStream = Pin<Box<dyn Stream<Item = Result<pb::WalkResponse, Status>> + Send>>;
@@ -224,7 +240,9 @@ impl pb::session_service_server::SessionService for SessionApi {
         let shutdown = self.shutdown.clone();
         let (tx, rx) = tokio::sync::mpsc::channel(16);
         tokio::spawn(async move {
-            let mut session: Option<String> = None;
+            // The stream is bound to the session instance of its first step:
+            // one deleted and re-created under the same id is another.
+            let mut session: Option<(String, u64)> = None;
             loop {
                 let msg = tokio::select! {
                     _ = shutdown.cancelled() => break,
@@ -238,7 +256,7 @@ impl pb::session_service_server::SessionService for SessionApi {
                         break;
                     }
                 };
-                if let Some(id) = &session
+                if let Some((id, _)) = &session
                     && *id != r.session_id
                 {
                     let _ = tx
@@ -249,13 +267,19 @@ impl pb::session_service_server::SessionService for SessionApi {
                         .await;
                     break;
                 }
-                session = Some(r.session_id.clone());
+                let expected = session.as_ref().map(|s| s.1);
+                let id = r.session_id.clone();
                 let result = match Odometry::try_from(r.odometry) {
                     Ok(odometry) => {
                         let who = who.clone();
-                        blocking(&hub, &admit, move |h| h.localize(&who, &r.session_id, odometry, &r.labels))
-                            .await
-                            .map(|rep| pb::WalkResponse { step: Some((&rep).into()) })
+                        blocking(&hub, &admit, move |h| {
+                            h.localize_instance(&who, &r.session_id, expected, odometry, &r.labels)
+                        })
+                        .await
+                        .map(|rep| {
+                            session = Some((id, rep.instance));
+                            pb::WalkResponse { step: Some((&rep).into()) }
+                        })
                     }
                     Err(e) => Err(e),
                 };
@@ -272,7 +296,7 @@ impl pb::session_service_server::SessionService for SessionApi {
         let who = caller(&req);
         let r = req.into_inner();
         let m = blocking(&self.hub, &self.admit, move |h| h.get_map(&who, &r.session_id)).await?;
-        Ok(Response::new((&m).into()))
+        bounded("GetMap", pb::GetMapResponse::from(&m), self.max_response_bytes)
     }
 
     async fn export_map(&self, req: Request<pb::ExportMapRequest>) -> Result<Response<pb::ExportMapResponse>, Status> {
@@ -281,7 +305,7 @@ impl pb::session_service_server::SessionService for SessionApi {
         let format = convert::map_format(r.format)?;
         let (content, media) =
             blocking(&self.hub, &self.admit, move |h| h.export_map(&who, &r.session_id, format)).await?;
-        Ok(Response::new(pb::ExportMapResponse { content, media_type: media.to_string() }))
+        bounded("ExportMap", pb::ExportMapResponse { content, media_type: media.to_string() }, self.max_response_bytes)
     }
 
     async fn import_map(&self, req: Request<pb::ImportMapRequest>) -> Result<Response<pb::ImportMapResponse>, Status> {
@@ -338,9 +362,11 @@ impl pb::query_service_server::QueryService for QueryApi {
         let token = oxigraph::sparql::CancellationToken::new();
         let guard = CancelOnDrop(token.clone());
         let hub = self.hub.clone();
-        let permit = admit(&self.admit)?;
+        // The permit stays with this call, not with the worker: at the
+        // deadline the call ends and frees its slot, even if the worker
+        // needs a moment more to notice the cancellation.
+        let _permit = admit(&self.admit)?;
         let work = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
             let graphs = hub.query_graphs(&who, &r.sessions, &r.ontologies)?;
             hub.query(&r.query, &graphs, format, limits, token)
         });

@@ -169,6 +169,11 @@ pub fn preload_bundled(hub: &Hub) -> Result<(), HubError> {
     Ok(())
 }
 
+/// The `grpc.health.v1` service name that is NOT_SERVING while any stored
+/// session is quarantined (could not be restored at start-up; see
+/// `Hub::quarantined`), SERVING otherwise.
+pub const QUARANTINE_HEALTH: &str = "semmap.v1.Quarantine";
+
 /// Serve on `listener` until `shutdown` completes; then open Walk streams
 /// end, in-flight calls finish, and this returns.
 pub async fn serve(
@@ -195,6 +200,7 @@ pub async fn serve(
         hub: hub.clone(),
         admit: admit.clone(),
         shutdown: stop.clone(),
+        max_response_bytes: max,
     })
     .accept_compressed(gzip)
     .send_compressed(gzip)
@@ -213,15 +219,29 @@ pub async fn serve(
     // After a failed write the store refuses writes until reopened: report
     // the writing services and the server as NOT_SERVING (queries still
     // work), so that a supervisor restarts it once the disk is fixed.
+    //
+    // Sessions that could not be restored at start-up are quarantined, not
+    // fatal: the health service QUARANTINE_HEALTH reports NOT_SERVING while
+    // any is (the server itself stays SERVING), so monitoring sees them.
     let watched = hub.clone();
     let reporter = health.clone();
     let watch_stop = stop.clone();
+    let quarantine_status = |n: usize| {
+        if n == 0 { tonic_health::ServingStatus::Serving } else { tonic_health::ServingStatus::NotServing }
+    };
+    let mut quarantined = hub.quarantined().len();
+    health.set_service_status(QUARANTINE_HEALTH, quarantine_status(quarantined)).await;
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(Duration::from_millis(500));
         loop {
             tokio::select! {
                 _ = watch_stop.cancelled() => return,
                 _ = tick.tick() => {}
+            }
+            let now = watched.quarantined().len();
+            if now != quarantined {
+                quarantined = now;
+                reporter.set_service_status(QUARANTINE_HEALTH, quarantine_status(now)).await;
             }
             if let Some(fault) = watched.storage().write_fault() {
                 tracing::error!(%fault, "storage writes are failing; reporting NOT_SERVING until restarted");

@@ -26,9 +26,13 @@ pub fn to_status(e: HubError) -> Status {
             OntologyError::Storage(_) => Code::Unavailable,
         },
         HubError::Step(s) => match s {
-            StepError::Params(_) | StepError::Odometry(_) | StepError::NoLabels | StepError::UnknownClass { .. } => {
-                Code::InvalidArgument
-            }
+            StepError::Params(_)
+            | StepError::Odometry(_)
+            | StepError::NoLabels
+            | StepError::UnknownClass { .. }
+            | StepError::NotFinite { .. } => Code::InvalidArgument,
+            // The map is full in one of its counters: a limit, as a full map.
+            StepError::CountOverflow { .. } => Code::ResourceExhausted,
         },
         HubError::NotFound { .. } => Code::NotFound,
         HubError::AlreadyExists { .. } => Code::AlreadyExists,
@@ -43,6 +47,7 @@ pub fn to_status(e: HubError) -> Status {
         HubError::ResourceExhausted(_) => Code::ResourceExhausted,
         HubError::PermissionDenied(_) => Code::PermissionDenied,
         HubError::Map(_) => Code::InvalidArgument,
+        HubError::Internal(_) => Code::Internal,
         HubError::Storage(s) => match s {
             StorageError::Store(_) => Code::Unavailable,
             StorageError::Corrupt(_) => Code::Internal,

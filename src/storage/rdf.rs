@@ -193,6 +193,16 @@ pub enum MapReadError {
         /// What is wrong.
         problem: String,
     },
+    /// A place or transition the map cannot hold (id out of range or used
+    /// twice, a position or displacement that is not finite or too far).
+    #[error("stored map is invalid at <{subject}>: {source}")]
+    Invalid {
+        /// The subject.
+        subject: String,
+        /// What is wrong.
+        #[source]
+        source: crate::mapping::MapError,
+    },
     /// A class is not in the session's ontology.
     #[error("class <{iri}> observed at <{subject}> is not in the ontology")]
     UnknownClass {
@@ -244,6 +254,12 @@ fn has_type(props: &[(String, Term)], local: &str) -> bool {
     props.iter().any(|(p, o)| p == rdf::TYPE.as_str() && matches!(o, Term::NamedNode(n) if n.as_str() == t))
 }
 
+/// How many subjects are typed `smm:Place`: what [`read_map`] would build,
+/// counted without building it (so a limit is checked first).
+pub fn count_places(subjects: &Subjects) -> usize {
+    subjects.values().filter(|props| has_type(props, "Place")).count()
+}
+
 /// Rebuild places and transitions from a map's subjects (a session graph,
 /// or an exported map). Places are found by type, whatever their IRIs, so an
 /// exported map can be imported under a new session id. Returns the map and,
@@ -286,7 +302,7 @@ pub fn read_map(
             }
         }
         ids.insert(s.clone(), id);
-        map.insert_place(place);
+        map.try_insert_place(place).map_err(|source| MapReadError::Invalid { subject: s.clone(), source })?;
     }
     for (s, props) in subjects {
         if !has_type(props, "Transition") {
@@ -304,7 +320,8 @@ pub fn read_map(
             displacement_in_map: Vector2::new(literal(s, props, "dx")?, literal(s, props, "dy")?),
             count: literal(s, props, "count")?,
         };
-        map.insert_transition(from, to, t);
+        map.try_insert_transition(from, to, t)
+            .map_err(|source| MapReadError::Invalid { subject: s.clone(), source })?;
     }
     Ok((map, ids))
 }
@@ -339,7 +356,17 @@ pub fn read_session(
     for (place_iri, &place) in &ids {
         let pprops = &subjects[place_iri];
         if get(pprops, "belief").is_some() {
-            entries.push((place, literal::<f64>(place_iri, pprops, "belief")?));
+            let b = literal::<f64>(place_iri, pprops, "belief")?;
+            // A share of the belief: anything else would make every later
+            // step's prediction NaN.
+            if !(0.0..=1.0).contains(&b) {
+                return Err(MapReadError::Malformed {
+                    subject: place_iri.clone(),
+                    property: "belief".into(),
+                    problem: format!("{b} is not a probability in [0, 1]"),
+                });
+            }
+            entries.push((place, b));
         }
     }
     let belief = Belief::from_stored(entries);
@@ -347,6 +374,13 @@ pub fn read_session(
     // Sessions stored before the heading offset existed have none: 0.
     let heading_offset_rad =
         if get(props, "headingOffset").is_some() { literal::<f64>(s, props, "headingOffset")? } else { 0.0 };
+    if !heading_offset_rad.is_finite() || heading_offset_rad.abs() > std::f64::consts::PI {
+        return Err(MapReadError::Malformed {
+            subject: s.to_string(),
+            property: "headingOffset".into(),
+            problem: format!("{heading_offset_rad} is not an angle in [-π, π]"),
+        });
+    }
     let state = MapState { map, belief, current, steps: literal(s, props, "steps")?, heading_offset_rad };
     Ok((meta, state))
 }

@@ -1,0 +1,560 @@
+//! Hostile input, round two: requests any token holder can send that used to
+//! abort the server or leave its data dir unable to start. Each test runs
+//! the real `semmap serve` binary on 127.0.0.1:0 over a RocksDB directory,
+//! sends the request, checks the status and message, checks the server is
+//! still alive and SERVING, and — where something could have been stored —
+//! stops it, starts it again on the same directory and checks that it starts
+//! and serves the session as it was.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use semmap::service::pb;
+use semmap::service::pb::ontology_service_client::OntologyServiceClient;
+use semmap::service::pb::query_service_client::QueryServiceClient;
+use semmap::service::pb::session_service_client::SessionServiceClient;
+use tonic::Code;
+use tonic::transport::Channel;
+use tonic_health::pb::HealthCheckRequest;
+use tonic_health::pb::health_check_response::ServingStatus;
+use tonic_health::pb::health_client::HealthClient;
+
+struct ServerProcess {
+    child: Child,
+    _stdout: BufReader<ChildStdout>,
+    addr: String,
+}
+
+impl ServerProcess {
+    fn start(data: &Path, extra: &[&str]) -> ServerProcess {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
+            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(data)
+            .args(extra)
+            .env("SEMMAP_LOG", "error")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start semmap serve");
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        let Some(addr) = line.trim().strip_prefix("listening on ").map(str::to_string) else {
+            let status = child.wait().unwrap();
+            panic!("the server did not start on {}: {status} (printed {line:?})", data.display());
+        };
+        ServerProcess { child, _stdout: stdout, addr }
+    }
+
+    async fn channel(&self) -> Channel {
+        Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap()
+    }
+
+    async fn clients(&self) -> Clients {
+        let ch = self.channel().await;
+        Clients {
+            ontology: OntologyServiceClient::new(ch.clone()).max_decoding_message_size(64 << 20),
+            session: SessionServiceClient::new(ch.clone())
+                .max_decoding_message_size(64 << 20)
+                .max_encoding_message_size(64 << 20),
+            query: QueryServiceClient::new(ch.clone()).max_encoding_message_size(64 << 20),
+            health: HealthClient::new(ch),
+        }
+    }
+
+    fn alive(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
+    /// SIGTERM, and wait for the exit (at most `within`); the exit status.
+    fn terminate(mut self, within: Duration) -> Option<std::process::ExitStatus> {
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+        let started = Instant::now();
+        while started.elapsed() < within {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        None
+    }
+
+    /// Graceful stop (SIGTERM), asserting it exits cleanly.
+    fn stop(self) {
+        let status = self.terminate(Duration::from_secs(60)).expect("the server stops within 60 s of SIGTERM");
+        assert!(status.success(), "the server exited with {status}");
+    }
+}
+
+impl Drop for ServerProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[derive(Clone)]
+struct Clients {
+    ontology: OntologyServiceClient<Channel>,
+    session: SessionServiceClient<Channel>,
+    query: QueryServiceClient<Channel>,
+    health: HealthClient<Channel>,
+}
+
+impl Clients {
+    async fn health(&mut self, service: &str) -> ServingStatus {
+        let r = self.health.check(HealthCheckRequest { service: service.into() }).await.unwrap().into_inner();
+        ServingStatus::try_from(r.status).unwrap()
+    }
+
+    /// The server is SERVING and answers a real call.
+    async fn assert_serving(&mut self) {
+        assert_eq!(self.health("").await, ServingStatus::Serving);
+        self.ontology.list_ontologies(pb::ListOntologiesRequest {}).await.expect("ListOntologies answers");
+    }
+
+    async fn create(&mut self, id: &str) {
+        self.session
+            .create_session(pb::CreateSessionRequest {
+                ontology: "urban".into(),
+                session_id: id.into(),
+                ..Default::default()
+            })
+            .await
+            .unwrap();
+    }
+
+    async fn step(
+        &mut self,
+        id: &str,
+        legs: &[(f64, f64)],
+        labels: &[&str],
+    ) -> Result<pb::LocalizeResponse, tonic::Status> {
+        self.session.localize(step(id, legs, labels)).await.map(|r| r.into_inner())
+    }
+
+    async fn map(&mut self, id: &str) -> pb::GetMapResponse {
+        self.session.get_map(pb::GetMapRequest { session_id: id.into() }).await.unwrap().into_inner()
+    }
+
+    async fn import(&mut self, id: &str, turtle: String) -> Result<pb::ImportMapResponse, tonic::Status> {
+        self.session
+            .import_map(pb::ImportMapRequest {
+                content: turtle.into_bytes(),
+                format: pb::MapFormat::Turtle as i32,
+                session: Some(pb::CreateSessionRequest {
+                    ontology: "urban".into(),
+                    session_id: id.into(),
+                    ..Default::default()
+                }),
+                start_place_id: 0,
+            })
+            .await
+            .map(|r| r.into_inner())
+    }
+}
+
+fn step(id: &str, legs: &[(f64, f64)], labels: &[&str]) -> pb::LocalizeRequest {
+    pb::LocalizeRequest {
+        session_id: id.into(),
+        odometry: Some(pb::Odometry {
+            motion: Some(pb::odometry::Motion::Legs(pb::Legs {
+                legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+            })),
+        }),
+        labels: labels.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+/// Twelve ordinary steps: a walk round a block and back.
+async fn ordinary_walk(c: &mut Clients, id: &str) {
+    let words = ["bakery", "church", "chemist", "bar", "bakery", "church"];
+    c.step(id, &[], &["bakery"]).await.unwrap();
+    for i in 1..12 {
+        let heading = (i % 4) as f64 * std::f64::consts::FRAC_PI_2;
+        c.step(id, &[(heading, 60.0)], &[words[i % words.len()]]).await.unwrap();
+    }
+}
+
+fn expect_err<T: std::fmt::Debug>(r: Result<T, tonic::Status>, code: Code, needles: &[&str]) {
+    let e = r.expect_err("the request must be refused");
+    assert_eq!(e.code(), code, "{e:?}");
+    for n in needles {
+        assert!(e.message().contains(n), "message {:?} does not mention {n:?}", e.message());
+    }
+}
+
+const SMM: &str = "https://w3id.org/semmap/vocab#";
+const BAKERY: &str = "https://w3id.org/semmap/ontology/urban#Bakery";
+
+/// A map of places (id, x, y, visits, word, word count) in Turtle.
+fn map_turtle(places: &[(&str, &str, &str, u32, &str, &str)]) -> String {
+    let mut t = format!("@prefix smm: <{SMM}> .\n@prefix xsd: <http://www.w3.org/2001/XMLSchema#> .\n");
+    for (i, (id, x, y, visits, word, count)) in places.iter().enumerate() {
+        t.push_str(&format!(
+            "<urn:x:p{i}> a smm:Place ; smm:placeId {id} ; smm:x \"{x}\"^^xsd:double ; smm:y \"{y}\"^^xsd:double ; \
+             smm:visits {visits} ; smm:observation <urn:x:p{i}:o> ; smm:utterance <urn:x:p{i}:u> .\n\
+             <urn:x:p{i}:o> a smm:Observation ; smm:observedClass <{BAKERY}> ; smm:count 1 .\n\
+             <urn:x:p{i}:u> a smm:Utterance ; smm:said \"{word}\" ; smm:count {count} .\n"
+        ));
+    }
+    t
+}
+
+/// Finite odometry whose sum overflows, after a dozen ordinary steps: it
+/// used to store a place at x = ∞ and make every restart exit 101.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn finite_odometry_that_overflows_is_refused_and_the_store_restarts() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let mut server = ServerProcess::start(&data, &[]);
+    let mut c = server.clients().await;
+    c.create("walk").await;
+    ordinary_walk(&mut c, "walk").await;
+    let before = c.map("walk").await;
+    expect_err(
+        c.step("walk", &[(0.0, 1e308), (0.0, 1e308)], &["bakery"]).await,
+        Code::InvalidArgument,
+        &["legs[0].distance_m", "1e308"],
+    );
+    expect_err(c.step("walk", &[(1e300, 10.0)], &["bakery"]).await, Code::InvalidArgument, &["legs[0].heading_rad"]);
+    let far = semmap::mapping::MAX_STEP_M;
+    // Within each leg's bound, but 10,000 legs east put a new place past
+    // the map's coordinate bound: refused by the engine, nothing changed.
+    let legs: Vec<(f64, f64)> = vec![(0.0, far); 10_000];
+    expect_err(c.step("walk", &legs, &["zebra crossing"]).await, Code::InvalidArgument, &["new place"]);
+    assert_eq!(c.map("walk").await, before, "a refused step changed the map");
+    // The session still steps.
+    c.step("walk", &[(0.0, 10.0)], &["bakery"]).await.unwrap();
+    let after = c.map("walk").await;
+    c.assert_serving().await;
+    assert!(server.alive());
+    server.stop();
+
+    let server = ServerProcess::start(&data, &[]);
+    let mut c = server.clients().await;
+    assert_eq!(c.map("walk").await, after, "the restarted server serves another map");
+    c.step("walk", &[(0.0, 10.0)], &["church"]).await.unwrap();
+    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::Serving);
+    server.stop();
+}
+
+/// Maps whose numbers the map cannot hold are refused at import, naming
+/// the value; a map at the edge of every range imports, and the server
+/// restarts with it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn imported_numbers_are_validated_and_the_store_restarts() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let mut server = ServerProcess::start(&data, &["--max-places-per-session", "10"]);
+    let mut c = server.clients().await;
+    let max = u64::MAX.to_string();
+    let max1 = (u64::MAX - 1).to_string();
+    let too_big = ((1u64 << 53) + 1).to_string();
+    let cases: Vec<(&str, String, Code, Vec<&str>)> = vec![
+        ("nan-x", map_turtle(&[("1", "NaN", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec!["x = NaN"]),
+        ("inf-y", map_turtle(&[("1", "0", "INF", 1, "bakery", "1")]), Code::InvalidArgument, vec!["y = inf"]),
+        ("far-x", map_turtle(&[("1", "1e300", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec!["x = 1e300"]),
+        ("id-max", map_turtle(&[(&max, "0", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec!["place id", &max]),
+        ("id-max-1", map_turtle(&[(&max1, "0", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec![&max1]),
+        ("id-2p53", map_turtle(&[(&too_big, "0", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec![&too_big]),
+        ("id-0", map_turtle(&[("0", "0", "0", 1, "bakery", "1")]), Code::InvalidArgument, vec!["place id 0"]),
+        (
+            "duplicate-id",
+            map_turtle(&[("1", "0", "0", 1, "bakery", "1"), ("1", "50", "0", 1, "bakery", "1")]),
+            Code::InvalidArgument,
+            vec!["used twice"],
+        ),
+        (
+            "long-word",
+            map_turtle(&[("1", "0", "0", 1, &"w".repeat(300), "1")]),
+            Code::InvalidArgument,
+            vec!["300 bytes"],
+        ),
+        (
+            "too-many-places",
+            map_turtle(
+                &(1..=11)
+                    .map(|i| {
+                        (["1", "2", "3", "4", "5", "6", "7", "8", "9", "10", "11"][i - 1], "0", "0", 1, "bakery", "1")
+                    })
+                    .collect::<Vec<_>>(),
+            ),
+            Code::ResourceExhausted,
+            vec!["11 places", "max_places_per_session"],
+        ),
+    ];
+    for (id, turtle, code, needles) in cases {
+        let r = c.import(id, turtle).await;
+        expect_err(r, code, &needles);
+        expect_err(c.session.get_session(pb::GetSessionRequest { session_id: id.into() }).await, Code::NotFound, &[id]);
+    }
+    // At the edges: the largest id and coordinates, counts at u32::MAX.
+    let top = ((1u64 << 53) - 1).to_string();
+    let edge = map_turtle(&[
+        (&top, "1e9", "-1e9", u32::MAX, "bakery", &u32::MAX.to_string()),
+        ("1", "0", "0", 1, "bakery", "1"),
+    ]);
+    c.import("edge", edge).await.unwrap();
+    let before = c.map("edge").await;
+    // A step recognising the top place would overflow its visits and its
+    // word count: refused before anything changes (it used to panic and
+    // leave the in-memory map changed, never stored).
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: "edge".into() }).await.unwrap();
+    let counts = map_turtle(&[("1", "0", "0", 1, "bakery", &u32::MAX.to_string())]);
+    c.import("counts", counts).await.unwrap();
+    let before_counts = c.map("counts").await;
+    expect_err(c.step("counts", &[], &["bakery"]).await, Code::ResourceExhausted, &["word", "count"]);
+    assert_eq!(c.map("counts").await, before_counts, "a refused step changed the map");
+    // The next place id would pass 2^53 - 1: no place can be added.
+    let top_only = map_turtle(&[(&top, "0", "0", 1, "bakery", "1")]);
+    c.import("top", top_only).await.unwrap();
+    expect_err(c.step("top", &[(0.0, 500.0)], &["church"]).await, Code::ResourceExhausted, &["next place id"]);
+    c.assert_serving().await;
+    assert!(server.alive());
+    drop(before);
+    server.stop();
+
+    let server = ServerProcess::start(&data, &["--max-places-per-session", "10"]);
+    let mut c = server.clients().await;
+    assert_eq!(c.map("counts").await, before_counts);
+    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::Serving);
+    c.assert_serving().await;
+    server.stop();
+}
+
+/// A session that cannot be restored (its stored place at x = NaN, written
+/// behind the server's back) is quarantined: the server starts, health
+/// reports it, the session answers FAILED_PRECONDITION with the reason,
+/// other sessions work, and DeleteSession removes it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_that_cannot_be_restored_is_quarantined() {
+    use oxigraph::model::{GraphName, Literal, NamedNode, Quad, vocab::xsd};
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let server = ServerProcess::start(&data, &[]);
+    let mut c = server.clients().await;
+    for id in ["bad", "good"] {
+        c.create(id).await;
+        ordinary_walk(&mut c, id).await;
+    }
+    let good = c.map("good").await;
+    server.stop();
+
+    // Corrupt one stored place of "bad": x becomes NaN.
+    {
+        let storage = semmap::storage::Storage::open(&data).unwrap();
+        let store = storage.store();
+        let graph = GraphName::NamedNode(NamedNode::new("urn:semmap:session:bad").unwrap());
+        let place = NamedNode::new("urn:semmap:session:bad:place:2").unwrap();
+        let x = NamedNode::new(format!("{SMM}x")).unwrap();
+        let old: Vec<Quad> = store
+            .quads_for_pattern(Some(place.as_ref().into()), Some(x.as_ref()), None, Some(graph.as_ref()))
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(old.len(), 1, "the stored place has one x");
+        store.remove(&old[0]).unwrap();
+        store.insert(&Quad::new(place, x, Literal::new_typed_literal("NaN", xsd::DOUBLE), graph)).unwrap();
+        store.flush().unwrap();
+    }
+
+    let mut server = ServerProcess::start(&data, &[]);
+    let mut c = server.clients().await;
+    c.assert_serving().await;
+    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::NotServing);
+    expect_err(
+        c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
+        Code::FailedPrecondition,
+        &["quarantined", "x = NaN"],
+    );
+    expect_err(c.step("bad", &[(0.0, 5.0)], &["bakery"]).await, Code::FailedPrecondition, &["quarantined"]);
+    expect_err(
+        c.session
+            .create_session(pb::CreateSessionRequest {
+                ontology: "urban".into(),
+                session_id: "bad".into(),
+                ..Default::default()
+            })
+            .await,
+        Code::AlreadyExists,
+        &["bad"],
+    );
+    assert_eq!(c.map("good").await, good);
+    c.step("good", &[(0.0, 5.0)], &["bakery"]).await.unwrap();
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: "bad".into() }).await.unwrap();
+    expect_err(
+        c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
+        Code::NotFound,
+        &["bad"],
+    );
+    // The health watcher polls every 500 ms.
+    let mut status = ServingStatus::NotServing;
+    for _ in 0..40 {
+        status = c.health(semmap::service::QUARANTINE_HEALTH).await;
+        if status == ServingStatus::Serving {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(status, ServingStatus::Serving, "health still reports a quarantined session after its delete");
+    assert!(server.alive());
+    server.stop();
+}
+
+/// Bounded requests: labels per step, names per query (and repeats are one
+/// graph), a step's numbers, parameters that give NaN.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn requests_are_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let mut server = ServerProcess::start(&data, &[]);
+    let mut c = server.clients().await;
+    c.create("probe").await;
+    ordinary_walk(&mut c, "probe").await;
+    let before = c.map("probe").await;
+
+    let many: Vec<&str> = vec!["bakery"; 200_000];
+    expect_err(c.step("probe", &[(0.0, 5.0)], &many).await, Code::InvalidArgument, &["labels", "200000", "64"]);
+    let at_cap: Vec<&str> = vec!["bakery"; semmap::hub::MAX_LABELS_PER_STEP + 1];
+    expect_err(c.step("probe", &[(0.0, 5.0)], &at_cap).await, Code::InvalidArgument, &["labels"]);
+    assert_eq!(c.map("probe").await, before);
+
+    // One session named 300,000 times: refused, cheaply; three times: one
+    // graph, so COUNT is not three times too big.
+    let count = "SELECT (COUNT(*) AS ?n) WHERE { ?p a <https://w3id.org/semmap/vocab#Place> }";
+    let query = |sessions: Vec<String>| pb::QueryRequest {
+        query: count.into(),
+        sessions,
+        format: pb::ResultFormat::Tsv as i32,
+        ..Default::default()
+    };
+    let r = c.query.query(query(vec!["probe".into(); 300_000])).await;
+    expect_err(r.map(|_| ()), Code::InvalidArgument, &["sessions", "300000"]);
+    let once = collect(&mut c, query(vec!["probe".into()])).await;
+    let thrice = collect(&mut c, query(vec!["probe".into(); 3])).await;
+    assert_eq!(once, thrice, "a session named three times is counted three times");
+
+    // sigma0_m = 1e-300 used to be accepted and give NaN.
+    let r = c
+        .session
+        .create_session(pb::CreateSessionRequest {
+            ontology: "urban".into(),
+            session_id: "tiny-sigma".into(),
+            params: Some(pb::EngineParams { sigma0_m: Some(1e-300), ..Default::default() }),
+            ..Default::default()
+        })
+        .await;
+    expect_err(r, Code::InvalidArgument, &["sigma0_m", "1e-300"]);
+    c.assert_serving().await;
+    assert!(server.alive());
+    server.stop();
+}
+
+async fn collect(c: &mut Clients, q: pb::QueryRequest) -> String {
+    let mut s = c.query.query(q).await.unwrap().into_inner();
+    let mut out = Vec::new();
+    while let Some(m) = s.message().await.unwrap() {
+        out.extend(m.data);
+    }
+    String::from_utf8(out).unwrap()
+}
+
+/// A Walk stream is bound to the session it started on: after that session
+/// is deleted and another is created under the same id, the stream's next
+/// step is NOT_FOUND, and the new session is untouched.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_walk_stream_does_not_write_into_a_recreated_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let mut c = server.clients().await;
+    c.create("w").await;
+    let (tx, rx) = tokio::sync::mpsc::channel::<pb::WalkRequest>(4);
+    let mut out = c.session.walk(tokio_stream::wrappers::ReceiverStream::new(rx)).await.unwrap().into_inner();
+    let walk = |legs: &[(f64, f64)], label: &str| {
+        let s = step("w", legs, &[label]);
+        pb::WalkRequest { session_id: s.session_id, odometry: s.odometry, labels: s.labels }
+    };
+    tx.send(walk(&[], "bakery")).await.unwrap();
+    out.message().await.unwrap().expect("first step answered");
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: "w".into() }).await.unwrap();
+    c.create("w").await;
+    tx.send(walk(&[(0.0, 50.0)], "church")).await.unwrap();
+    let e = out.message().await.expect_err("the stream's next step must fail");
+    assert_eq!(e.code(), Code::NotFound, "{e:?}");
+    let fresh = c.session.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap().into_inner();
+    assert_eq!(fresh.session.unwrap().steps, 0, "the stream wrote into the re-created session");
+    server.stop();
+}
+
+/// SIGTERM ends the server within its grace period even while a call is
+/// busy in blocking work that does not finish by itself in time.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_stops_the_server_whatever_is_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = ServerProcess::start(
+        &dir.path().join("data"),
+        &["--shutdown-grace-ms", "1500", "--query-timeout-ms", "600000", "--row-limit", "10"],
+    );
+    let mut c = server.clients().await;
+    c.create("s").await;
+    c.step("s", &[], &["bakery"]).await.unwrap();
+    // A cross product of 10^9 rows counted in memory: minutes of work.
+    let mut q = c.query.clone();
+    let busy = tokio::spawn(async move {
+        let values = (0..1000).map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
+        let text = format!(
+            "SELECT (COUNT(*) AS ?n) WHERE {{ VALUES ?a {{ {values} }} VALUES ?b {{ {values} }} VALUES ?c {{ {values} }} }}"
+        );
+        q.query(pb::QueryRequest { query: text, sessions: vec!["s".into()], ..Default::default() }).await.map(|_| ())
+    });
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    let status = tokio::task::spawn_blocking(move || server.terminate(Duration::from_secs(60))).await.unwrap();
+    status.expect("the server did not stop within 60 s of SIGTERM");
+    busy.abort();
+}
+
+/// A query whose work is all in memory (a 10^9-row VALUES product) ends at
+/// its deadline and frees its `--max-inflight` slot then: with one slot,
+/// the next call is served, not shed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_in_memory_query_frees_its_slot_at_the_deadline() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server =
+        ServerProcess::start(&dir.path().join("data"), &["--max-inflight", "1", "--query-timeout-ms", "500"]);
+    let mut c = server.clients().await;
+    c.create("s").await;
+    let values = (0..1000).map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
+    let text = format!(
+        "SELECT (COUNT(*) AS ?n) WHERE {{ VALUES ?a {{ {values} }} VALUES ?b {{ {values} }} VALUES ?c {{ {values} }} }}"
+    );
+    let r = tokio::time::timeout(
+        Duration::from_secs(60),
+        collect_status(&mut c, pb::QueryRequest { query: text, sessions: vec!["s".into()], ..Default::default() }),
+    )
+    .await
+    .expect("the query answers");
+    assert_eq!(r, Code::DeadlineExceeded);
+    c.session.get_session(pb::GetSessionRequest { session_id: "s".into() }).await.expect("the slot is free again");
+    c.step("s", &[], &["bakery"]).await.expect("a step is served");
+    assert!(server.alive());
+    server.stop();
+}
+
+async fn collect_status(c: &mut Clients, q: pb::QueryRequest) -> Code {
+    match c.query.query(q).await {
+        Err(e) => e.code(),
+        Ok(s) => {
+            let mut s = s.into_inner();
+            loop {
+                match s.message().await {
+                    Ok(Some(_)) => continue,
+                    Ok(None) => break Code::Ok,
+                    Err(e) => break e.code(),
+                }
+            }
+        }
+    }
+}
