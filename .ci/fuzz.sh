@@ -20,11 +20,14 @@ if ! (cd fuzz && cargo fuzz build) >"$work/build.log" 2>&1; then
   exit 1
 fi
 bin="$CARGO_TARGET_DIR/x86_64-unknown-linux-gnu/release"
+# Dictionaries of the tokens that nest or chain (brackets, UNION, @context,
+# ...), so the fuzzer reaches deep documents and queries quickly.
+declare -A dict=([ontology_load]=ontology_load [sparql_gate]=sparql [request_conversion]=sparql)
 for target in ontology_load sparql_gate request_conversion; do
   mkdir -p "$work/$target" "$work/artifacts/$target"
   cp fuzz/corpus/"$target"/* "$work/$target/"
   if [ -d fuzz/regressions/"$target" ]; then cp fuzz/regressions/"$target"/* "$work/$target/"; fi
-  if ! "$bin/$target" "$work/$target" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 \
+  if ! "$bin/$target" "$work/$target" -max_total_time="$seconds" -timeout=30 -rss_limit_mb=4096 -dict="fuzz/dictionaries/${dict[$target]}.dict" \
       -artifact_prefix="$work/artifacts/$target/" -print_final_stats=1 >"$work/$target.log" 2>&1; then
     tail -40 "$work/$target.log" >&2
     for f in "$work/artifacts/$target"/*; do

@@ -19,7 +19,7 @@ use sha2::{Digest, Sha256};
 use crate::mapping::{
     Belief, EngineParams, MapState, ObservedLabel, Odometry, PlaceId, StepError, StepInput, StepOutcome,
 };
-use crate::ontology::{Ontology, OntologyError, parse};
+use crate::ontology::{Ontology, OntologyError, parse_with_limit};
 use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, PaperTable, Relation};
 use crate::storage::query::{self, QueryError, QueryOutput, ResultFormat};
 use crate::storage::rdf::{self, MapReadError, SessionMeta};
@@ -167,6 +167,11 @@ pub struct HubConfig {
     /// Sessions one tenant holds, so that one tenant cannot take the whole
     /// of `max_sessions`.
     pub max_sessions_per_tenant: usize,
+    /// Deepest nesting an RDF document may have (JSON-LD objects/arrays,
+    /// Turtle `[ ]`/`( )`, RDF/XML elements), checked by a linear scan before
+    /// parsing (LoadOntology, ImportMap); at most
+    /// [`crate::ontology::MAX_RDF_MAX_DEPTH`].
+    pub rdf_max_depth: usize,
 }
 
 impl Default for HubConfig {
@@ -178,6 +183,7 @@ impl Default for HubConfig {
             max_places_per_session: 100_000,
             max_sessions: 10_000,
             max_sessions_per_tenant: 1_000,
+            rdf_max_depth: crate::ontology::DEFAULT_RDF_MAX_DEPTH,
         }
     }
 }
@@ -481,7 +487,7 @@ impl Hub {
         }
         let version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
         let graph = rdf::ontology_iri(name, version);
-        let (ontology, quads) = Ontology::prepare(content, format, graph)
+        let (ontology, quads) = Ontology::prepare_with_limit(content, format, graph, self.config.rdf_max_depth)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
         self.storage.save_ontology(&record, &quads)?;
@@ -994,7 +1000,7 @@ impl Hub {
         };
         let (meta, o) = self.new_session_meta(caller, spec.ontology, spec.params, spec.id, spec.language)?;
         let scratch = NamedNode::new_unchecked("urn:semmap:import");
-        let quads = parse(content, rdf_format, &scratch)
+        let quads = parse_with_limit(content, rdf_format, &scratch, self.config.rdf_max_depth)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let subjects = rdf::group_by_subject(quads);
         // The limits a walk obeys, checked before anything is built or
@@ -1075,7 +1081,15 @@ impl Hub {
             Duration::from_millis(timeout_ms.into()).min(self.config.query_timeout)
         };
         let r = if row_limit == 0 { self.config.row_limit } else { (row_limit as usize).min(self.config.row_limit) };
-        query::Limits { rows: r, bytes: self.config.query_max_bytes, timeout: t }
+        query::Limits {
+            rows: r,
+            bytes: self.config.query_max_bytes,
+            timeout: t,
+            max_depth: query::DEFAULT_MAX_DEPTH,
+            max_chain: query::DEFAULT_MAX_CHAIN,
+            max_total: query::DEFAULT_MAX_TOTAL,
+            max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
+        }
     }
 
     /// Run a read-only query (blocking; cancel through `cancel`).

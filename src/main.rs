@@ -76,6 +76,11 @@ struct ServeArgs {
     /// Sessions one tenant holds.
     #[arg(long, env = "SEMMAP_MAX_SESSIONS_PER_TENANT", default_value_t = 1_000)]
     max_sessions_per_tenant: usize,
+    /// Deepest nesting of an uploaded RDF document (ontology or map: JSON-LD
+    /// objects/arrays, Turtle brackets, RDF/XML elements), checked before
+    /// parsing; deeper is INVALID_ARGUMENT. At most 1,000.
+    #[arg(long, env = "SEMMAP_RDF_MAX_DEPTH", default_value_t = semmap::ontology::DEFAULT_RDF_MAX_DEPTH)]
+    rdf_max_depth: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
     #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
     max_inflight: usize,
@@ -273,6 +278,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         max_places_per_session: args.max_places_per_session,
         max_sessions: args.max_sessions,
         max_sessions_per_tenant: args.max_sessions_per_tenant,
+        rdf_max_depth: args.rdf_max_depth,
     };
     let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
     if !args.no_bundled {

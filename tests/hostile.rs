@@ -558,3 +558,103 @@ async fn collect_status(c: &mut Clients, q: pb::QueryRequest) -> Code {
         }
     }
 }
+
+/// Deeply nested RDF (JSON-LD objects, Turtle blank-node lists, RDF/XML
+/// elements) in ImportMap and LoadOntology is refused by a scan before any
+/// parser runs, naming the limit; 5,000 nested JSON-LD objects used to
+/// abort the server on a stack overflow.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn deeply_nested_rdf_is_refused_before_parsing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let mut c = server.clients().await;
+    let nested_json = |levels: usize| {
+        let mut s = String::new();
+        for _ in 0..levels {
+            s.push_str("{\"http://x/p\": ");
+        }
+        s.push_str("\"v\"");
+        s.push_str(&"}".repeat(levels));
+        s
+    };
+    let turtle = format!("<urn:x:s> <urn:x:p> {} .", "[ <urn:x:p> ".repeat(100_000) + &"]".repeat(100_000));
+    let rdfxml = format!(
+        "<rdf:RDF xmlns:rdf=\"http://www.w3.org/1999/02/22-rdf-syntax-ns#\">{}{}</rdf:RDF>",
+        "<rdf:Description><rdf:value>".repeat(20_000),
+        "</rdf:value></rdf:Description>".repeat(20_000)
+    );
+    let import = |content: Vec<u8>, format: pb::MapFormat| pb::ImportMapRequest {
+        content,
+        format: format as i32,
+        session: Some(pb::CreateSessionRequest {
+            ontology: "urban".into(),
+            session_id: "deep".into(),
+            ..Default::default()
+        }),
+        start_place_id: 0,
+    };
+    expect_err(
+        c.session.import_map(import(nested_json(5_000).into_bytes(), pb::MapFormat::JsonLd)).await,
+        Code::InvalidArgument,
+        &["5000", "rdf_max_depth"],
+    );
+    expect_err(
+        c.session.import_map(import(turtle.clone().into_bytes(), pb::MapFormat::Turtle)).await,
+        Code::InvalidArgument,
+        &["rdf_max_depth"],
+    );
+    let load = |content: String, format: pb::RdfFormat| pb::LoadOntologyRequest {
+        name: "deep".into(),
+        content: content.into_bytes(),
+        format: format as i32,
+        file_name: String::new(),
+    };
+    for (content, format) in
+        [(nested_json(5_000), pb::RdfFormat::JsonLd), (turtle, pb::RdfFormat::Turtle), (rdfxml, pb::RdfFormat::RdfXml)]
+    {
+        expect_err(c.ontology.load_ontology(load(content, format)).await, Code::InvalidArgument, &["rdf_max_depth"]);
+    }
+    c.assert_serving().await;
+    assert!(server.alive());
+    server.stop();
+}
+
+/// Deep nesting and long chains in SPARQL are refused before parsing,
+/// naming the limit; 10,000 levels of parentheses used to abort the server
+/// on a stack overflow.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn deep_or_long_sparql_is_refused_before_parsing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let mut c = server.clients().await;
+    c.create("s").await;
+    let parens = format!("SELECT ({}1{} AS ?x) WHERE {{}}", "(".repeat(10_000), ")".repeat(10_000));
+    let braces = format!("SELECT * WHERE {}{}", "{ ".repeat(10_000), "}".repeat(10_000));
+    let unions = format!("SELECT * WHERE {{ {} }}", vec!["{ ?s ?p ?o }"; 5_000].join(" UNION "));
+    let ands = format!("SELECT * WHERE {{ ?s ?p ?o FILTER({}) }}", vec!["?o"; 5_000].join(" && "));
+    let path = format!("SELECT * WHERE {{ ?s {} ?o }}", vec!["<urn:x:p>"; 5_000].join("/"));
+    for (name, text) in [("parens", parens), ("braces", braces), ("unions", unions), ("ands", ands), ("path", path)] {
+        let q = pb::QueryRequest { query: text, sessions: vec!["s".into()], ..Default::default() };
+        let code = collect_status(&mut c, q).await;
+        assert_eq!(code, Code::InvalidArgument, "{name}");
+        assert!(server.alive(), "{name} killed the server");
+    }
+    let r = c
+        .query
+        .query(pb::QueryRequest {
+            query: format!("SELECT ({}1{} AS ?x) WHERE {{}}", "(".repeat(10_000), ")".repeat(10_000)),
+            sessions: vec!["s".into()],
+            ..Default::default()
+        })
+        .await;
+    expect_err(r.map(|_| ()), Code::InvalidArgument, &["query_max_depth"]);
+    // A string that mentions SERVICE is not a SERVICE call.
+    let q = pb::QueryRequest {
+        query: "SELECT (\"SERVICE <http://x/>\" AS ?s) WHERE {}".into(),
+        sessions: vec!["s".into()],
+        ..Default::default()
+    };
+    assert_eq!(collect_status(&mut c, q).await, Code::Ok);
+    c.assert_serving().await;
+    server.stop();
+}

@@ -31,6 +31,22 @@ pub enum OntologyError {
         /// Why.
         reason: String,
     },
+    /// The document nests deeper than the limit; refused by a scan of the
+    /// bytes before any parser runs (see [`super::check_depth`]).
+    #[error(
+        "{format} content nests {depth} levels of {nesting}; the limit is {limit} ({setting})",
+        setting = super::RDF_MAX_DEPTH_SETTING
+    )]
+    TooDeep {
+        /// Format the data was to be parsed as.
+        format: String,
+        /// What nests in that format (e.g. "JSON objects/arrays").
+        nesting: &'static str,
+        /// The deepest nesting found.
+        depth: usize,
+        /// The limit in force.
+        limit: usize,
+    },
     /// The graph parsed but declares or uses no class.
     #[error("the ontology has no classes (no owl:Class, rdfs:Class or rdfs:subClassOf)")]
     NoClasses,
@@ -87,6 +103,17 @@ fn suggest(s: &[String]) -> String {
     }
 }
 
+/// Most warnings an ontology keeps: the rest are counted in one final
+/// [`OntologyWarning::More`], so that the list (shown by every
+/// ListOntologies) stays small whatever the ontology holds.
+pub const MAX_WARNINGS: usize = 100;
+
+/// Most bytes of one warning's text; longer ones end in "…".
+pub const MAX_WARNING_BYTES: usize = 300;
+
+/// Most classes one [`OntologyWarning::AmbiguousLabel`] lists by IRI.
+pub const MAX_WARNING_CLASSES: usize = 3;
+
 /// A problem that does not stop the ontology from loading.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 #[non_exhaustive]
@@ -94,19 +121,78 @@ pub enum OntologyWarning {
     /// One label (normalised) names several classes; resolving it picks the
     /// first by language preference, then IRI.
     AmbiguousLabel {
-        /// The normalised label.
+        /// The normalised label, cut to a fifth of [`MAX_WARNING_BYTES`].
         label: String,
-        /// IRIs of the classes it names.
+        /// IRIs of the first [`MAX_WARNING_CLASSES`] classes it names (by
+        /// class id), each cut like the label.
         classes: Vec<String>,
+        /// How many classes it names in all.
+        count: usize,
     },
+    /// Further warnings beyond [`MAX_WARNINGS`], not kept.
+    More {
+        /// How many.
+        count: usize,
+    },
+}
+
+impl OntologyWarning {
+    /// An [`OntologyWarning::AmbiguousLabel`] for `label` naming the classes
+    /// with these canonical IRIs, shortened as its fields say.
+    pub fn ambiguous_label<'a>(label: &str, iris: impl ExactSizeIterator<Item = &'a str>) -> Self {
+        let count = iris.len();
+        // The label and each IRI get a fifth of the text, so that the whole
+        // (with "label … names N classes: …, … and M more") fits.
+        let part = MAX_WARNING_BYTES / (MAX_WARNING_CLASSES + 2);
+        let classes = iris.take(MAX_WARNING_CLASSES).map(|iri| shorten(iri, part)).collect();
+        OntologyWarning::AmbiguousLabel { label: shorten(label, part), classes, count }
+    }
+
+    /// Keep the first [`MAX_WARNINGS`] of `warnings`, then one
+    /// [`OntologyWarning::More`] counting the rest.
+    pub fn capped(warnings: impl IntoIterator<Item = OntologyWarning>) -> Vec<OntologyWarning> {
+        let mut kept = Vec::new();
+        let mut more = 0;
+        for w in warnings {
+            if kept.len() < MAX_WARNINGS {
+                kept.push(w);
+            } else {
+                more += 1;
+            }
+        }
+        if more > 0 {
+            kept.push(OntologyWarning::More { count: more });
+        }
+        kept
+    }
+}
+
+/// `text` cut to at most `max` bytes at a character boundary, ending in "…"
+/// when cut.
+fn shorten(text: &str, max: usize) -> String {
+    if text.len() <= max {
+        return text.to_string();
+    }
+    let ellipsis = "…";
+    let mut end = max.saturating_sub(ellipsis.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}{ellipsis}", &text[..end])
 }
 
 impl std::fmt::Display for OntologyWarning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            OntologyWarning::AmbiguousLabel { label, classes } => {
-                write!(f, "label {label:?} names {} classes: {}", classes.len(), classes.join(", "))
+        let text = match self {
+            OntologyWarning::AmbiguousLabel { label, classes, count } => {
+                let rest = count.saturating_sub(classes.len());
+                let more = if rest > 0 { format!(" and {rest} more") } else { String::new() };
+                format!("label {label:?} names {count} classes: {}{more}", classes.join(", "))
             }
-        }
+            OntologyWarning::More { count } => format!("... and {count} more warnings"),
+        };
+        // The fields are short already; this bounds the quoting too (the
+        // count comes first, so a cut loses only the end of the list).
+        f.write_str(&shorten(&text, MAX_WARNING_BYTES))
     }
 }

@@ -10,6 +10,7 @@
 //! the direct-parent answers, because the property-path query costs about
 //! the cube of the depth; the tests check the two agree for every pair.
 
+mod depth;
 mod error;
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
@@ -23,7 +24,11 @@ use oxigraph::io::{JsonLdProfileSet, RdfFormat, RdfParser};
 use oxigraph::model::{GraphNameRef, NamedNode, Quad, Term};
 use oxigraph::store::Store;
 
-pub use error::{OntologyError, OntologyWarning};
+pub use depth::{
+    DEFAULT_RDF_MAX_DEPTH, MAX_RDF_MAX_DEPTH, RDF_MAX_DEPTH_SETTING, check_depth, jsonld_buffer_budget,
+    jsonld_buffered_bytes, jsonld_stack_bytes, nesting_depth, nesting_kind,
+};
+pub use error::{MAX_WARNING_BYTES, MAX_WARNING_CLASSES, MAX_WARNINGS, OntologyError, OntologyWarning};
 pub use labels::{LabelEntry, LabelIndex, LabelKind, normalize};
 
 use crate::semantics::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, find_cycles};
@@ -75,9 +80,36 @@ pub fn format_from_name(name: &str) -> Result<RdfFormat, OntologyError> {
     format.ok_or(OntologyError::UnknownFormat { name: name.to_string() })
 }
 
-/// Parse `data` into quads of `graph`. Nothing is stored; a syntax error
-/// names the line and column (1-based).
+/// IRIs that are never classes of an ontology: the top and bottom of OWL,
+/// RDFS's everything, and the meta-classes. `classes.rq` and `same.rq`
+/// exclude the same list.
+pub const NOT_CLASSES: [&str; 5] = [
+    "http://www.w3.org/2002/07/owl#Thing",
+    "http://www.w3.org/2002/07/owl#Nothing",
+    "http://www.w3.org/2000/01/rdf-schema#Resource",
+    "http://www.w3.org/2002/07/owl#Class",
+    "http://www.w3.org/2000/01/rdf-schema#Class",
+];
+
+/// Parse `data` into quads of `graph`, nested at most
+/// [`DEFAULT_RDF_MAX_DEPTH`] levels: [`parse_with_limit`] with the default.
 pub fn parse(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
+    parse_with_limit(data, format, graph, DEFAULT_RDF_MAX_DEPTH)
+}
+
+/// Parse `data` into quads of `graph`. Nothing is stored; a syntax error
+/// names the line and column (1-based). Content nested deeper than
+/// `max_depth` levels (lowered to [`MAX_RDF_MAX_DEPTH`]; what a level is
+/// depends on the format, see [`nesting_kind`]) is refused with
+/// [`OntologyError::TooDeep`] before any parser runs. JSON-LD is parsed on a
+/// thread of its own whose stack is sized for the limit, because oxjsonld
+/// recurses once per level.
+pub fn parse_with_limit(
+    data: &[u8],
+    format: RdfFormat,
+    graph: &NamedNode,
+    max_depth: usize,
+) -> Result<Vec<Quad>, OntologyError> {
     // XML entity declarations are how "billion laughs" expansion and external
     // entities get in; RDF/XML has no need of them, so refuse them outright.
     if matches!(format, RdfFormat::RdfXml) && data.windows(8).any(|w| w == b"<!ENTITY") {
@@ -85,6 +117,27 @@ pub fn parse(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Qu
             reason: "RDF/XML with <!ENTITY> declarations (entity expansion, external entities) is not accepted".into(),
         });
     }
+    check_depth(data, format, max_depth)?;
+    if !matches!(format, RdfFormat::JsonLd { .. }) {
+        // oxttl and oxrdfxml keep their state on the heap: no recursion.
+        return parse_here(data, format, graph);
+    }
+    std::thread::scope(|scope| {
+        let worker = std::thread::Builder::new()
+            .name("semmap-jsonld".into())
+            .stack_size(jsonld_stack_bytes(max_depth))
+            .spawn_scoped(scope, || parse_here(data, format, graph))
+            // Out of threads or memory: a transient shortage (UNAVAILABLE),
+            // not a fault of the document.
+            .map_err(|e| OntologyError::Storage(format!("no thread to parse JSON-LD on: {e}")))?;
+        // A panic in the parser stays a panic of the caller, as it would be
+        // without the thread.
+        worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
+}
+
+/// The parse itself, on the calling thread.
+fn parse_here(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
     let parser = RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone());
     let mut quads = Vec::new();
     for quad in parser.for_slice(data) {
@@ -135,8 +188,20 @@ impl Ontology {
 
     /// Parse and validate an ontology on a scratch in-memory store, without
     /// storing it anywhere: the index and the quads (in `graph`) to store.
+    /// Nested at most [`DEFAULT_RDF_MAX_DEPTH`] levels: see
+    /// [`Ontology::prepare_with_limit`].
     pub fn prepare(data: &[u8], format: RdfFormat, graph: NamedNode) -> Result<(Ontology, Vec<Quad>), OntologyError> {
-        let quads = parse(data, format, &graph)?;
+        Ontology::prepare_with_limit(data, format, graph, DEFAULT_RDF_MAX_DEPTH)
+    }
+
+    /// [`Ontology::prepare`] with the nesting limit of [`parse_with_limit`].
+    pub fn prepare_with_limit(
+        data: &[u8],
+        format: RdfFormat,
+        graph: NamedNode,
+        max_depth: usize,
+    ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
+        let quads = parse_with_limit(data, format, &graph, max_depth)?;
         let staging = Store::new().map_err(storage_err)?;
         let mut loader = staging.bulk_loader();
         loader.load_quads(quads.iter().cloned()).map_err(storage_err)?;
@@ -179,7 +244,12 @@ impl Ontology {
         if all.is_empty() {
             return Err(OntologyError::NoClasses);
         }
-        let same = iris(sparql::SAME)?;
+        // same.rq already leaves out owl:Thing and the like; filtering here
+        // too keeps them out of the class list whatever the query returns.
+        let same: Vec<(String, String)> = iris(sparql::SAME)?
+            .into_iter()
+            .filter(|(a, b)| !NOT_CLASSES.contains(&a.as_str()) && !NOT_CLASSES.contains(&b.as_str()))
+            .collect();
         for (a, b) in &same {
             all.insert(a.clone());
             all.insert(b.clone());
@@ -242,6 +312,11 @@ impl Ontology {
                 continue;
             };
             let Some(class) = id_of(class) else { continue };
+            // A label with nothing to match on ("   ", "--") could never be
+            // resolved and would show as a blank name: ignore it.
+            if normalize(lit.value()).is_empty() {
+                continue;
+            }
             let kind = match local_name(prop) {
                 "label" => LabelKind::Label,
                 "prefLabel" => LabelKind::PrefLabel,
@@ -270,14 +345,11 @@ impl Ontology {
             }
         }
         let labels = LabelIndex::new(entries);
-        let warnings = labels
-            .ambiguous()
-            .into_iter()
-            .map(|(label, ids)| OntologyWarning::AmbiguousLabel {
-                label,
-                classes: ids.iter().map(|c| classes[c.index()].iris[0].clone()).collect(),
-            })
-            .collect();
+        // Capped: one label shared by 10⁴ classes, or 10⁴ shared labels,
+        // would otherwise make a list too large for every ListOntologies.
+        let warnings = OntologyWarning::capped(labels.ambiguous().into_iter().map(|(label, ids)| {
+            OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))
+        }));
 
         let header = sparql::select(store, &graph, sparql::HEADER, &[], &["ontology", "version"])?;
         let (iri, version) = match header.first() {
@@ -340,7 +412,8 @@ impl Ontology {
     }
 
     /// A class's `rdfs:label` in `lang` (else English, else any, else its
-    /// local name).
+    /// local name, else, when that is empty, its IRI). Labels with nothing
+    /// but white space, `_` and `-` were dropped on load.
     pub fn display_label(&self, class: ClassId, lang: Option<&str>) -> &str {
         let c = &self.classes[class.index()];
         let pick = |l: &str| c.labels.iter().find(|(_, x)| x == l).map(|(t, _)| t.as_str());
@@ -348,7 +421,10 @@ impl Ontology {
             .or_else(|| pick("en"))
             .or_else(|| pick(""))
             .or_else(|| c.labels.first().map(|(t, _)| t.as_str()))
-            .unwrap_or_else(|| local_name(&c.iris[0]))
+            .unwrap_or_else(|| match local_name(&c.iris[0]) {
+                "" => &c.iris[0],
+                name => name,
+            })
     }
 
     /// Classes that a label (or a full IRI) names, best first; an unknown
@@ -413,4 +489,223 @@ pub fn relation_by_sparql(store: &Store, graph: &NamedNode, a: &str, b: &str) ->
         b_above_a_hops: hops(&ba)?,
     };
     Ok(facts.relation())
+}
+
+#[cfg(test)]
+mod tests {
+    use oxigraph::io::{JsonLdProfileSet, RdfFormat};
+    use oxigraph::model::{BlankNode, GraphName, Literal, NamedNode, Quad};
+    use oxigraph::store::Store;
+
+    use super::*;
+
+    const PREFIXES: &str = "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+        @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n\
+        @prefix skos: <http://www.w3.org/2004/02/skos/core#> .\n\
+        @prefix x: <http://x/> .\n";
+
+    fn graph() -> NamedNode {
+        NamedNode::new_unchecked("urn:semmap:test:unit")
+    }
+
+    fn turtle(body: &str) -> Ontology {
+        let text = format!("{PREFIXES}{body}");
+        Ontology::prepare(text.as_bytes(), RdfFormat::Turtle, graph()).unwrap_or_else(|e| panic!("{e}")).0
+    }
+
+    #[test]
+    fn owl_thing_never_becomes_a_class_through_equivalence() {
+        let o = turtle(
+            "x:A owl:equivalentClass owl:Thing .\n\
+             owl:Thing owl:equivalentClass x:D ; rdfs:label \"thing\" .\n\
+             x:B rdfs:subClassOf x:A ; owl:equivalentClass rdfs:Resource .\n\
+             x:C rdfs:subClassOf x:B ; owl:equivalentClass owl:Nothing .\n",
+        );
+        for iri in NOT_CLASSES {
+            assert_eq!(o.class_of_iri(iri), None, "{iri} became a class");
+        }
+        for class in o.classes() {
+            assert!(class.iris.iter().all(|iri| !NOT_CLASSES.contains(&iri.as_str())), "{class:?}");
+        }
+        // A and D are both equivalent to owl:Thing, hence the same class;
+        // B and C are classes of their own.
+        let (a, b, c) = (o.class_of_iri("http://x/A"), o.class_of_iri("http://x/B"), o.class_of_iri("http://x/C"));
+        assert!(a.is_some() && b.is_some() && c.is_some());
+        assert_eq!(o.class_of_iri("http://x/D"), a);
+        assert_eq!(o.classes().len(), 3);
+        // owl:Thing's label names nothing.
+        assert!(o.resolve("thing", None).is_err());
+    }
+
+    #[test]
+    fn blank_labels_are_neither_indexed_nor_displayed() {
+        let o = turtle(
+            "x:Room a owl:Class ; rdfs:label \"   \" , \"\\t\\n\"@en ; skos:prefLabel \" \" ; skos:altLabel \"--\" .\n\
+             x:Hall a owl:Class ; rdfs:label \"  \"@it , \"Hall way\" .\n",
+        );
+        let room = o.class_of_iri("http://x/Room").unwrap();
+        let hall = o.class_of_iri("http://x/Hall").unwrap();
+        assert!(o.classes()[room.index()].labels.is_empty(), "{:?}", o.classes()[room.index()]);
+        assert!(o.classes()[room.index()].synonyms.is_empty());
+        assert_eq!(o.display_label(room, None), "Room");
+        assert_eq!(o.display_label(room, Some("en")), "Room");
+        assert_eq!(o.display_label(hall, Some("it")), "Hall way");
+        assert_eq!(o.classes()[hall.index()].labels, vec![("Hall way".to_string(), String::new())]);
+        assert!(matches!(o.resolve("   ", None), Err(OntologyError::EmptyLabel { .. })));
+    }
+
+    #[test]
+    fn a_class_whose_local_name_is_empty_displays_its_iri() {
+        let o = turtle("<http://x/room/> a owl:Class .\n");
+        assert_eq!(o.display_label(ClassId(0), None), "http://x/room/");
+    }
+
+    #[test]
+    fn warnings_are_capped_in_number_and_size() {
+        // One label shared by 1,000 classes with 2 KB IRIs, then 300 labels
+        // shared by two classes each.
+        const TYPE: &str = "<http://www.w3.org/1999/02/22-rdf-syntax-ns#type>";
+        let long = "l".repeat(2_000);
+        let mut doc = String::new();
+        for i in 0..1_000 {
+            doc.push_str(&format!(
+                "<http://x/{long}{i}> <http://www.w3.org/2000/01/rdf-schema#label> \"aaa room\" .\n"
+            ));
+        }
+        for i in 0..300 {
+            for j in 0..2 {
+                doc.push_str(&format!(
+                    "<http://x/c{i}-{j}> <http://www.w3.org/2000/01/rdf-schema#label> \"label {i:03}\" .\n"
+                ));
+            }
+        }
+        doc.push_str("<http://x/c0-0> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <http://x/c0-1> .\n");
+        for i in 0..1_000 {
+            doc.push_str(&format!("<http://x/{long}{i}> {TYPE} <http://www.w3.org/2002/07/owl#Class> .\n"));
+        }
+        for i in 0..300 {
+            for j in 0..2 {
+                doc.push_str(&format!("<http://x/c{i}-{j}> {TYPE} <http://www.w3.org/2002/07/owl#Class> .\n"));
+            }
+        }
+        let (o, _) = Ontology::prepare(doc.as_bytes(), RdfFormat::NTriples, graph()).unwrap();
+        let warnings = o.warnings();
+        assert_eq!(warnings.len(), MAX_WARNINGS + 1);
+        assert_eq!(warnings.last(), Some(&OntologyWarning::More { count: 301 - MAX_WARNINGS }));
+        assert_eq!(warnings.last().unwrap().to_string(), format!("... and {} more warnings", 301 - MAX_WARNINGS));
+        let OntologyWarning::AmbiguousLabel { label, classes, count } = &warnings[0] else { panic!("{warnings:?}") };
+        assert_eq!((label.as_str(), classes.len(), *count), ("aaaroom", MAX_WARNING_CLASSES, 1_000));
+        let text = warnings[0].to_string();
+        assert!(text.starts_with("label \"aaaroom\" names 1000 classes: http://x/lll"), "{text}");
+        assert!(text.ends_with(" and 997 more"), "{text}");
+        let total: usize = warnings.iter().map(|w| w.to_string().len()).sum();
+        assert!(warnings.iter().all(|w| w.to_string().len() <= MAX_WARNING_BYTES), "{warnings:?}");
+        assert!(total <= (MAX_WARNINGS + 1) * MAX_WARNING_BYTES);
+        assert_eq!(warnings[1].to_string(), "label \"label000\" names 2 classes: http://x/c0-0, http://x/c0-1");
+    }
+
+    #[test]
+    fn a_long_label_is_cut_at_a_character_boundary() {
+        let label = "é".repeat(500);
+        let w = OntologyWarning::ambiguous_label(&label, ["http://x/a", "http://x/b"].into_iter());
+        let OntologyWarning::AmbiguousLabel { label: cut, .. } = &w else { unreachable!() };
+        assert!(cut.len() <= MAX_WARNING_BYTES / 5 && cut.ends_with('…'), "{cut}");
+        assert!(w.to_string().len() <= MAX_WARNING_BYTES);
+        assert!(w.to_string().ends_with("http://x/a, http://x/b"), "{w}");
+    }
+
+    #[test]
+    fn too_deep_names_the_limit_and_its_setting() {
+        let doc = format!("{}1{}", "[".repeat(65), "]".repeat(65));
+        let e = parse(doc.as_bytes(), RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }, &graph()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "JSON-LD content nests 65 levels of JSON objects/arrays; the limit is 64 (rdf_max_depth)"
+        );
+        let e = parse_with_limit(b"<x:a> <x:b> ( ( ( 1 ) ) ) .", RdfFormat::Turtle, &graph(), 2).unwrap_err();
+        assert!(matches!(e, OntologyError::TooDeep { depth: 3, limit: 2, .. }), "{e}");
+        assert!(e.to_string().ends_with("the limit is 2 (rdf_max_depth)"), "{e}");
+        // A limit above the largest honoured is lowered to it.
+        let doc = "[".repeat(MAX_RDF_MAX_DEPTH + 1);
+        let e = parse_with_limit(doc.as_bytes(), RdfFormat::Turtle, &graph(), usize::MAX).unwrap_err();
+        assert!(matches!(e, OntologyError::TooDeep { limit: MAX_RDF_MAX_DEPTH, .. }), "{e}");
+    }
+
+    #[test]
+    fn trig_and_n3_are_checked_ntriples_has_nothing_to_check() {
+        let trig = "GRAPH <http://x/g> { <http://x/a> <http://x/b> [ <http://x/c> [ ] ] }";
+        assert_eq!(nesting_depth(trig.as_bytes(), RdfFormat::TriG).unwrap(), 3);
+        assert!(matches!(
+            check_depth(trig.as_bytes(), RdfFormat::TriG, 2),
+            Err(OntologyError::TooDeep { depth: 3, .. })
+        ));
+        let n3 = "{ <http://x/a> <http://x/b> ( { } ) } => { } .";
+        assert_eq!(nesting_depth(n3.as_bytes(), RdfFormat::N3).unwrap(), 3);
+        assert_eq!(nesting_depth(b"[[[[[[[[", RdfFormat::NTriples).unwrap(), 0);
+        assert!(check_depth(b"[[[[[[[[", RdfFormat::NQuads, 1).is_ok());
+    }
+
+    /// Every ontology in `ontologies/` and `tests/data/` nests far below the
+    /// default limit (this is what the default was chosen on).
+    #[test]
+    fn shipped_ontologies_nest_a_few_levels() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut seen = 0;
+        for dir in ["ontologies", "tests/data"] {
+            for entry in std::fs::read_dir(root.join(dir)).unwrap() {
+                let path = entry.unwrap().path();
+                let Ok(format) = format_from_name(&path.to_string_lossy()) else { continue };
+                let data = std::fs::read(&path).unwrap();
+                let depth = nesting_depth(&data, format).unwrap();
+                assert!(depth <= 4, "{} nests {depth} levels", path.display());
+                seen += 1;
+            }
+        }
+        assert!(seen >= 3);
+    }
+
+    /// An exported map (oxigraph's JSON-LD of a graph with IRIs, blank
+    /// nodes, typed and language-tagged literals), as ExportMap writes it
+    /// and ImportMap reads it back, nests a few levels and buffers little.
+    #[test]
+    fn exported_json_ld_nests_a_few_levels() {
+        let store = Store::new().unwrap();
+        let g = GraphName::NamedNode(graph());
+        let smm = |l: &str| NamedNode::new_unchecked(format!("https://w3id.org/semmap/vocab#{l}"));
+        for i in 0..50 {
+            let place = NamedNode::new_unchecked(format!("urn:semmap:session:s:place:{i}"));
+            let pose = BlankNode::default();
+            for q in [
+                Quad::new(
+                    place.clone(),
+                    smm("label"),
+                    Literal::new_language_tagged_literal_unchecked("bar", "en"),
+                    g.clone(),
+                ),
+                Quad::new(
+                    place.clone(),
+                    smm("x"),
+                    Literal::new_typed_literal("1.5", oxigraph::model::vocab::xsd::DOUBLE),
+                    g.clone(),
+                ),
+                Quad::new(place.clone(), smm("pose"), pose.clone(), g.clone()),
+                Quad::new(pose, smm("y"), Literal::from(2), g.clone()),
+                Quad::new(place, oxigraph::model::vocab::rdf::TYPE, smm("Place"), g.clone()),
+            ] {
+                store.insert(&q).unwrap();
+            }
+        }
+        let format = RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() };
+        let mut graph_dump = Vec::new();
+        store.dump_graph_to_writer(graph().as_ref(), format, &mut graph_dump).unwrap();
+        let mut dataset_dump = Vec::new();
+        store.dump_to_writer(format, &mut dataset_dump).unwrap();
+        for dump in [&graph_dump, &dataset_dump] {
+            let depth = nesting_depth(dump, format).unwrap();
+            assert!((2..=6).contains(&depth), "{depth}: {}", String::from_utf8_lossy(dump));
+            assert!(jsonld_buffered_bytes(dump) <= dump.len() + 1_000);
+        }
+        // (The dataset has a named graph, which parse refuses as such.)
+        assert_eq!(parse(&graph_dump, format, &graph()).unwrap().len(), 250);
+    }
 }

@@ -259,5 +259,6 @@ fn fixture_config() -> HubConfig {
         max_places_per_session: 8,
         max_sessions: 4,
         max_sessions_per_tenant: 3,
+        ..HubConfig::default()
     }
 }

@@ -21,7 +21,8 @@ pub fn to_status(e: HubError) -> Status {
             | OntologyError::UnknownLabel { .. }
             | OntologyError::EmptyLabel { .. }
             | OntologyError::Unsafe { .. }
-            | OntologyError::TooLarge(_) => Code::InvalidArgument,
+            | OntologyError::TooLarge(_)
+            | OntologyError::TooDeep { .. } => Code::InvalidArgument,
             OntologyError::Io { .. } | OntologyError::Query(_) => Code::Internal,
             OntologyError::Storage(_) => Code::Unavailable,
         },
@@ -38,7 +39,10 @@ pub fn to_status(e: HubError) -> Status {
         HubError::AlreadyExists { .. } => Code::AlreadyExists,
         HubError::FailedPrecondition(_) => Code::FailedPrecondition,
         HubError::Query(q) => match q {
-            QueryError::Syntax(_) | QueryError::Format { .. } | QueryError::Unsupported(_) => Code::InvalidArgument,
+            QueryError::Syntax(_)
+            | QueryError::Format { .. }
+            | QueryError::Unsupported(_)
+            | QueryError::TooComplex { .. } => Code::InvalidArgument,
             QueryError::Update | QueryError::Service => Code::FailedPrecondition,
             QueryError::Timeout(_) => Code::DeadlineExceeded,
             QueryError::TooManyRows(_) | QueryError::TooLarge(_) => Code::ResourceExhausted,

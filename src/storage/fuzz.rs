@@ -114,7 +114,15 @@ fn outcome(store: &Store, text: &str, format: Option<ResultFormat>) -> Outcome {
     let graphs = [n(PUBLIC), n(ONTOLOGY)];
     let token = CancellationToken::new();
     let _watch = watch(token.clone());
-    let limits = Limits { rows: 1_000, bytes: 1 << 20, timeout: BUDGET };
+    let limits = Limits {
+        rows: 1_000,
+        bytes: 1 << 20,
+        timeout: BUDGET,
+        max_depth: super::query::DEFAULT_MAX_DEPTH,
+        max_chain: super::query::DEFAULT_MAX_CHAIN,
+        max_total: super::query::DEFAULT_MAX_TOTAL,
+        max_parse_work: super::query::DEFAULT_MAX_PARSE_WORK,
+    };
     match run(store, text, &graphs, format, limits, token) {
         Ok(out) => {
             let text = String::from_utf8(out.data).expect("results are UTF-8");
