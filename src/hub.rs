@@ -172,6 +172,13 @@ pub struct HubConfig {
     /// parsing (LoadOntology, ImportMap); at most
     /// [`crate::ontology::MAX_RDF_MAX_DEPTH`].
     pub rdf_max_depth: usize,
+    /// Deepest bracket nesting of a SPARQL query, checked before parsing; at
+    /// most [`query::DEFAULT_MAX_DEPTH`], which the query thread's stack is
+    /// sized for (a larger value is lowered to it).
+    pub query_max_depth: usize,
+    /// Longest chain (UNION, `&&`, `||`, path steps, ...) in one group of a
+    /// SPARQL query; at most [`query::DEFAULT_MAX_CHAIN`] (lowered to it).
+    pub query_max_chain: usize,
 }
 
 impl Default for HubConfig {
@@ -184,6 +191,8 @@ impl Default for HubConfig {
             max_sessions: 10_000,
             max_sessions_per_tenant: 1_000,
             rdf_max_depth: crate::ontology::DEFAULT_RDF_MAX_DEPTH,
+            query_max_depth: query::DEFAULT_MAX_DEPTH,
+            query_max_chain: query::DEFAULT_MAX_CHAIN,
         }
     }
 }
@@ -1085,8 +1094,8 @@ impl Hub {
             rows: r,
             bytes: self.config.query_max_bytes,
             timeout: t,
-            max_depth: query::DEFAULT_MAX_DEPTH,
-            max_chain: query::DEFAULT_MAX_CHAIN,
+            max_depth: self.config.query_max_depth.min(query::DEFAULT_MAX_DEPTH),
+            max_chain: self.config.query_max_chain.min(query::DEFAULT_MAX_CHAIN),
             max_total: query::DEFAULT_MAX_TOTAL,
             max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
         }

@@ -81,6 +81,15 @@ struct ServeArgs {
     /// parsing; deeper is INVALID_ARGUMENT. At most 1,000.
     #[arg(long, env = "SEMMAP_RDF_MAX_DEPTH", default_value_t = semmap::ontology::DEFAULT_RDF_MAX_DEPTH)]
     rdf_max_depth: usize,
+    /// Deepest bracket nesting of a SPARQL query, checked before parsing;
+    /// deeper is INVALID_ARGUMENT. At most 64 (the query thread's stack is
+    /// sized for it).
+    #[arg(long, env = "SEMMAP_QUERY_MAX_DEPTH", default_value_t = semmap::storage::query::DEFAULT_MAX_DEPTH)]
+    query_max_depth: usize,
+    /// Longest chain (UNION, &&, ||, path steps) in one group of a SPARQL
+    /// query; longer is INVALID_ARGUMENT. At most 512.
+    #[arg(long, env = "SEMMAP_QUERY_MAX_CHAIN", default_value_t = semmap::storage::query::DEFAULT_MAX_CHAIN)]
+    query_max_chain: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
     #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
     max_inflight: usize,
@@ -279,6 +288,8 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         max_sessions: args.max_sessions,
         max_sessions_per_tenant: args.max_sessions_per_tenant,
         rdf_max_depth: args.rdf_max_depth,
+        query_max_depth: args.query_max_depth,
+        query_max_chain: args.query_max_chain,
     };
     let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
     if !args.no_bundled {

@@ -658,3 +658,22 @@ async fn deep_or_long_sparql_is_refused_before_parsing() {
     c.assert_serving().await;
     server.stop();
 }
+
+/// The SPARQL limits are settings: a server started with a lower
+/// `--query-max-depth` refuses what the default accepts, naming it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_sparql_depth_limit_is_a_setting() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = ServerProcess::start(&dir.path().join("data"), &["--query-max-depth", "4"]);
+    let mut c = server.clients().await;
+    c.create("s").await;
+    let q = |levels: usize| pb::QueryRequest {
+        query: format!("SELECT ({}1{} AS ?x) WHERE {{}}", "(".repeat(levels), ")".repeat(levels)),
+        sessions: vec!["s".into()],
+        ..Default::default()
+    };
+    assert_eq!(collect_status(&mut c, q(2)).await, Code::Ok);
+    let r = c.query.query(q(10)).await;
+    expect_err(r.map(|_| ()), Code::InvalidArgument, &["limit is 4", "query_max_depth"]);
+    server.stop();
+}

@@ -401,6 +401,8 @@ struct Lexer<'a> {
     keep_rereads: bool,
     /// The previous token was `!` (`!!x` reads `x` twice, not four times).
     after_bang: bool,
+    /// What was just read was blank or a comment, not a token.
+    keep_blank: bool,
 }
 
 /// Bytes of a name (prefixed name, keyword, blank node label) besides
@@ -436,6 +438,7 @@ impl<'a> Lexer<'a> {
             rereads: 1,
             keep_rereads: false,
             after_bang: false,
+            keep_blank: false,
         }
     }
 
@@ -777,8 +780,12 @@ impl<'a> Lexer<'a> {
             let reads = self.stack[self.stack.len() - 1].reads;
             let bang = std::mem::replace(&mut self.after_bang, false);
             self.keep_rereads = false;
+            self.keep_blank = false;
             self.lex_one(bang);
-            self.work = self.work.saturating_add((self.i - before).saturating_mul(reads));
+            // A token costs the parser a descent through its rules, much more
+            // than the bytes in it; long literals and comments cost per byte.
+            let cost = (self.i - before) / 32 + usize::from(!self.keep_blank);
+            self.work = self.work.saturating_add(cost.saturating_mul(reads));
             if !self.keep_rereads {
                 self.rereads = 1;
             }
@@ -804,6 +811,7 @@ impl<'a> Lexer<'a> {
                 b' ' | b'\t' | b'\n' | b'\r' => {
                     self.i += 1;
                     self.keep_rereads = true;
+                    self.keep_blank = true;
                     self.after_bang = bang;
                 }
                 b'#' => {
@@ -811,6 +819,7 @@ impl<'a> Lexer<'a> {
                         self.i += 1;
                     }
                     self.keep_rereads = true;
+                    self.keep_blank = true;
                     self.after_bang = bang;
                 }
                 b'"' | b'\'' => match self.string_end(c) {
