@@ -5,6 +5,8 @@
 //! the limit (`DEFAULT_MAX_DEPTH`, `DEFAULT_MAX_CHAIN`, `DEFAULT_MAX_TOTAL`)
 //! must evaluate and one just above it must be refused before parsing. A
 //! query that overflowed would abort this test binary: that is the check.
+//! Calls the parser reads twice (`REGEX`, `!`, ...) are exponential when
+//! nested: at `DEFAULT_MAX_PARSE_WORK` the parse must still end quickly.
 //!
 //! Also: SERVICE found in the algebra, not in the text; in-memory work
 //! (joins of VALUES) stopped at the deadline; texts made to fool the
@@ -97,14 +99,21 @@ fn within(c: Complexity) -> bool {
         && c.parse_work <= DEFAULT_MAX_PARSE_WORK
 }
 
-/// The largest `n` for which `make(n)` is within all limits.
+/// The largest `n` for which `make(n)` is within all limits (the measures
+/// grow with `n`).
 fn largest_within(make: &dyn Fn(usize) -> String) -> usize {
-    let mut n = 1;
-    assert!(within(complexity(&make(n))), "{} is already above the limits", make(n));
-    while within(complexity(&make(n + 1))) {
-        n += 1;
+    let ok = |n: usize| within(complexity(&make(n)));
+    assert!(ok(1), "{} is already above the limits", make(1));
+    let mut hi = 2;
+    while ok(hi) {
+        hi *= 2;
     }
-    n
+    let mut lo = hi / 2;
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        if ok(mid) { lo = mid } else { hi = mid }
+    }
+    lo
 }
 
 /// `make(n)` at the limit of `measure` evaluates; `make(n + 1)` is refused
@@ -349,12 +358,9 @@ fn parse_work_at_and_above(name: &str, make: &dyn Fn(usize) -> String) -> Result
     let n = largest_within(&|n| make(n));
     // Pad the innermost operand with a comment: read as often as it.
     let padded = |pad: usize| {
-        if pad == 0 { make(n) } else { make(n).replacen("\"a\"", &format!("\"a\" #{}\n", "x".repeat(pad - 1)), 1) }
+        if pad == 1 { make(n) } else { make(n).replacen("\"a\"", &format!("\"a\" #{}\n", "x".repeat(pad)), 1) }
     };
-    let mut pad = 0;
-    while within(complexity(&padded(pad + 1))) {
-        pad += 1;
-    }
+    let pad = largest_within(&padded);
     let t = Instant::now();
     let out = at_and_above_result(name, Measure::ParseWork, &|p| padded(pad + p - 1));
     eprintln!("{name}: {n} levels, at and above the limit in {:?}", t.elapsed());
@@ -412,7 +418,7 @@ fn nested_group_by_calls() {
 }
 
 #[test]
-fn sixty_four_nested_doubled_calls_are_refused_quickly() {
+fn sixty_nested_doubled_calls_are_refused_quickly() {
     let n = 60;
     let work = "query_max_parse_work";
     refused_quickly("REGEX", &format!("SELECT ({}'a'{} AS ?x) {{}}", rep("STR(REGEX(", 30), rep(", 'a'))", 30)), work);
@@ -736,7 +742,14 @@ fn long_property_paths_stop_at_the_deadline() {
 
 #[test]
 fn store_cross_products_stop_at_the_deadline() {
-    stops("?a ?b ?c x 5", "SELECT (COUNT(*) AS ?n) { ?a ?b ?c . ?d ?e ?f . ?g ?h ?i . ?j ?k ?l . ?m ?n2 ?o }");
+    // 20^6 combinations of the store's 20 triples (9 s in all). With a
+    // seventh pattern one store read fans out to 20^5 combinations, made
+    // before the next check: that stops only some 10 s late (see `run`).
+    let text = format!(
+        "SELECT (COUNT(*) AS ?n) {{ {} }}",
+        (0..6).map(|i| format!("?s{i} ?p{i} ?o{i} . ")).collect::<String>()
+    );
+    stops("6 patterns", &text);
 }
 
 // Real queries are far from the limits.

@@ -14,7 +14,10 @@
 //!   [`complexity`] measures the text in one linear pass and queries deeper
 //!   than [`Limits::max_depth`], with a longer chain than
 //!   [`Limits::max_chain`] or more links in all than [`Limits::max_total`]
-//!   are refused ([`QueryError::TooComplex`]). Parsing and evaluation then
+//!   are refused ([`QueryError::TooComplex`]), and so are queries that would
+//!   make the parser backtrack too much ([`Limits::max_parse_work`]: it
+//!   reads the arguments of some calls twice, so nesting them is
+//!   exponential, and parsing cannot be cancelled). Parsing and evaluation then
 //!   run on a thread of [`QUERY_STACK_BYTES`], which the tests in
 //!   `tests/query_hostile.rs` show is enough for any query within the
 //!   default limits.
@@ -64,15 +67,17 @@ pub const DEFAULT_MAX_CHAIN: usize = 512;
 /// that cannot be cancelled. 4096 is some 40 KiB of dense query text.
 pub const DEFAULT_MAX_TOTAL: usize = 4096;
 
-/// Default for [`Limits::max_parse_work`]: bytes the parser reads
-/// ([`Complexity::parse_work`]). spargebra tries two alternatives for
-/// `REGEX`, `SUBSTR`, `REPLACE`, `GROUP_CONCAT`, the operand of `!` and a
-/// function call in `GROUP BY`, `HAVING`, `ORDER BY` or `FILTER`, reading
-/// their arguments twice, so nesting them doubles the work at each level
-/// (20 nested `REGEX` take 5 s, 64 would take longer than the universe has
-/// existed) and parsing cannot be cancelled. 4 MiB is read in under a second;
-/// a 1 MiB query with a few nested calls stays well under it.
-pub const DEFAULT_MAX_PARSE_WORK: usize = 4 << 20;
+/// Default for [`Limits::max_parse_work`] ([`Complexity::parse_work`]).
+/// spargebra tries two alternatives for `REGEX`, `SUBSTR`, `REPLACE`,
+/// `GROUP_CONCAT`, the operand of `!` and a function call in `GROUP BY`,
+/// `HAVING`, `ORDER BY` or `FILTER`, reading their arguments twice, so
+/// nesting them doubles the work at each level (20 nested `REGEX` take 5 s;
+/// the 64 levels the depth limit allows, longer than the universe has
+/// existed), and parsing cannot be cancelled. The costliest shape measured
+/// (`GROUP_CONCAT(DISTINCT` nested around a syntax error) takes 2.7 µs per
+/// unit, so this bounds the extra parsing to about 0.7 s; 14 nested
+/// `REGEX` stay within it, a query with a handful is far from it.
+pub const DEFAULT_MAX_PARSE_WORK: usize = 1 << 18;
 
 /// Stack of the thread that parses and evaluates a query. The worst
 /// queries within the default limits found by `tests/query_hostile.rs` and
@@ -90,8 +95,8 @@ pub const QUERY_STACK_BYTES: usize = 128 << 20;
 /// 11 ms, 32,000 take 30 s).
 pub const OPTIMISE_MAX_EXPRESSIONS: usize = 1024;
 
-/// Queries with more graph patterns than this (triples, path steps, joins,
-/// unions, ... counted in the parsed algebra) are evaluated without
+/// Queries with more graph patterns than this (triples, property paths,
+/// joins, unions, ... counted in the parsed algebra) are evaluated without
 /// oxigraph's optimiser, whose time grows with a power of this number and
 /// cannot be cancelled. At this size the optimiser takes at most ~0.1 s.
 pub const OPTIMISE_MAX_PATTERNS: usize = 96;
@@ -206,8 +211,8 @@ pub struct Limits {
     /// All chains together ([`Complexity::total`]); at most
     /// [`DEFAULT_MAX_TOTAL`] for the stack and for bounded evaluation time.
     pub max_total: usize,
-    /// Bytes the parser reads ([`Complexity::parse_work`]), which bounds its
-    /// time: it cannot be cancelled.
+    /// How much the parser may read again ([`Complexity::parse_work`]),
+    /// which bounds its time: parsing cannot be cancelled.
     pub max_parse_work: usize,
 }
 
@@ -244,10 +249,12 @@ pub struct Complexity {
     pub chain: usize,
     /// Links of all chains together.
     pub total: usize,
-    /// Bytes the parser reads, where the arguments of the constructs it
-    /// parses twice (see [`DEFAULT_MAX_PARSE_WORK`]) count twice, four
-    /// times when nested in two, and so on (an over-estimate: `REGEX` with
-    /// three arguments is in fact read once).
+    /// What the parser reads again, beyond one pass over the text: each
+    /// token (a string or comment counting one more per 32 bytes) inside
+    /// the arguments of a construct read twice (see
+    /// [`DEFAULT_MAX_PARSE_WORK`]) counts once more, three times more when
+    /// nested in two, and so on. An over-estimate: `REGEX` with three
+    /// arguments, for one, is in fact read once.
     pub parse_work: usize,
     /// The byte offset of a `<` that the parser could read either as an
     /// IRI or as "less than" with different brackets in each reading (only
@@ -299,8 +306,8 @@ fn check_complexity(text: &str, limits: &Limits) -> Result<(), QueryError> {
     }
     if c.parse_work > limits.max_parse_work {
         return Err(QueryError::TooComplex {
-            what: "bytes of parsing work (nested REGEX, SUBSTR, REPLACE, GROUP_CONCAT and ! read their arguments \
-                   twice each)",
+            what: "tokens the parser reads again (the arguments of nested REGEX, SUBSTR, REPLACE, GROUP_CONCAT, \
+                   ! and function calls in FILTER, GROUP BY, HAVING, ORDER BY are read twice per level)",
             value: c.parse_work,
             limit: limits.max_parse_work,
             setting: "query_max_parse_work",
@@ -784,8 +791,9 @@ impl<'a> Lexer<'a> {
             self.lex_one(bang);
             // A token costs the parser a descent through its rules, much more
             // than the bytes in it; long literals and comments cost per byte.
+            // Counted: what is read again, beyond the first (linear) pass.
             let cost = (self.i - before) / 32 + usize::from(!self.keep_blank);
-            self.work = self.work.saturating_add(cost.saturating_mul(reads));
+            self.work = self.work.saturating_add(cost.saturating_mul(reads - 1));
             if !self.keep_rereads {
                 self.rereads = 1;
             }
@@ -989,7 +997,7 @@ impl Deadline {
 #[derive(Default)]
 struct Survey {
     service: bool,
-    /// Graph patterns (each triple and each path step counted).
+    /// Graph patterns (each triple counted).
     patterns: usize,
     /// Most patterns joined in one group.
     widest_join: usize,
@@ -1009,7 +1017,10 @@ fn survey(pattern: &mut GraphPattern, s: &mut Survey) {
             s.patterns += patterns.len();
             s.widest_join = s.widest_join.max(patterns.len());
         }
-        GraphPattern::Path { path, .. } => s.patterns += path_size(path),
+        // spargebra splits sequences into patterns of their own; what is left
+        // inside a path (alternatives, repetitions) costs the optimiser
+        // little (512 alternatives: 5 ms).
+        GraphPattern::Path { .. } => {}
         GraphPattern::Join { .. } => {
             let width = join_width(pattern);
             s.widest_join = s.widest_join.max(width);
@@ -1075,7 +1086,7 @@ fn survey(pattern: &mut GraphPattern, s: &mut Survey) {
 }
 
 /// Operands of the join tree at `pattern`, as sparopt flattens it (each
-/// triple of a basic graph pattern and each path step is one).
+/// triple of a basic graph pattern is one).
 fn join_width(pattern: &GraphPattern) -> usize {
     let mut width = 0;
     let mut todo = vec![pattern];
@@ -1086,20 +1097,10 @@ fn join_width(pattern: &GraphPattern) -> usize {
                 todo.push(right);
             }
             GraphPattern::Bgp { patterns } => width += patterns.len(),
-            GraphPattern::Path { path, .. } => width += path_size(path),
             _ => width += 1,
         }
     }
     width
-}
-
-fn path_size(path: &spargebra::algebra::PropertyPathExpression) -> usize {
-    use spargebra::algebra::PropertyPathExpression as P;
-    match path {
-        P::NamedNode(_) | P::NegatedPropertySet(_) => 1,
-        P::Reverse(p) | P::ZeroOrMore(p) | P::OneOrMore(p) | P::ZeroOrOne(p) => 1 + path_size(p),
-        P::Sequence(a, b) | P::Alternative(a, b) => 1 + path_size(a) + path_size(b),
-    }
 }
 
 fn survey_expr(e: &mut Expression, s: &mut Survey) {
@@ -1142,7 +1143,8 @@ fn survey_expr(e: &mut Expression, s: &mut Survey) {
 /// `cancel` stops its evaluation when cancelled.
 ///
 /// The text is measured against the default limits ([`DEFAULT_MAX_DEPTH`],
-/// [`DEFAULT_MAX_CHAIN`]) first and parsed on a thread of
+/// [`DEFAULT_MAX_CHAIN`], [`DEFAULT_MAX_TOTAL`], [`DEFAULT_MAX_PARSE_WORK`])
+/// first and parsed on a thread of
 /// [`QUERY_STACK_BYTES`]. Evaluating (and dropping) the prepared query
 /// recurses as deep as its algebra: do it on such a thread too, as [`run`]
 /// does; a thread of the default size (2 MiB for tokio's blocking pool)
@@ -1249,18 +1251,27 @@ fn eval_err(e: QueryEvaluationError, timeout: Duration, deadline: &Deadline) -> 
 /// * reading the store: oxigraph checks the token for every quad the store
 ///   yields (scans, joins, property paths, `GRAPH`);
 /// * work on inline data: every `VALUES` table checks the deadline for each
-///   row taken from it (so a join of tables checks once per row of its
-///   outer side, an aggregate once per row it consumes from them);
+///   row taken from it, so joins, filters and aggregates over tables stop
+///   too (a `COUNT` over a 1000³ product of tables, which runs 80 s
+///   without this, stops within milliseconds of the deadline);
 /// * producing results: checked before each row or triple is serialised.
 ///
-/// What does not stop until it ends by itself: oxigraph's optimiser
-/// (bounded by evaluating queries above [`OPTIMISE_MAX_PATTERNS`] without
-/// it), parsing (linear once within the limits), the combinations one input
-/// row makes in a join (as many as the other side holds), sorting an
-/// `ORDER BY` input already collected, and one call of a function on one
-/// row (`REPLACE`, `REGEX` over a long string, ...). Memory is not bounded
-/// except by the result size: a large join or `ORDER BY` can use as much
-/// as it needs before the deadline.
+/// What does not stop until it ends by itself:
+/// * parsing and oxigraph's optimiser: bounded instead, by the limits on
+///   the text and by evaluating large queries without the optimiser
+///   ([`OPTIMISE_MAX_PATTERNS`], [`OPTIMISE_MAX_JOIN`],
+///   [`OPTIMISE_MAX_EXPRESSIONS`]);
+/// * the combinations that one row read from the store or a table makes in
+///   the joins above it, before the next read: the product of the other
+///   sides of those joins. Seven unrelated patterns over 20 triples make
+///   20⁵ per read and stop about 10 s late;
+/// * one call of a function on one row (`REGEX` or `REPLACE` over a long
+///   string), and sorting an `ORDER BY` input already collected.
+///
+/// Memory is not bounded except by the result size: a join's collected
+/// side, an `ORDER BY`, or a string doubled by each of a chain of
+/// `BIND(CONCAT(?v, ?v) AS ?w)` can grow as far as it gets before the
+/// deadline (the last within one row, so not even to the deadline).
 pub fn run(
     store: &Store,
     text: &str,
@@ -1443,6 +1454,20 @@ mod tests {
         assert_eq!(c("SELECT ?x { FILTER(?x IN (1, 2, 3, 4, 5)) }").1, 1);
         assert_eq!(c("SELECT ?x { VALUES ?x { 1 2 3 -4 -5 } }").1, 1);
         assert_eq!(c("SELECT ?x { VALUES (?x ?y) { (1 2) (3 4) (5 6) } }").1, 1);
+    }
+
+    #[test]
+    fn rereading_is_counted() {
+        let w = |text: &str| complexity(text).parse_work;
+        assert_eq!(w("SELECT (STR(STR(?x)) AS ?y) {}"), 0);
+        let one = w("SELECT (REGEX(?x, 'a') AS ?y) {}");
+        let two = w("SELECT (REGEX(REGEX(?x, 'a'), 'a') AS ?y) {}");
+        assert!(one > 0 && two > 2 * one, "{one} {two}");
+        // `!!x` reads x twice, `!(!x)` four times.
+        assert!(w("SELECT (!!(?x) AS ?y) {}") < w("SELECT (!(!(?x)) AS ?y) {}"));
+        // Calls by IRI outside expressions, and keywords run into names.
+        assert!(w("SELECT * {} GROUP BY <f>(?x)") > 0);
+        assert!(w("SELECT * { FILTERREGEX(?x, 'a') }") > 0);
     }
 
     #[test]
