@@ -179,6 +179,13 @@ pub struct HubConfig {
     /// Longest chain (UNION, `&&`, `||`, path steps, ...) in one group of a
     /// SPARQL query; at most [`query::DEFAULT_MAX_CHAIN`] (lowered to it).
     pub query_max_chain: usize,
+    /// Links of all chains of a SPARQL query together; at most
+    /// [`query::DEFAULT_MAX_TOTAL`] (lowered to it).
+    pub query_max_total: usize,
+    /// Re-reading spargebra's parser does for a query (it reads some
+    /// arguments twice, so nesting them is exponential); at most
+    /// [`query::DEFAULT_MAX_PARSE_WORK`] (lowered to it).
+    pub query_max_parse_work: usize,
 }
 
 impl Default for HubConfig {
@@ -193,6 +200,8 @@ impl Default for HubConfig {
             rdf_max_depth: crate::ontology::DEFAULT_RDF_MAX_DEPTH,
             query_max_depth: query::DEFAULT_MAX_DEPTH,
             query_max_chain: query::DEFAULT_MAX_CHAIN,
+            query_max_total: query::DEFAULT_MAX_TOTAL,
+            query_max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
         }
     }
 }
@@ -1096,8 +1105,8 @@ impl Hub {
             timeout: t,
             max_depth: self.config.query_max_depth.min(query::DEFAULT_MAX_DEPTH),
             max_chain: self.config.query_max_chain.min(query::DEFAULT_MAX_CHAIN),
-            max_total: query::DEFAULT_MAX_TOTAL,
-            max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
+            max_total: self.config.query_max_total.min(query::DEFAULT_MAX_TOTAL),
+            max_parse_work: self.config.query_max_parse_work.min(query::DEFAULT_MAX_PARSE_WORK),
         }
     }
 

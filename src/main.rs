@@ -90,6 +90,15 @@ struct ServeArgs {
     /// query; longer is INVALID_ARGUMENT. At most 512.
     #[arg(long, env = "SEMMAP_QUERY_MAX_CHAIN", default_value_t = semmap::storage::query::DEFAULT_MAX_CHAIN)]
     query_max_chain: usize,
+    /// Links of all chains of a SPARQL query together; more is
+    /// INVALID_ARGUMENT. At most 4,096.
+    #[arg(long, env = "SEMMAP_QUERY_MAX_TOTAL", default_value_t = semmap::storage::query::DEFAULT_MAX_TOTAL)]
+    query_max_total: usize,
+    /// Parser re-reads a SPARQL query may cost (nested REGEX, SUBSTR,
+    /// REPLACE, GROUP_CONCAT, `!` are read twice per level); more is
+    /// INVALID_ARGUMENT. At most 262,144.
+    #[arg(long, env = "SEMMAP_QUERY_MAX_PARSE_WORK", default_value_t = semmap::storage::query::DEFAULT_MAX_PARSE_WORK)]
+    query_max_parse_work: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
     #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
     max_inflight: usize,
@@ -290,6 +299,8 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         rdf_max_depth: args.rdf_max_depth,
         query_max_depth: args.query_max_depth,
         query_max_chain: args.query_max_chain,
+        query_max_total: args.query_max_total,
+        query_max_parse_work: args.query_max_parse_work,
     };
     let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
     if !args.no_bundled {

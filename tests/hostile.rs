@@ -676,4 +676,15 @@ async fn the_sparql_depth_limit_is_a_setting() {
     let r = c.query.query(q(10)).await;
     expect_err(r.map(|_| ()), Code::InvalidArgument, &["limit is 4", "query_max_depth"]);
     server.stop();
+    let server = ServerProcess::start(&dir.path().join("data"), &["--query-max-chain", "3"]);
+    let mut c = server.clients().await;
+    let chain = |n: usize| pb::QueryRequest {
+        query: format!("SELECT * WHERE {{ {} }}", vec!["{ ?s ?p ?o }"; n].join(" UNION ")),
+        sessions: vec!["s".into()],
+        ..Default::default()
+    };
+    assert_eq!(collect_status(&mut c, chain(2)).await, Code::Ok);
+    let r = c.query.query(chain(10)).await;
+    expect_err(r.map(|_| ()), Code::InvalidArgument, &["query_max_chain"]);
+    server.stop();
 }
