@@ -299,14 +299,15 @@ async fn imported_numbers_are_validated_and_the_store_restarts() {
         ("1", "0", "0", 1, "bakery", "1"),
     ]);
     c.import("edge", edge).await.unwrap();
-    let before = c.map("edge").await;
-    // A step recognising the top place would overflow its visits and its
-    // word count: refused before anything changes (it used to panic and
-    // leave the in-memory map changed, never stored).
+    let edge_places = c.map("edge").await.places.len();
+    assert_eq!(edge_places, 2, "the edge map imports whole");
     c.session.delete_session(pb::DeleteSessionRequest { session_id: "edge".into() }).await.unwrap();
     let counts = map_turtle(&[("1", "0", "0", 1, "bakery", &u32::MAX.to_string())]);
     c.import("counts", counts).await.unwrap();
     let before_counts = c.map("counts").await;
+    // Recognising the place would overflow its word count: refused before
+    // anything changes (it used to panic and leave the in-memory map
+    // changed, never stored).
     expect_err(c.step("counts", &[], &["bakery"]).await, Code::ResourceExhausted, &["word", "count"]);
     assert_eq!(c.map("counts").await, before_counts, "a refused step changed the map");
     // The next place id would pass 2^53 - 1: no place can be added.
@@ -315,7 +316,6 @@ async fn imported_numbers_are_validated_and_the_store_restarts() {
     expect_err(c.step("top", &[(0.0, 500.0)], &["church"]).await, Code::ResourceExhausted, &["next place id"]);
     c.assert_serving().await;
     assert!(server.alive());
-    drop(before);
     server.stop();
 
     let server = ServerProcess::start(&data, &["--max-places-per-session", "10"]);
