@@ -33,6 +33,7 @@ exit 100
 EOF
 chmod 755 "$work/apt-get"
 apt_get="$(command -v apt-get)"
+cp .ci/setup.sh "$work/setup.sh" && chmod 644 "$work/setup.sh"
 
 # Everything setup.sh checks must be here before the cases can mean anything.
 SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 CARGO_TARGET_DIR="$work/target" bash -c 'source .ci/setup.sh' || {
@@ -67,8 +68,10 @@ run_case() {
       cd '$ROOT' && SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 CARGO_TARGET_DIR='$work/target' \
         timeout 60 bash -c 'source .ci/setup.sh'
     else
-      cd '$ROOT' && HOME='$work' CARGO_TARGET_DIR='$work/target' SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 \
-        PATH=\"\$PATH\" timeout 60 setpriv --reuid=65534 --regid=65534 --clear-groups bash -c 'source .ci/setup.sh'
+      # A copy the unprivileged user can read: the clone may be in a
+      # directory only root can enter (mktemp -d makes it 0700).
+      cd '$work' && HOME='$work' CARGO_TARGET_DIR='$work/target' SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 \
+        PATH=\"\$PATH\" timeout 60 setpriv --reuid=65534 --regid=65534 --clear-groups bash -c 'source ./setup.sh'
     fi
   " >"$out" 2>&1
   rc=$?
