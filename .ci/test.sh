@@ -14,10 +14,10 @@ echo "== buf lint proto/ (@bufbuild/buf from npm, pinned in .ci/tools)"
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy --all-targets -- -D warnings"
-cargo clippy --all-targets --locked -- -D warnings
-echo "== cargo test --all-targets (benches run once each, as smoke tests)"
-cargo test --all-targets --locked
+echo "== cargo clippy --workspace --all-targets -- -D warnings"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo test --workspace --all-targets (benches run once each, as smoke tests)"
+cargo test --workspace --all-targets --locked
 echo "== fuzz: each cargo fuzz target for 30 s from the seed corpus"
 bash .ci/fuzz.sh 30
 echo "== clients: Python (pytest), TypeScript (node --test, gRPC and gRPC-Web), browser page (Chromium)"

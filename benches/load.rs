@@ -11,65 +11,19 @@
 //! --all-targets` runs it) it is a short smoke run. Bounded in calls and
 //! time; loopback only.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use semmap::service::pb;
-use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::pb;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_testkit::Server;
 use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_client::HealthClient;
 
-struct ServerProcess {
-    child: Child,
-    addr: String,
-}
-
-impl ServerProcess {
-    fn start(dir: &std::path::Path) -> ServerProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-            .arg(dir)
-            .env("SEMMAP_LOG", "warn")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start semmap serve");
-        let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
-        let addr = line.trim().strip_prefix("listening on ").expect("listening line").to_string();
-        ServerProcess { child, addr }
-    }
-
-    /// utime + stime of the server, seconds (Linux /proc).
-    fn cpu_seconds(&self) -> f64 {
-        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.child.id())).unwrap_or_default();
-        let after = stat.rsplit(')').next().unwrap_or("");
-        let f: Vec<&str> = after.split_whitespace().collect();
-        let ticks: f64 = f.get(11).and_then(|u| u.parse().ok()).unwrap_or(0.0)
-            + f.get(12).and_then(|s| s.parse().ok()).unwrap_or(0.0);
-        ticks / 100.0
-    }
-
-    fn rss_mib(&self) -> f64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap_or_default();
-        status
-            .lines()
-            .find(|l| l.starts_with("VmRSS:"))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|kb| kb.parse::<f64>().ok())
-            .unwrap_or(0.0)
-            / 1024.0
-    }
-}
-
-impl Drop for ServerProcess {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// The real binary on `dir`, logging warnings.
+fn start_server(dir: &std::path::Path) -> Server {
+    semmap_testkit::serve!(dir).log_level("warn").start().expect("semmap serve starts")
 }
 
 const WORDS: [&str; 8] = ["bakery", "church", "pharmacy", "pizzeria", "bus stop", "fountain", "school", "cinema"];
@@ -114,7 +68,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
 }
 
-async fn drive<F, Fut>(server: &ServerProcess, k: usize, duration: Duration, max_calls: usize, call: F) -> Figures
+async fn drive<F, Fut>(server: &Server, k: usize, duration: Duration, max_calls: usize, call: F) -> Figures
 where
     F: Fn(usize, usize) -> Fut + Send + Sync + 'static,
     Fut: std::future::Future<Output = ()> + Send,
@@ -183,10 +137,10 @@ fn dir_bytes(p: &std::path::Path) -> u64 {
 /// Soak: 64 sessions walking for `secs`, a line of figures every 30 s.
 fn soak(secs: u64) {
     let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(dir.path());
+    let server = start_server(dir.path());
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     rt.block_on(async {
-        let url = format!("http://{}", server.addr);
+        let url = server.url();
         let ch = Channel::from_shared(url).unwrap().connect().await.unwrap();
         let k = 64;
         let mut c = SessionServiceClient::new(ch.clone());
@@ -249,10 +203,10 @@ fn main() {
         (vec![2], Duration::from_millis(500), 200)
     };
     let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(dir.path());
+    let server = start_server(dir.path());
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     rt.block_on(async {
-        let url = format!("http://{}", server.addr);
+        let url = server.url();
         let mut channels = Vec::new();
         for _ in 0..4 {
             channels.push(Channel::from_shared(url.clone()).unwrap().connect().await.unwrap());

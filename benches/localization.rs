@@ -10,11 +10,11 @@ use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Point2, Vector2};
-use semmap::mapping::{
+use semmap_core::mapping::{
     Belief, EngineParams, MapState, ObservedLabel, Odometry, Place, PlaceId, StepInput, TopoMap, localize,
     predict_dense, predict_sparse,
 };
-use semmap::semantics::{ClassId, RelationTable};
+use semmap_core::semantics::{ClassId, RelationTable};
 
 /// A two-level taxonomy: root 0, 8 categories, 64 leaves.
 fn relations() -> RelationTable {

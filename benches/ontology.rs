@@ -16,8 +16,8 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use oxigraph::io::RdfFormat;
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
-use semmap::ontology::{Ontology, relation_by_sparql};
-use semmap::semantics::{ClassRelations, LikelihoodModel, Likelihoods};
+use semmap_core::semantics::{ClassRelations, LikelihoodModel, Likelihoods};
+use semmap_ontology::{Ontology, relation_by_sparql};
 
 fn likelihood_cached_vs_sparql(c: &mut Criterion) {
     let store = Store::new().unwrap();

@@ -3,13 +3,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod simulate;
+
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use oxigraph::model::NamedNode;
-use oxigraph::store::Store;
-
-use semmap::ontology::{Ontology, format_from_name};
-use semmap::semantics::{ClassId, ClassRelations, HopDecay, LikelihoodModel, Likelihoods, PaperTable};
+use semmap_core::semantics::{ClassId, ClassRelations, HopDecay, LikelihoodModel, Likelihoods, PaperTable};
+use semmap_ontology::{Ontology, format_from_name};
 
 #[derive(Parser)]
 #[command(name = "semmap", version, about = "Semantic topological localization and mapping")]
@@ -28,7 +27,7 @@ enum Command {
     /// Run the gRPC service.
     Serve(ServeArgs),
     /// Run the paper's simulation (Table 1) or your own worlds.
-    Simulate(Box<semmap::sim::cli::SimulateArgs>),
+    Simulate(Box<simulate::SimulateArgs>),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -39,7 +38,20 @@ enum LogFormat {
     Json,
 }
 
-/// `semmap serve`: every flag also reads a SEMMAP_* environment variable.
+/// The hub's defaults, written once in [`semmap_app::HubConfig::default`]:
+/// the flags below take theirs from it.
+fn hub_default() -> semmap_app::HubConfig {
+    semmap_app::HubConfig::default()
+}
+
+/// The server's defaults, written once in
+/// [`semmap_grpc::ServiceConfig::default`].
+fn service_default() -> semmap_grpc::ServiceConfig {
+    semmap_grpc::ServiceConfig::default()
+}
+
+/// `semmap serve`: every flag also reads a SEMMAP_* environment variable,
+/// and every default comes from the config structs (one place each).
 #[derive(clap::Args)]
 struct ServeArgs {
     /// Address to listen on (loopback by default).
@@ -56,54 +68,54 @@ struct ServeArgs {
     #[arg(long, env = "SEMMAP_NO_BUNDLED")]
     no_bundled: bool,
     /// Default and maximum SPARQL timeout, milliseconds.
-    #[arg(long, env = "SEMMAP_QUERY_TIMEOUT_MS", default_value_t = 10_000)]
+    #[arg(long, env = "SEMMAP_QUERY_TIMEOUT_MS", default_value_t = hub_default().query_timeout.as_millis() as u64)]
     query_timeout_ms: u64,
     /// Default and maximum rows of a SPARQL result.
-    #[arg(long, env = "SEMMAP_ROW_LIMIT", default_value_t = 10_000)]
+    #[arg(long, env = "SEMMAP_ROW_LIMIT", default_value_t = hub_default().row_limit)]
     row_limit: usize,
     /// Largest serialised SPARQL result, bytes.
-    #[arg(long, env = "SEMMAP_QUERY_MAX_BYTES", default_value_t = 64 << 20)]
+    #[arg(long, env = "SEMMAP_QUERY_MAX_BYTES", default_value_t = hub_default().query_max_bytes)]
     query_max_bytes: usize,
     /// Largest gRPC message, bytes.
-    #[arg(long, env = "SEMMAP_MAX_MESSAGE_BYTES", default_value_t = 16 * 1024 * 1024)]
+    #[arg(long, env = "SEMMAP_MAX_MESSAGE_BYTES", default_value_t = service_default().max_message_bytes)]
     max_message_bytes: usize,
     /// Places one session's map may hold.
-    #[arg(long, env = "SEMMAP_MAX_PLACES_PER_SESSION", default_value_t = 100_000)]
+    #[arg(long, env = "SEMMAP_MAX_PLACES_PER_SESSION", default_value_t = hub_default().max_places_per_session)]
     max_places_per_session: usize,
     /// Sessions the server holds.
-    #[arg(long, env = "SEMMAP_MAX_SESSIONS", default_value_t = 10_000)]
+    #[arg(long, env = "SEMMAP_MAX_SESSIONS", default_value_t = hub_default().max_sessions)]
     max_sessions: usize,
     /// Sessions one tenant holds.
-    #[arg(long, env = "SEMMAP_MAX_SESSIONS_PER_TENANT", default_value_t = 1_000)]
+    #[arg(long, env = "SEMMAP_MAX_SESSIONS_PER_TENANT", default_value_t = hub_default().max_sessions_per_tenant)]
     max_sessions_per_tenant: usize,
     /// Deepest nesting of an uploaded RDF document (ontology or map: JSON-LD
     /// objects/arrays, Turtle brackets, RDF/XML elements), checked before
     /// parsing; deeper is INVALID_ARGUMENT. At most 1,000.
-    #[arg(long, env = "SEMMAP_RDF_MAX_DEPTH", default_value_t = semmap::ontology::DEFAULT_RDF_MAX_DEPTH)]
+    #[arg(long, env = "SEMMAP_RDF_MAX_DEPTH", default_value_t = hub_default().rdf_max_depth)]
     rdf_max_depth: usize,
     /// Deepest bracket nesting of a SPARQL query, checked before parsing;
     /// deeper is INVALID_ARGUMENT. At most 64 (the query thread's stack is
     /// sized for it).
-    #[arg(long, env = "SEMMAP_QUERY_MAX_DEPTH", default_value_t = semmap::storage::query::DEFAULT_MAX_DEPTH)]
+    #[arg(long, env = "SEMMAP_QUERY_MAX_DEPTH", default_value_t = hub_default().query_max_depth)]
     query_max_depth: usize,
     /// Longest chain (UNION, &&, ||, path steps) in one group of a SPARQL
     /// query; longer is INVALID_ARGUMENT. At most 512.
-    #[arg(long, env = "SEMMAP_QUERY_MAX_CHAIN", default_value_t = semmap::storage::query::DEFAULT_MAX_CHAIN)]
+    #[arg(long, env = "SEMMAP_QUERY_MAX_CHAIN", default_value_t = hub_default().query_max_chain)]
     query_max_chain: usize,
     /// Links of all chains of a SPARQL query together; more is
     /// INVALID_ARGUMENT. At most 4,096.
-    #[arg(long, env = "SEMMAP_QUERY_MAX_TOTAL", default_value_t = semmap::storage::query::DEFAULT_MAX_TOTAL)]
+    #[arg(long, env = "SEMMAP_QUERY_MAX_TOTAL", default_value_t = hub_default().query_max_total)]
     query_max_total: usize,
     /// Parser re-reads a SPARQL query may cost (nested REGEX, SUBSTR,
     /// REPLACE, GROUP_CONCAT, `!` are read twice per level); more is
     /// INVALID_ARGUMENT. At most 262,144.
-    #[arg(long, env = "SEMMAP_QUERY_MAX_PARSE_WORK", default_value_t = semmap::storage::query::DEFAULT_MAX_PARSE_WORK)]
+    #[arg(long, env = "SEMMAP_QUERY_MAX_PARSE_WORK", default_value_t = hub_default().query_max_parse_work)]
     query_max_parse_work: usize,
     /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
-    #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = 256)]
+    #[arg(long, env = "SEMMAP_MAX_INFLIGHT", default_value_t = service_default().max_inflight)]
     max_inflight: usize,
     /// Calls in progress on one connection; more are shed with RESOURCE_EXHAUSTED.
-    #[arg(long, env = "SEMMAP_MAX_INFLIGHT_PER_CONNECTION", default_value_t = 64)]
+    #[arg(long, env = "SEMMAP_MAX_INFLIGHT_PER_CONNECTION", default_value_t = service_default().max_inflight_per_connection)]
     max_inflight_per_connection: usize,
     /// TLS certificate chain (PEM); with --tls-key, serve over TLS.
     #[arg(long, env = "SEMMAP_TLS_CERT", requires = "tls_key")]
@@ -170,12 +182,9 @@ enum OntologyCommand {
 }
 
 fn load(file: &std::path::Path, format: Option<&str>) -> anyhow::Result<(Ontology, f64)> {
-    let store = Store::new()?;
     let format = format.map(format_from_name).transpose()?;
-    let graph = NamedNode::new("urn:semmap:ontology:cli")?;
     let started = Instant::now();
-    let ontology =
-        Ontology::load_file(&store, graph, file, format).with_context(|| format!("loading {}", file.display()))?;
+    let ontology = Ontology::read_file(file, format).with_context(|| format!("loading {}", file.display()))?;
     Ok((ontology, started.elapsed().as_secs_f64()))
 }
 
@@ -191,15 +200,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Simulate(args) => semmap::sim::cli::run_with(*args, &|spec, content| {
-            let f = semmap::service::remote::RemoteFactory::connect(
-                &spec.url,
-                spec.token.as_deref(),
-                &spec.ontology,
-                content,
-            )?;
-            Ok(Box::new(f))
-        })?,
+        Command::Simulate(args) => simulate::run(*args)?,
         Command::Serve(args) => serve(args)?,
         Command::Ontology { command: OntologyCommand::Check { file, format } } => {
             let (o, secs) = load(&file, format.as_deref())?;
@@ -272,7 +273,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         (None, Some(inline)) => Some(inline),
         (None, None) => None,
     };
-    let tokens = tokens_text.map(|t| semmap::service::Tokens::parse(&t)).transpose()?;
+    let tokens = tokens_text.map(|t| semmap_grpc::Tokens::parse(&t)).transpose()?;
     if tokens.is_none() && !args.listen.ip().is_loopback() && !args.insecure_allow_remote {
         anyhow::bail!(
             "refusing to listen on {} without API tokens (--tokens-file or SEMMAP_TOKENS): only loopback \
@@ -287,9 +288,9 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         )),
         _ => None,
     };
-    let storage = semmap::storage::Storage::open(&args.data_dir)
+    let storage = semmap_store::Storage::open(&args.data_dir)
         .with_context(|| format!("opening the store in {}", args.data_dir.display()))?;
-    let config = semmap::hub::HubConfig {
+    let config = semmap_app::HubConfig {
         query_timeout: std::time::Duration::from_millis(args.query_timeout_ms),
         row_limit: args.row_limit,
         query_max_bytes: args.query_max_bytes,
@@ -302,20 +303,20 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         query_max_total: args.query_max_total,
         query_max_parse_work: args.query_max_parse_work,
     };
-    let hub = Arc::new(semmap::hub::Hub::open(storage, config)?);
+    let hub = Arc::new(semmap_app::Hub::open(storage, config)?);
     if !args.no_bundled {
-        semmap::service::preload_bundled(&hub)?;
+        semmap_grpc::preload_bundled(&hub)?;
     }
     for spec in &args.preload {
         let (name, file) = spec.split_once('=').with_context(|| format!("--preload {spec:?}: expected NAME=FILE"))?;
         let format = format_from_name(file)?;
         let bytes = std::fs::read(file).with_context(|| format!("reading {file}"))?;
-        hub.load_ontology(&semmap::hub::Caller::local(), name, &bytes, format)
+        hub.load_ontology(&semmap_app::Caller::local(), name, &bytes, format)
             .with_context(|| format!("loading {file} as {name}"))?;
     }
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     let served = runtime.block_on(async move {
-        let listener = semmap::service::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;
+        let listener = semmap_grpc::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;
         let addr = listener.local_addr()?;
         tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
         // Printed for scripts and tests that start the server on port 0.
@@ -342,14 +343,14 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
                 std::process::exit(1);
             });
         };
-        let config = semmap::service::ServiceConfig {
+        let config = semmap_grpc::ServiceConfig {
             max_message_bytes: args.max_message_bytes,
             max_inflight: args.max_inflight,
             max_inflight_per_connection: args.max_inflight_per_connection,
             tls,
             tokens,
         };
-        semmap::service::serve(hub, listener, config, shutdown).await?;
+        semmap_grpc::serve(hub, listener, config, shutdown).await?;
         tracing::info!("stopped");
         anyhow::Ok(())
     });

@@ -10,15 +10,14 @@
 //! Nothing in any response may contain the content of /etc/passwd (XXE).
 
 use std::fmt::Debug;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use semmap::service::pb;
-use semmap::service::pb::ontology_service_client::OntologyServiceClient;
-use semmap::service::pb::query_service_client::QueryServiceClient;
-use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::pb;
+use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_testkit::Server;
 use tonic::Code;
 use tonic::transport::Channel;
 
@@ -29,44 +28,15 @@ const ROW_LIMIT: usize = 50;
 /// Every call is bounded by this.
 const CALL_TIMEOUT: Duration = Duration::from_secs(30);
 
-struct ServerProcess {
-    child: Child,
-    _stdout: BufReader<ChildStdout>,
-    addr: String,
-}
-
-impl ServerProcess {
-    fn start(dir: &Path) -> ServerProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-            .arg(dir.join("data"))
-            .arg("--query-timeout-ms")
-            .arg(QUERY_TIMEOUT_MS.to_string())
-            .arg("--row-limit")
-            .arg(ROW_LIMIT.to_string())
-            .env("SEMMAP_LOG", "error")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start semmap serve");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        stdout.read_line(&mut line).unwrap();
-        let addr = line.trim().strip_prefix("listening on ").expect("listening line").to_string();
-        ServerProcess { child, _stdout: stdout, addr }
-    }
-
-    /// Whether the process is still running (no crash).
-    fn alive(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
-    }
-}
-
-impl Drop for ServerProcess {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
+/// The real binary with this table's query limits.
+fn start_server(dir: &Path) -> Server {
+    semmap_testkit::serve!(dir.join("data"))
+        .arg("--query-timeout-ms")
+        .arg(QUERY_TIMEOUT_MS.to_string())
+        .arg("--row-limit")
+        .arg(ROW_LIMIT.to_string())
+        .start()
+        .expect("semmap serve starts")
 }
 
 #[derive(Clone)]
@@ -900,8 +870,8 @@ async fn accepted(t: &mut Table) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_bad_input_gets_its_status_and_changes_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let mut server = ServerProcess::start(dir.path());
-    let ch = Channel::from_shared(format!("http://{}", server.addr)).unwrap().connect().await.unwrap();
+    let mut server = start_server(dir.path());
+    let ch = Channel::from_shared(server.url()).unwrap().connect().await.unwrap();
     let mut clients = Clients {
         ontology: OntologyServiceClient::new(ch.clone()).max_decoding_message_size(64 << 20),
         session: SessionServiceClient::new(ch.clone()).max_decoding_message_size(64 << 20),

@@ -17,17 +17,15 @@
 
 pub mod harness {
     use std::collections::BTreeMap;
-    use std::io::{BufRead, BufReader};
     use std::path::{Path, PathBuf};
-    use std::process::{Child, ChildStdout, Command, Stdio};
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::{Duration, Instant};
 
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
-    use semmap::service::pb;
-    use semmap::service::pb::session_service_client::SessionServiceClient;
+    use semmap_grpc::pb;
+    use semmap_grpc::pb::session_service_client::SessionServiceClient;
     use tonic::transport::Channel;
 
     /// What a crash run does.
@@ -107,83 +105,33 @@ pub mod harness {
     }
 
     /// A `semmap serve` process on 127.0.0.1:0.
-    pub struct ServerProcess {
-        child: Child,
-        _stdout: BufReader<ChildStdout>,
-        /// Its address.
-        pub addr: String,
-        /// Spawn to the "listening on" line.
-        pub listen_time: Duration,
-        spawned: Instant,
+    pub type ServerProcess = semmap_testkit::Server;
+
+    /// Start the binary on `data_dir`, its stderr appended to `log`; panics
+    /// with the log if it does not start.
+    pub fn start_server(data_dir: &Path, log: &Path) -> ServerProcess {
+        semmap_testkit::serve!(data_dir).log_level("warn").stderr_to(log).start().unwrap_or_else(|e| {
+            panic!(
+                "semmap serve did not start on {} ({e}); its log:\n{}",
+                data_dir.display(),
+                std::fs::read_to_string(log).unwrap_or_default()
+            )
+        })
     }
 
-    impl ServerProcess {
-        /// Start the binary on `data_dir`, its stderr appended to `log`.
-        pub fn start(data_dir: &Path, log: &Path) -> ServerProcess {
-            let err = std::fs::OpenOptions::new().create(true).append(true).open(log).unwrap();
-            let spawned = Instant::now();
-            let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
-                .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-                .arg(data_dir)
-                .env("SEMMAP_LOG", "warn")
-                .stdout(Stdio::piped())
-                .stderr(Stdio::from(err))
-                .spawn()
-                .expect("start semmap serve");
-            let mut stdout = BufReader::new(child.stdout.take().unwrap());
-            // Bounded wait for the line, on a helper thread.
-            let (tx, rx) = std::sync::mpsc::channel();
-            let reader = std::thread::spawn(move || {
-                let mut line = String::new();
-                let n = stdout.read_line(&mut line).unwrap_or(0);
-                let _ = tx.send((n, line));
-                stdout
-            });
-            let got = rx.recv_timeout(Duration::from_secs(120));
-            let line = match got {
-                Ok((n, line)) if n > 0 => line,
-                _ => {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    panic!(
-                        "semmap serve did not start on {}; its log:\n{}",
-                        data_dir.display(),
-                        std::fs::read_to_string(log).unwrap_or_default()
-                    );
-                }
-            };
-            let listen_time = spawned.elapsed();
-            let stdout = reader.join().unwrap();
-            let addr = line.trim().strip_prefix("listening on ").expect("listening line").to_string();
-            ServerProcess { child, _stdout: stdout, addr, listen_time, spawned }
+    /// `n` channels (HTTP/2 connections) to a server.
+    pub async fn channels(server: &ServerProcess, n: usize) -> Vec<Channel> {
+        let mut out = Vec::new();
+        for _ in 0..n {
+            let ch = Channel::from_shared(server.url())
+                .unwrap()
+                .connect_timeout(Duration::from_secs(10))
+                .connect()
+                .await
+                .expect("connect");
+            out.push(ch);
         }
-
-        /// SIGKILL (std's `Child::kill` on Unix) and reap.
-        pub fn kill(&mut self) {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-
-        /// Channels to it (HTTP/2 connections).
-        pub async fn channels(&self, n: usize) -> Vec<Channel> {
-            let mut out = Vec::new();
-            for _ in 0..n {
-                let ch = Channel::from_shared(format!("http://{}", self.addr))
-                    .unwrap()
-                    .connect_timeout(Duration::from_secs(10))
-                    .connect()
-                    .await
-                    .expect("connect");
-                out.push(ch);
-            }
-            out
-        }
-    }
-
-    impl Drop for ServerProcess {
-        fn drop(&mut self) {
-            self.kill();
-        }
+        out
     }
 
     const CALL_TIMEOUT: Duration = Duration::from_secs(30);
@@ -294,7 +242,7 @@ pub mod harness {
 
     async fn first_answer(server: &ServerProcess, c: &mut SessionServiceClient<Channel>) -> f64 {
         let _ = call(c.list_sessions(pb::ListSessionsRequest { page_size: 1, page_token: String::new() })).await;
-        server.spawned.elapsed().as_secs_f64() * 1e3
+        server.spawned().elapsed().as_secs_f64() * 1e3
     }
 
     /// The uninterrupted run: every session walked to `lengths[k]` steps on
@@ -304,7 +252,7 @@ pub mod harness {
         lengths: &[usize],
         snapshots: &BTreeMap<usize, Vec<u64>>,
     ) -> (Vec<Vec<pb::LocalizeResponse>>, BTreeMap<(usize, u64), pb::GetMapResponse>) {
-        let chans = server.channels(4).await;
+        let chans = channels(server, 4).await;
         let mut tasks = Vec::new();
         for (k, &len) in lengths.iter().enumerate() {
             let mut c = SessionServiceClient::new(chans[k % chans.len()].clone());
@@ -359,9 +307,9 @@ pub mod harness {
         let mut maps = BTreeMap::new();
         let started = Instant::now();
 
-        let mut server = ServerProcess::start(&data, &log);
+        let mut server = start_server(&data, &log);
         {
-            let mut c = SessionServiceClient::new(server.channels(1).await.remove(0));
+            let mut c = SessionServiceClient::new(channels(&server, 1).await.remove(0));
             for k in 0..cfg.sessions {
                 call(c.create_session(pb::CreateSessionRequest {
                     ontology: "urban".into(),
@@ -372,11 +320,11 @@ pub mod harness {
             }
         }
         for cycle in 0..=cfg.cycles {
-            let chans = server.channels(4).await;
+            let chans = channels(&server, 4).await;
             let mut c = SessionServiceClient::new(chans[0].clone());
             if cycle > 0 {
                 figures.ready_ms.push(first_answer(&server, &mut c).await);
-                figures.listen_ms.push(server.listen_time.as_secs_f64() * 1e3);
+                figures.listen_ms.push(server.listen_time().as_secs_f64() * 1e3);
                 let stored = verify(&mut c, &progress, &mut maps, &mut figures).await;
                 for (p, s) in progress.iter_mut().zip(stored) {
                     *p = Progress { answered: s, in_flight: false };
@@ -414,7 +362,7 @@ pub mod harness {
                 drop(chans);
                 drop(c);
                 figures.cycles += 1;
-                server = ServerProcess::start(&data, &log);
+                server = start_server(&data, &log);
             }
         }
         drop(server);
@@ -433,7 +381,7 @@ pub mod harness {
         for &(k, n) in maps.keys() {
             snapshots.entry(k).or_default().push(n);
         }
-        let ref_server = ServerProcess::start(&tmp.path().join("reference-data"), &tmp.path().join("reference.log"));
+        let ref_server = start_server(&tmp.path().join("reference-data"), &tmp.path().join("reference.log"));
         let (ref_answers, ref_maps) = reference(&ref_server, &lengths, &snapshots).await;
         drop(ref_server);
         figures.reference_run_s = started.elapsed().as_secs_f64();

@@ -1,4 +1,5 @@
-//! The fuzz harnesses (`semmap::fuzz`, driven by `cargo fuzz` in `fuzz/`)
+//! The fuzz harnesses (`semmap_ontology::fuzz`, `semmap_store::fuzz` and
+//! `semmap_grpc::fuzz`, driven by `cargo fuzz` in `fuzz/`)
 //! run over the committed seed corpus and every committed regression input
 //! (`fuzz/corpus/<target>/`, `fuzz/regressions/<target>/`), so a finding
 //! once fixed stays fixed and the harnesses' oracles are exercised by
@@ -11,8 +12,8 @@ use std::path::{Path, PathBuf};
 
 use oxigraph::io::{JsonLdProfileSet, RdfFormat, RdfParser, RdfSerializer};
 use prost::Message;
-use semmap::service::fuzz::TINY_ONTOLOGY;
-use semmap::service::pb;
+use semmap_grpc::fuzz::TINY_ONTOLOGY;
+use semmap_grpc::pb;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz")
@@ -47,26 +48,26 @@ fn replay(target: &str, min_seeds: usize, harness: fn(&[u8])) {
 
 #[test]
 fn ontology_load_corpus() {
-    replay("ontology_load", 20, semmap::fuzz::ontology_load);
+    replay("ontology_load", 20, semmap_ontology::fuzz::ontology_load);
 }
 
 #[test]
 fn sparql_gate_corpus() {
-    replay("sparql_gate", 20, semmap::fuzz::sparql_gate);
+    replay("sparql_gate", 20, semmap_store::fuzz::sparql_gate);
 }
 
 #[test]
 fn request_conversion_corpus() {
-    replay("request_conversion", 30, semmap::fuzz::request_conversion);
+    replay("request_conversion", 30, semmap_grpc::fuzz::request_conversion);
 }
 
 /// Garbage, empty and truncated inputs are skipped or refused cleanly.
 #[test]
 fn harnesses_accept_garbage_without_panicking() {
     for data in [&b""[..], b"\x00", b"\x01<rdf:RDF", b"\xff\xff\xff", b"SELECT * { ?s ?p ?o }"] {
-        semmap::fuzz::ontology_load(data);
-        semmap::fuzz::sparql_gate(data);
-        semmap::fuzz::request_conversion(data);
+        semmap_ontology::fuzz::ontology_load(data);
+        semmap_store::fuzz::sparql_gate(data);
+        semmap_grpc::fuzz::request_conversion(data);
     }
 }
 

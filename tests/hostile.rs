@@ -6,54 +6,39 @@
 //! stops it, starts it again on the same directory and checks that it starts
 //! and serves the session as it was.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, ChildStdout, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use semmap::service::pb;
-use semmap::service::pb::ontology_service_client::OntologyServiceClient;
-use semmap::service::pb::query_service_client::QueryServiceClient;
-use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::pb;
+use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_testkit::Server;
 use tonic::Code;
 use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::health_client::HealthClient;
 
-struct ServerProcess {
-    child: Child,
-    _stdout: BufReader<ChildStdout>,
-    addr: String,
+/// The real binary on `data` with `extra` flags.
+fn start_server(data: &Path, extra: &[&str]) -> Server {
+    semmap_testkit::serve!(data)
+        .args(extra)
+        .start()
+        .unwrap_or_else(|e| panic!("the server did not start on {}: {e}", data.display()))
 }
 
-impl ServerProcess {
-    fn start(data: &Path, extra: &[&str]) -> ServerProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_semmap"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-            .arg(data)
-            .args(extra)
-            .env("SEMMAP_LOG", "error")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start semmap serve");
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        stdout.read_line(&mut line).unwrap();
-        let Some(addr) = line.trim().strip_prefix("listening on ").map(str::to_string) else {
-            let status = child.wait().unwrap();
-            panic!("the server did not start on {}: {status} (printed {line:?})", data.display());
-        };
-        ServerProcess { child, _stdout: stdout, addr }
-    }
+/// Clients and a checked stop, for this file's servers.
+trait ServerExt {
+    /// One channel, every client on it.
+    async fn clients(&self) -> Clients;
+    /// Graceful stop (SIGTERM), asserting it exits cleanly.
+    fn stop(self);
+}
 
-    async fn channel(&self) -> Channel {
-        Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap()
-    }
-
+impl ServerExt for Server {
     async fn clients(&self) -> Clients {
-        let ch = self.channel().await;
+        let ch = Channel::from_shared(self.url()).unwrap().connect().await.unwrap();
         Clients {
             ontology: OntologyServiceClient::new(ch.clone()).max_decoding_message_size(64 << 20),
             session: SessionServiceClient::new(ch.clone())
@@ -64,35 +49,9 @@ impl ServerProcess {
         }
     }
 
-    fn alive(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
-    }
-
-    /// SIGTERM, and wait for the exit (at most `within`); the exit status.
-    fn terminate(mut self, within: Duration) -> Option<std::process::ExitStatus> {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let started = Instant::now();
-        while started.elapsed() < within {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        None
-    }
-
-    /// Graceful stop (SIGTERM), asserting it exits cleanly.
-    fn stop(self) {
+    fn stop(mut self) {
         let status = self.terminate(Duration::from_secs(60)).expect("the server stops within 60 s of SIGTERM");
         assert!(status.success(), "the server exited with {status}");
-    }
-}
-
-impl Drop for ServerProcess {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -210,7 +169,7 @@ fn map_turtle(places: &[(&str, &str, &str, u32, &str, &str)]) -> String {
 async fn finite_odometry_that_overflows_is_refused_and_the_store_restarts() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let mut server = ServerProcess::start(&data, &[]);
+    let mut server = start_server(&data, &[]);
     let mut c = server.clients().await;
     c.create("walk").await;
     ordinary_walk(&mut c, "walk").await;
@@ -221,7 +180,7 @@ async fn finite_odometry_that_overflows_is_refused_and_the_store_restarts() {
         &["legs[0].distance_m", "1e308"],
     );
     expect_err(c.step("walk", &[(1e300, 10.0)], &["bakery"]).await, Code::InvalidArgument, &["legs[0].heading_rad"]);
-    let far = semmap::mapping::MAX_STEP_M;
+    let far = semmap_core::mapping::MAX_STEP_M;
     // Within each leg's bound, but 10,000 legs east put a new place past
     // the map's coordinate bound: refused by the engine, nothing changed.
     let legs: Vec<(f64, f64)> = vec![(0.0, far); 10_000];
@@ -234,11 +193,11 @@ async fn finite_odometry_that_overflows_is_refused_and_the_store_restarts() {
     assert!(server.alive());
     server.stop();
 
-    let server = ServerProcess::start(&data, &[]);
+    let server = start_server(&data, &[]);
     let mut c = server.clients().await;
     assert_eq!(c.map("walk").await, after, "the restarted server serves another map");
     c.step("walk", &[(0.0, 10.0)], &["church"]).await.unwrap();
-    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::Serving);
+    assert_eq!(c.health(semmap_grpc::QUARANTINE_HEALTH).await, ServingStatus::Serving);
     server.stop();
 }
 
@@ -249,7 +208,7 @@ async fn finite_odometry_that_overflows_is_refused_and_the_store_restarts() {
 async fn imported_numbers_are_validated_and_the_store_restarts() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let mut server = ServerProcess::start(&data, &["--max-places-per-session", "10"]);
+    let mut server = start_server(&data, &["--max-places-per-session", "10"]);
     let mut c = server.clients().await;
     let max = u64::MAX.to_string();
     let max1 = (u64::MAX - 1).to_string();
@@ -318,10 +277,10 @@ async fn imported_numbers_are_validated_and_the_store_restarts() {
     assert!(server.alive());
     server.stop();
 
-    let server = ServerProcess::start(&data, &["--max-places-per-session", "10"]);
+    let server = start_server(&data, &["--max-places-per-session", "10"]);
     let mut c = server.clients().await;
     assert_eq!(c.map("counts").await, before_counts);
-    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::Serving);
+    assert_eq!(c.health(semmap_grpc::QUARANTINE_HEALTH).await, ServingStatus::Serving);
     c.assert_serving().await;
     server.stop();
 }
@@ -335,7 +294,7 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     use oxigraph::model::{GraphName, Literal, NamedNode, Quad, vocab::xsd};
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let server = ServerProcess::start(&data, &[]);
+    let server = start_server(&data, &[]);
     let mut c = server.clients().await;
     for id in ["bad", "good"] {
         c.create(id).await;
@@ -346,8 +305,8 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
 
     // Corrupt one stored place of "bad": x becomes NaN.
     {
-        let storage = semmap::storage::Storage::open(&data).unwrap();
-        let store = storage.store();
+        // Straight into the RocksDB store, past every check of semmap's.
+        let store = oxigraph::store::Store::open(&data).unwrap();
         let graph = GraphName::NamedNode(NamedNode::new("urn:semmap:session:bad").unwrap());
         let place = NamedNode::new("urn:semmap:session:bad:place:2").unwrap();
         let x = NamedNode::new(format!("{SMM}x")).unwrap();
@@ -361,10 +320,10 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
         store.flush().unwrap();
     }
 
-    let mut server = ServerProcess::start(&data, &[]);
+    let mut server = start_server(&data, &[]);
     let mut c = server.clients().await;
     c.assert_serving().await;
-    assert_eq!(c.health(semmap::service::QUARANTINE_HEALTH).await, ServingStatus::NotServing);
+    assert_eq!(c.health(semmap_grpc::QUARANTINE_HEALTH).await, ServingStatus::NotServing);
     expect_err(
         c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
         Code::FailedPrecondition,
@@ -393,7 +352,7 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     // The health watcher polls every 500 ms.
     let mut status = ServingStatus::NotServing;
     for _ in 0..40 {
-        status = c.health(semmap::service::QUARANTINE_HEALTH).await;
+        status = c.health(semmap_grpc::QUARANTINE_HEALTH).await;
         if status == ServingStatus::Serving {
             break;
         }
@@ -410,7 +369,7 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
 async fn requests_are_bounded() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    let mut server = ServerProcess::start(&data, &[]);
+    let mut server = start_server(&data, &[]);
     let mut c = server.clients().await;
     c.create("probe").await;
     ordinary_walk(&mut c, "probe").await;
@@ -418,7 +377,7 @@ async fn requests_are_bounded() {
 
     let many: Vec<&str> = vec!["bakery"; 200_000];
     expect_err(c.step("probe", &[(0.0, 5.0)], &many).await, Code::InvalidArgument, &["labels", "200000", "64"]);
-    let at_cap: Vec<&str> = vec!["bakery"; semmap::hub::MAX_LABELS_PER_STEP + 1];
+    let at_cap: Vec<&str> = vec!["bakery"; semmap_app::MAX_LABELS_PER_STEP + 1];
     expect_err(c.step("probe", &[(0.0, 5.0)], &at_cap).await, Code::InvalidArgument, &["labels"]);
     assert_eq!(c.map("probe").await, before);
 
@@ -468,7 +427,7 @@ async fn collect(c: &mut Clients, q: pb::QueryRequest) -> String {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_walk_stream_does_not_write_into_a_recreated_session() {
     let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let server = start_server(&dir.path().join("data"), &[]);
     let mut c = server.clients().await;
     c.create("w").await;
     let (tx, rx) = tokio::sync::mpsc::channel::<pb::WalkRequest>(4);
@@ -494,7 +453,7 @@ async fn a_walk_stream_does_not_write_into_a_recreated_session() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_stops_the_server_whatever_is_running() {
     let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(
+    let server = start_server(
         &dir.path().join("data"),
         &["--shutdown-grace-ms", "1500", "--query-timeout-ms", "600000", "--row-limit", "10"],
     );
@@ -511,7 +470,12 @@ async fn sigterm_stops_the_server_whatever_is_running() {
         q.query(pb::QueryRequest { query: text, sessions: vec!["s".into()], ..Default::default() }).await.map(|_| ())
     });
     tokio::time::sleep(Duration::from_millis(1000)).await;
-    let status = tokio::task::spawn_blocking(move || server.terminate(Duration::from_secs(60))).await.unwrap();
+    let status = tokio::task::spawn_blocking(move || {
+        let mut server = server;
+        server.terminate(Duration::from_secs(60))
+    })
+    .await
+    .unwrap();
     status.expect("the server did not stop within 60 s of SIGTERM");
     busy.abort();
 }
@@ -522,8 +486,7 @@ async fn sigterm_stops_the_server_whatever_is_running() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_in_memory_query_frees_its_slot_at_the_deadline() {
     let dir = tempfile::tempdir().unwrap();
-    let mut server =
-        ServerProcess::start(&dir.path().join("data"), &["--max-inflight", "1", "--query-timeout-ms", "500"]);
+    let mut server = start_server(&dir.path().join("data"), &["--max-inflight", "1", "--query-timeout-ms", "500"]);
     let mut c = server.clients().await;
     c.create("s").await;
     let values = (0..1000).map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
@@ -566,7 +529,7 @@ async fn collect_status(c: &mut Clients, q: pb::QueryRequest) -> Code {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn deeply_nested_rdf_is_refused_before_parsing() {
     let dir = tempfile::tempdir().unwrap();
-    let mut server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let mut server = start_server(&dir.path().join("data"), &[]);
     let mut c = server.clients().await;
     let nested_json = |levels: usize| {
         let mut s = String::new();
@@ -625,7 +588,7 @@ async fn deeply_nested_rdf_is_refused_before_parsing() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn deep_or_long_sparql_is_refused_before_parsing() {
     let dir = tempfile::tempdir().unwrap();
-    let mut server = ServerProcess::start(&dir.path().join("data"), &[]);
+    let mut server = start_server(&dir.path().join("data"), &[]);
     let mut c = server.clients().await;
     c.create("s").await;
     let parens = format!("SELECT ({}1{} AS ?x) WHERE {{}}", "(".repeat(10_000), ")".repeat(10_000));
@@ -664,7 +627,7 @@ async fn deep_or_long_sparql_is_refused_before_parsing() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_sparql_depth_limit_is_a_setting() {
     let dir = tempfile::tempdir().unwrap();
-    let server = ServerProcess::start(&dir.path().join("data"), &["--query-max-depth", "4"]);
+    let server = start_server(&dir.path().join("data"), &["--query-max-depth", "4"]);
     let mut c = server.clients().await;
     c.create("s").await;
     let q = |levels: usize| pb::QueryRequest {
@@ -676,7 +639,7 @@ async fn the_sparql_depth_limit_is_a_setting() {
     let r = c.query.query(q(10)).await;
     expect_err(r.map(|_| ()), Code::InvalidArgument, &["limit is 4", "query_max_depth"]);
     server.stop();
-    let server = ServerProcess::start(&dir.path().join("data"), &["--query-max-chain", "3"]);
+    let server = start_server(&dir.path().join("data"), &["--query-max-chain", "3"]);
     let mut c = server.clients().await;
     let chain = |n: usize| pb::QueryRequest {
         query: format!("SELECT * WHERE {{ {} }}", vec!["{ ?s ?p ?o }"; n].join(" UNION ")),

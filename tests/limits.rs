@@ -6,11 +6,11 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::time::Duration;
 
-use semmap::hub::HubConfig;
-use semmap::service::ServiceConfig;
-use semmap::service::pb::query_service_client::QueryServiceClient;
-use semmap::service::pb::session_service_client::SessionServiceClient;
-use semmap::service::pb::{self, ontology_service_client::OntologyServiceClient};
+use semmap_app::HubConfig;
+use semmap_grpc::ServiceConfig;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::pb::{self, ontology_service_client::OntologyServiceClient};
 use tonic::Code;
 use tonic::transport::{Certificate, Channel, ClientTlsConfig};
 

@@ -9,12 +9,12 @@ use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use semmap::mapping::{
+use semmap_core::mapping::{
     Belief, EngineParams, Leg, MapState, ObservedLabel, Odometry, PlaceId, StepError, StepInput, StepOutcome, TopoMap,
     localize, localize_recorded, predict_dense, predict_sparse,
 };
-use semmap::ontology::Ontology;
-use semmap::semantics::{ClassId, RelationTable};
+use semmap_core::semantics::{ClassId, RelationTable};
+use semmap_ontology::Ontology;
 
 /// 0 root; 1 Shop, 2 Worship under 0... with a non-root level: 0 root,
 /// 1 Amenity; 2 Shop, 3 Worship under 1; 4 Bakery, 5 Supermarket under 2;
@@ -86,7 +86,7 @@ fn staying_at_the_same_place_is_not_a_loop_closure() {
     run(&p, &mut s, &step(0.0, 0.0, BAKERY));
     let again = run(&p, &mut s, &step(0.5, 0.0, SUPERMARKET));
     assert!(!again.created && !again.loop_closed);
-    assert_eq!(again.top[0].matches[0].relation, semmap::semantics::Relation::Sibling);
+    assert_eq!(again.top[0].matches[0].relation, semmap_core::semantics::Relation::Sibling);
 }
 
 /// Two places 15 m apart; the walker comes back between them and says

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use oxigraph::io::RdfFormat;
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
-use semmap::ontology::{Ontology, OntologyError, OntologyWarning, format_from_name, relation_by_sparql};
-use semmap::semantics::{ClassRelations, LikelihoodModel, PaperTable, Relation};
+use semmap_core::semantics::{ClassRelations, LikelihoodModel, PaperTable, Relation};
+use semmap_ontology::{Ontology, OntologyError, OntologyWarning, format_from_name, relation_by_sparql};
 
 fn path(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)

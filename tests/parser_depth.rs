@@ -1,4 +1,4 @@
-//! The nesting limit every RDF parse runs under (`semmap::ontology::parse`,
+//! The nesting limit every RDF parse runs under (`semmap_ontology::parse`,
 //! `Ontology::prepare` and their `_with_limit` forms): for each format that
 //! nests, content at the limit parses, one level more is refused before
 //! parsing with `TooDeep`, 100,000 levels are refused at once, and brackets
@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use oxigraph::io::{JsonLdProfileSet, RdfFormat, RdfParser};
 use oxigraph::model::NamedNode;
-use semmap::ontology::{
+use semmap_ontology::{
     DEFAULT_RDF_MAX_DEPTH, Ontology, OntologyError, check_depth, nesting_depth, parse, parse_with_limit,
 };
 

@@ -19,9 +19,9 @@ use std::time::{Duration, Instant};
 use oxigraph::model::{GraphNameRef, NamedNode, QuadRef};
 use oxigraph::sparql::CancellationToken;
 use oxigraph::store::Store;
-use semmap::hub::HubError;
-use semmap::service::status::to_status;
-use semmap::storage::query::{
+use semmap_app::HubError;
+use semmap_grpc::status::to_status;
+use semmap_store::query::{
     self, Complexity, DEFAULT_MAX_CHAIN, DEFAULT_MAX_DEPTH, DEFAULT_MAX_PARSE_WORK, DEFAULT_MAX_TOTAL, Limits,
     QueryError, QueryOutput, complexity,
 };

@@ -6,11 +6,11 @@
 use std::net::SocketAddr;
 use std::path::Path;
 
-use semmap::hub::HubConfig;
-use semmap::service::pb;
-use semmap::service::pb::ontology_service_client::OntologyServiceClient;
-use semmap::service::pb::query_service_client::QueryServiceClient;
-use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap_app::HubConfig;
+use semmap_grpc::pb;
+use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 mod common;

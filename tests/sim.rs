@@ -8,11 +8,11 @@ use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use semmap::ontology::Ontology;
-use semmap::sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, stream_rng};
-use semmap::sim::walk::{NoiseDraws, WalkStep, noisy_legs, random_walk};
-use semmap::sim::world::{Difficulty, GeneratorParams, TruePlace, WORLD_FORMAT, generate};
-use semmap::sim::{HeadingNoise, OdometryNoise, World, builtin_worlds, feature_classes, score};
+use semmap_ontology::Ontology;
+use semmap_sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, stream_rng};
+use semmap_sim::walk::{NoiseDraws, WalkStep, noisy_legs, random_walk};
+use semmap_sim::world::{Difficulty, GeneratorParams, TruePlace, WORLD_FORMAT, generate};
+use semmap_sim::{HeadingNoise, OdometryNoise, World, builtin_worlds, feature_classes, score};
 
 fn urban() -> Ontology {
     let store = Store::new().unwrap();
@@ -66,7 +66,7 @@ fn worlds_round_trip_through_their_file_format() {
 }
 
 fn straight_walk(legs: usize) -> Vec<WalkStep> {
-    let leg = semmap::mapping::Leg { heading_rad: 0.0, distance_m: 10.0 };
+    let leg = semmap_core::mapping::Leg { heading_rad: 0.0, distance_m: 10.0 };
     vec![WalkStep { place: 0, legs: vec![leg; legs] }]
 }
 
@@ -251,9 +251,9 @@ fn compare_from_env() {
         })
         .collect();
     let out = run_experiment(&o, &worlds, &variants, &SimParams::default(), &|| {}).unwrap();
-    println!("{}", semmap::sim::report::comparison(&out));
+    println!("{}", semmap_sim::report::comparison(&out));
     for v in &variants {
-        println!("{}: {:?}", v.name, semmap::sim::report::shape_checks(&out, &v.name));
+        println!("{}: {:?}", v.name, semmap_sim::report::shape_checks(&out, &v.name));
     }
 }
 
@@ -262,7 +262,7 @@ fn compare_from_env() {
 /// engine field.
 #[test]
 fn the_heading_preset_is_an_engine_setting() {
-    use semmap::mapping::EngineParams;
+    use semmap_core::mapping::EngineParams;
     let h = Variant::preset("heading").unwrap();
     assert_eq!(h.engine, EngineParams { heading_gain: 0.3, ..EngineParams::default() });
     assert_eq!(h.sigma, SigmaMode::Engine);

@@ -9,10 +9,10 @@ use std::path::Path;
 
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
-use semmap::ontology::Ontology;
-use semmap::service::remote::RemoteFactory;
-use semmap::sim::experiment::{SimParams, Variant, run_experiment, run_experiment_with};
-use semmap::sim::{World, builtin_worlds, feature_classes};
+use semmap_ontology::Ontology;
+use semmap_sim::experiment::{SimParams, Variant, run_experiment, run_experiment_with};
+use semmap_sim::remote::RemoteFactory;
+use semmap_sim::{World, builtin_worlds, feature_classes};
 
 mod common;
 use common::Server;

@@ -12,14 +12,13 @@
 //! for writing, so "turns read-only while running" is the full-disk path:
 //! RocksDB reports both as an I/O error on write.)
 
-use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use semmap::service::pb;
-use semmap::service::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::pb;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_testkit::Server;
 use tonic::Code;
 use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
@@ -69,86 +68,38 @@ impl Drop for Disk {
     }
 }
 
-struct ServerProcess {
-    child: Child,
-    addr: String,
-    stderr: Arc<Mutex<String>>,
+/// Start `semmap serve` on `data` with its stderr kept; `file_limit` sets
+/// RLIMIT_FSIZE (see [`semmap_testkit::Serve::file_size_limit`]). The error
+/// is the exit status and stderr of a server that did not start.
+fn start_server(data: &Path, file_limit: Option<u64>) -> Result<Server, String> {
+    let mut serve = semmap_testkit::serve!(data).capture_stderr();
+    if let Some(limit) = file_limit {
+        serve = serve.file_size_limit(limit);
+    }
+    serve.start().map_err(|e| e.to_string())
 }
 
-impl ServerProcess {
-    /// Start `semmap serve` on `data`; `file_limit` sets RLIMIT_FSIZE (with
-    /// SIGXFSZ ignored, so a write past it fails with EFBIG instead of
-    /// killing the process).
-    fn start(data: &Path, file_limit: Option<u64>) -> Result<ServerProcess, String> {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_semmap"));
-        cmd.args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
-            .arg(data)
-            .env("SEMMAP_LOG", "error")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
-        if let Some(limit) = file_limit {
-            use std::os::unix::process::CommandExt;
-            // SAFETY: only async-signal-safe calls between fork and exec.
-            unsafe {
-                cmd.pre_exec(move || {
-                    libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-                    let r = libc::rlimit { rlim_cur: limit, rlim_max: limit };
-                    if libc::setrlimit(libc::RLIMIT_FSIZE, &r) != 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    Ok(())
-                });
-            }
-        }
-        let mut child = cmd.spawn().expect("start semmap serve");
-        let stderr = Arc::new(Mutex::new(String::new()));
-        let mut err = child.stderr.take().unwrap();
-        let sink = stderr.clone();
-        std::thread::spawn(move || {
-            let mut buf = String::new();
-            let _ = err.read_to_string(&mut buf);
-            sink.lock().unwrap().push_str(&buf);
-        });
-        let mut stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        stdout.read_line(&mut line).unwrap();
-        match line.trim().strip_prefix("listening on ") {
-            Some(addr) => {
-                std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
-                Ok(ServerProcess { child, addr: addr.to_string(), stderr })
-            }
-            None => {
-                let status = child.wait().unwrap();
-                std::thread::sleep(Duration::from_millis(100));
-                let text = stderr.lock().unwrap().clone();
-                Err(format!("exit {status}: {text}"))
-            }
-        }
-    }
+/// A client and a checked stop, for this file's servers.
+trait ServerExt {
+    /// A SessionService client on a new channel.
+    async fn client(&self) -> SessionServiceClient<Channel>;
+    /// SIGTERM, wait, assert no panic was logged; the stderr text.
+    fn stop(self) -> String;
+}
 
+impl ServerExt for Server {
     async fn client(&self) -> SessionServiceClient<Channel> {
-        let ch = Channel::from_shared(format!("http://{}", self.addr)).unwrap().connect().await.unwrap();
+        let ch = Channel::from_shared(self.url()).unwrap().connect().await.unwrap();
         SessionServiceClient::new(ch)
     }
 
-    fn alive(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
-    }
-
     fn stop(mut self) -> String {
-        unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
-        let _ = self.child.wait();
+        let _ = self.terminate(Duration::from_secs(60));
+        // The stderr reader may still be copying the last lines.
         std::thread::sleep(Duration::from_millis(100));
-        let text = self.stderr.lock().unwrap().clone();
+        let text = self.stderr();
         assert!(!text.contains("panicked"), "the server panicked:\n{text}");
         text
-    }
-}
-
-impl Drop for ServerProcess {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 
@@ -176,8 +127,8 @@ async fn steps_of(c: &mut SessionServiceClient<Channel>) -> (u64, String) {
 
 /// The health of `service`, once it stops changing (the server checks for
 /// storage faults twice a second).
-async fn health(server: &ServerProcess, service: &str) -> ServingStatus {
-    let ch = Channel::from_shared(format!("http://{}", server.addr)).unwrap().connect().await.unwrap();
+async fn health(server: &Server, service: &str) -> ServingStatus {
+    let ch = Channel::from_shared(server.url()).unwrap().connect().await.unwrap();
     let mut h = HealthClient::new(ch);
     let mut last = None;
     for _ in 0..20 {
@@ -205,7 +156,7 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
     let disk = Disk::new(tmp.path(), 3 << 20);
     let data = disk.dir.join("data");
     let limit = (!disk.mounted).then_some(3 << 20);
-    let mut server = ServerProcess::start(&data, limit).expect("starts on the small disk");
+    let mut server = start_server(&data, limit).expect("starts on the small disk");
     let mut c = server.client().await;
     create(&mut c).await;
     let mut answered = 0usize;
@@ -242,7 +193,7 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
     if disk.mounted {
         disk.remount("size=64m");
     }
-    let server = ServerProcess::start(&data, None).expect("restarts");
+    let server = start_server(&data, None).expect("restarts");
     let mut c = server.client().await;
     let (steps_after, map_after) = steps_of(&mut c).await;
     assert_eq!(steps_after, answered as u64, "answered steps lost");
@@ -256,7 +207,7 @@ async fn a_read_only_data_dir_is_refused_at_start_with_a_clear_message_and_nothi
     let tmp = tempfile::tempdir().unwrap();
     let disk = Disk::new(tmp.path(), 64 << 20);
     let data = disk.dir.join("data");
-    let server = ServerProcess::start(&data, None).expect("starts");
+    let server = start_server(&data, None).expect("starts");
     let mut c = server.client().await;
     create(&mut c).await;
     for i in 0..5 {
@@ -268,14 +219,14 @@ async fn a_read_only_data_dir_is_refused_at_start_with_a_clear_message_and_nothi
     // The volume comes back read-only: the server will not start on it, and
     // says why (the path and the cause), without a panic.
     disk.remount("ro");
-    let e = ServerProcess::start(&data, None).err().expect("refuses to start on a read-only data dir");
+    let e = start_server(&data, None).expect_err("refuses to start on a read-only data dir");
     println!("read-only start: {e}");
     assert!(e.contains(&data.display().to_string()), "{e}");
     assert!(e.contains("Read-only file system") || e.contains("Permission denied"), "{e}");
     assert!(!e.contains("panicked"), "{e}");
 
     disk.remount("rw");
-    let server = ServerProcess::start(&data, None).expect("restarts");
+    let server = start_server(&data, None).expect("restarts");
     let mut c = server.client().await;
     assert_eq!(steps_of(&mut c).await, before, "answered steps lost");
     c.localize(step(5)).await.expect("the walk goes on");

@@ -3,11 +3,11 @@
 //! names graphs), missing or unknown tokens are UNAUTHENTICATED, and
 //! ontology management needs the admin scope.
 
-use semmap::hub::HubConfig;
-use semmap::service::pb::ontology_service_client::OntologyServiceClient;
-use semmap::service::pb::query_service_client::QueryServiceClient;
-use semmap::service::pb::session_service_client::SessionServiceClient;
-use semmap::service::{ServiceConfig, Tokens, pb};
+use semmap_app::HubConfig;
+use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_grpc::{ServiceConfig, Tokens, pb};
 use tonic::Code;
 use tonic::metadata::MetadataValue;
 use tonic::service::Interceptor;

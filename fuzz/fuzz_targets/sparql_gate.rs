@@ -1,4 +1,4 @@
-//! cargo fuzz target: see `semmap::fuzz` docs for the harness and its oracle.
+//! cargo fuzz target: see `semmap_store::fuzz` for the harness and its oracle.
 #![no_main]
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| semmap::fuzz::sparql_gate(data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| semmap_store::fuzz::sparql_gate(data));

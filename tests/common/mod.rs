@@ -6,9 +6,9 @@ use std::net::SocketAddr;
 use std::path::Path;
 use std::sync::Arc;
 
-use semmap::hub::{Hub, HubConfig};
-use semmap::service::ServiceConfig;
-use semmap::storage::Storage;
+use semmap_app::{Hub, HubConfig};
+use semmap_grpc::ServiceConfig;
+use semmap_store::Storage;
 use tonic::transport::Channel;
 
 /// A running server.
@@ -28,12 +28,12 @@ impl Server {
     /// Given limits.
     pub async fn start_with(dir: &Path, config: HubConfig, service: ServiceConfig) -> Server {
         let hub = Arc::new(Hub::open(Storage::open(dir).unwrap(), config).unwrap());
-        semmap::service::preload_bundled(&hub).unwrap();
-        let listener = semmap::service::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
+        semmap_grpc::preload_bundled(&hub).unwrap();
+        let listener = semmap_grpc::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
         let addr = listener.local_addr().unwrap();
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let task = tokio::spawn(async move {
-            semmap::service::serve(hub, listener, service, async {
+            semmap_grpc::serve(hub, listener, service, async {
                 let _ = rx.await;
             })
             .await

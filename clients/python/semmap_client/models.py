@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import enum
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from .pb import ontology_pb2, query_pb2, session_pb2, types_pb2
@@ -132,41 +132,78 @@ class Relation:
 
 @dataclass(frozen=True)
 class EngineParams:
-    """Engine parameters for a new session; ``None`` keeps the server's default."""
+    """Engine parameters for a new session; ``None`` keeps the server's default.
+
+    One attribute per field of ``semmap.v1.EngineParams``, with the proto's
+    names and in its field order; ``tests/test_models.py`` checks that against
+    the generated descriptor, so a field added to the proto and not here fails
+    the tests. The server validates every value and answers INVALID_ARGUMENT
+    naming the field when one is out of range; the ranges below are the
+    server's.
+    """
 
     semantic: bool | None = None
+    """Use the ontology's likelihoods (True) or the non-semantic baseline (False); default True."""
     sigma0_m: float | None = None
+    """Base spread of the motion model, metres, in [0.001, 1e6]; default 3."""
     sigma_per_m: float | None = None
+    """Growth of the motion spread per metre walked, in [0, 10]; default 0.1."""
     gate_sigmas: float | None = None
+    """Gate of the truncated Gaussian motion model, in sigmas, in (0, 10]; default 3."""
     threshold: float | None = None
+    """Decision threshold tau in (0, 1), and below 1/(1 + new-place weight); default 0.5."""
     rule: DecisionRule = DecisionRule.UNSPECIFIED
+    """Decision rule; UNSPECIFIED is the server's default, BEST_PLACE."""
     likelihood_model: LikelihoodModel = LikelihoodModel.UNSPECIFIED
+    """Observation likelihood model; UNSPECIFIED is the server's default, PAPER."""
     same: float | None = None
+    """Likelihood of the same class, in (0, 1]; default 1."""
     parent_child: float | None = None
+    """Parent/child likelihood (PAPER) or per-hop decay (HOP_DECAY), in (0, 1]; default 0.5."""
     sibling: float | None = None
+    """Sibling likelihood, in (0, 1]; default 0.25."""
     unrelated: float | None = None
+    """Unrelated likelihood, in (0, 1]; default 0.05."""
     new_place_likelihood: float | None = None
+    """Likelihood of the "not yet mapped" hypothesis, in (0, unrelated]; default equal to unrelated."""
     top_k: int | None = None
+    """Hypotheses reported per step, in [1, 100]; default 5."""
+    heading_gain: float | None = None
+    """Heading re-estimation gain in [0, 1]; default 0 (off).
+
+    After each loop closure the session's heading-offset estimate moves by
+    this gain times the angle between the odometry and the map, and later
+    legs are turned by the estimate (1 trusts each closure fully, a small
+    gain averages over many).
+    """
+    prune_below: float | None = None
+    """Belief entries whose share is below this are dropped, in [0, 0.01]; default 1e-9."""
+    heading_sd_rad: float | None = None
+    """Relative-heading uncertainty of the motion model, radians in [0, pi]; default 0 (off, isotropic).
+
+    With it the prediction spreads along an arc around the previous place
+    rather than in every direction.
+    """
+    run_sigma_scale: float | None = None
+    """Growth of the motion spread with the places created since the last recognised one, in [0, 10]; default 0 (off)."""
+    keep_belief_on_create: bool | None = None
+    """Keep the belief multimodal after a new place; default False (certain of the new place)."""
 
     def to_pb(self) -> session_pb2.EngineParams:
-        """Only the fields that were given are set, so proto3 presence tells the server what to default."""
-        m = session_pb2.EngineParams(rule=pb_enum(self.rule), likelihood_model=pb_enum(self.likelihood_model))
-        for name in (
-            "semantic",
-            "sigma0_m",
-            "sigma_per_m",
-            "gate_sigmas",
-            "threshold",
-            "same",
-            "parent_child",
-            "sibling",
-            "unrelated",
-            "new_place_likelihood",
-            "top_k",
-        ):
-            value = getattr(self, name)
-            if value is not None:
-                setattr(m, name, value)
+        """Only the fields that were given are set, so proto3 presence tells the server what to default.
+
+        Walks the dataclass's own fields rather than a list of names, so a
+        field added above is sent without another edit; the names are the
+        proto's (checked by the tests), and an enum left UNSPECIFIED is 0,
+        which proto3 does not send either.
+        """
+        m = session_pb2.EngineParams()
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, enum.IntEnum):
+                setattr(m, f.name, pb_enum(value))
+            elif value is not None:
+                setattr(m, f.name, value)
         return m
 
 

@@ -13,8 +13,10 @@ from rdflib import Graph, Literal, URIRef
 
 from semmap_client import (
     Client,
+    DecisionRule,
     EngineParams,
     Leg,
+    LikelihoodModel,
     MapFormat,
     Observation,
     RdfFormat,
@@ -23,7 +25,7 @@ from semmap_client import (
     SemmapError,
     Step,
 )
-from semmap_client.pb import types_pb2
+from semmap_client.pb import session_pb2, types_pb2
 
 from .conftest import SQUARE_WALK, walk_square
 
@@ -222,6 +224,92 @@ def test_sessions_get_list_page_and_delete(client: Client, session_id: str) -> N
         client.get_session(session_id)
     assert err.value.code is grpc.StatusCode.NOT_FOUND
     assert session_id not in {s.id for s in client.list_sessions()}
+
+
+def test_heading_and_belief_params_reach_the_engine(client: Client, session_id: str) -> None:
+    params = EngineParams(
+        heading_gain=0.25, prune_below=1e-6, heading_sd_rad=0.1, run_sigma_scale=0.5, keep_belief_on_create=True
+    )
+    info = client.create_session("urban", session_id=session_id, params=params)
+    given = {
+        "heading_gain": 0.25,
+        "prune_below": 1e-6,
+        "heading_sd_rad": 0.1,
+        "run_sigma_scale": 0.5,
+        "keep_belief_on_create": True,
+    }
+    # params is the server's JSON of the engine struct: exactly these values
+    # (floats survive exactly), and they persist with the session.
+    assert {k: info.params[k] for k in given} == given
+    assert client.get_session(session_id).params == info.params
+
+
+# Every EngineParams field set to a valid value other than its default, and
+# the server's JSON of the engine struct it must produce (the likelihood
+# fields nest under "likelihoods", parent_child is the hop model's decay).
+EVERY_FIELD = EngineParams(
+    semantic=False,
+    sigma0_m=2.5,
+    sigma_per_m=0.2,
+    gate_sigmas=2.5,
+    threshold=0.4,
+    rule=DecisionRule.EXISTING_MASS,
+    likelihood_model=LikelihoodModel.HOP_DECAY,
+    same=0.9,
+    parent_child=0.6,
+    sibling=0.3,
+    unrelated=0.04,
+    new_place_likelihood=0.03,
+    top_k=3,
+    heading_gain=0.25,
+    prune_below=1e-6,
+    heading_sd_rad=0.1,
+    run_sigma_scale=0.5,
+    keep_belief_on_create=True,
+)
+EVERY_FIELD_JSON = {
+    "semantic": False,
+    "sigma0_m": 2.5,
+    "sigma_per_m": 0.2,
+    "gate_sigmas": 2.5,
+    "threshold": 0.4,
+    "rule": "existing_mass",
+    "likelihoods": {"model": "hop_decay", "same": 0.9, "decay": 0.6, "sibling": 0.3, "unrelated": 0.04},
+    "new_place_likelihood": 0.03,
+    "top_k": 3,
+    "heading_gain": 0.25,
+    "prune_below": 1e-6,
+    "heading_sd_rad": 0.1,
+    "run_sigma_scale": 0.5,
+    "keep_belief_on_create": True,
+}
+
+
+def test_every_engine_field_is_settable(client: Client, session_id: str) -> None:
+    # EVERY_FIELD must give every proto field (a field added to the proto
+    # fails here until it is given a value above and its JSON checked).
+    default = EngineParams()
+    unset = [
+        f.name
+        for f in session_pb2.EngineParams.DESCRIPTOR.fields
+        if getattr(EVERY_FIELD, f.name) == getattr(default, f.name)
+    ]
+    assert not unset, f"EVERY_FIELD leaves {unset} at the default"
+    info = client.create_session("urban", session_id=session_id, params=EVERY_FIELD)
+    # Equality of the whole document: no field was dropped on the way, and
+    # the engine has no field the API cannot set.
+    assert info.params == EVERY_FIELD_JSON
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("heading_gain", 1.5), ("heading_gain", -0.1), ("prune_below", 0.1), ("heading_sd_rad", 4.0), ("run_sigma_scale", 11.0)],
+)
+def test_out_of_range_engine_params_are_invalid_and_named(client: Client, name: str, value: float) -> None:
+    with pytest.raises(SemmapError) as err:
+        client.create_session("urban", params=EngineParams(**{name: value}))  # type: ignore[arg-type]
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert name in err.value.message, err.value.message
 
 
 def test_query_select_ask_construct(client: Client, session_id: str) -> None:

@@ -15,6 +15,8 @@ import { SemmapError, translated } from "./errors.js";
 import { OntologyService, RdfFormat, type OntologyInfo as PbOntologyInfo } from "./gen/semmap/v1/ontology_pb.js";
 import { QueryService, ResultFormat } from "./gen/semmap/v1/query_pb.js";
 import {
+  DecisionRule,
+  LikelihoodModel,
   MapFormat,
   SessionService,
   type EngineParamsSchema,
@@ -29,9 +31,20 @@ import {
   type Relation as PbRelation,
 } from "./gen/semmap/v1/types_pb.js";
 
-export { MapFormat, RdfFormat, RelationKind, ResultFormat };
+// DecisionRule and LikelihoodModel are the types of EngineParams.rule and
+// .likelihoodModel: exported here because src/gen is not in the package's
+// exports, so callers could not set those fields by name otherwise.
+export { DecisionRule, LikelihoodModel, MapFormat, RdfFormat, RelationKind, ResultFormat };
 
-/** Engine parameters: any field left out takes the server's default. */
+/**
+ * Engine parameters: any field left out takes the server's default.
+ *
+ * The generated init shape of semmap.v1.EngineParams, so every proto field
+ * (camelCase: headingGain, pruneBelow, headingSdRad, runSigmaScale,
+ * keepBeliefOnCreate, ...) is settable by construction; the proto comments,
+ * with ranges and defaults, are on the generated type. Out-of-range values
+ * are refused with INVALID_ARGUMENT naming the field (snake_case).
+ */
 export type EngineParams = Omit<MessageInitShape<typeof EngineParamsSchema>, "$typeName">;
 
 /** A class of an ontology. */

@@ -5,7 +5,22 @@
 import assert from "node:assert/strict";
 import { after, before, describe, test } from "node:test";
 
-import { Code, MapFormat, RelationKind, ResultFormat, SemmapClient, SemmapError, type Step } from "../src/index.js";
+import { create, fromBinary, isFieldSet, toBinary } from "@bufbuild/protobuf";
+import { FeatureSet_FieldPresence } from "@bufbuild/protobuf/wkt";
+
+import {
+  Code,
+  DecisionRule,
+  LikelihoodModel,
+  MapFormat,
+  RelationKind,
+  ResultFormat,
+  SemmapClient,
+  SemmapError,
+  type EngineParams,
+  type Step,
+} from "../src/index.js";
+import { EngineParamsSchema } from "../src/gen/semmap/v1/session_pb.js";
 import { grpcTransport, grpcWebTransport } from "../src/node.js";
 import { SQUARE_WALK, startServer, type RunningServer } from "./server.js";
 
@@ -21,6 +36,76 @@ g:Tree a owl:Class ; rdfs:subClassOf g:Plant ; rdfs:label "tree"@en .
 g:Oak a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "oak"@en .
 g:Pine a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "pine"@en .
 `;
+
+/**
+ * For every field of semmap.v1.EngineParams (by proto name): a valid value
+ * other than the server's default, and where the server's JSON of the engine
+ * struct (SessionInfo.paramsJson) shows it when that is not `[name]` and the
+ * value itself. The tests walk EngineParamsSchema.fields, the descriptor, so
+ * a field added to the proto fails them until it has an entry here.
+ */
+const EVERY_FIELD: Record<string, { value: unknown; json?: [path: string[], value: unknown] }> = {
+  semantic: { value: false },
+  sigma0_m: { value: 2.5 },
+  sigma_per_m: { value: 0.2 },
+  gate_sigmas: { value: 2.5 },
+  threshold: { value: 0.4 },
+  rule: { value: DecisionRule.EXISTING_MASS, json: [["rule"], "existing_mass"] },
+  // The likelihood table is one tagged object in the engine struct.
+  likelihood_model: { value: LikelihoodModel.HOP_DECAY, json: [["likelihoods", "model"], "hop_decay"] },
+  same: { value: 0.9, json: [["likelihoods", "same"], 0.9] },
+  // parent_child is the per-hop decay under HOP_DECAY.
+  parent_child: { value: 0.6, json: [["likelihoods", "decay"], 0.6] },
+  sibling: { value: 0.3, json: [["likelihoods", "sibling"], 0.3] },
+  unrelated: { value: 0.04, json: [["likelihoods", "unrelated"], 0.04] },
+  new_place_likelihood: { value: 0.03 },
+  top_k: { value: 3 },
+  heading_gain: { value: 0.25 },
+  prune_below: { value: 1e-6 },
+  heading_sd_rad: { value: 0.1 },
+  run_sigma_scale: { value: 0.5 },
+  keep_belief_on_create: { value: true },
+};
+
+/** EngineParams with every descriptor field set from EVERY_FIELD, under its generated (camelCase) name. */
+function everyFieldParams(): EngineParams {
+  const init: Record<string, unknown> = {};
+  for (const f of EngineParamsSchema.fields) {
+    const entry = EVERY_FIELD[f.name];
+    assert.ok(entry, `EVERY_FIELD has no value for EngineParams.${f.name}: a new proto field needs one (and a test of its JSON)`);
+    init[f.localName] = entry.value;
+  }
+  return init as EngineParams;
+}
+
+function dig(doc: unknown, path: string[]): unknown {
+  return path.reduce<unknown>((o, k) => (o !== null && typeof o === "object" ? (o as Record<string, unknown>)[k] : undefined), doc);
+}
+
+test("EngineParams: every descriptor field can say 'server default' and survives the binary wire", () => {
+  assert.deepEqual(Object.keys(EVERY_FIELD).sort(), EngineParamsSchema.fields.map((f) => f.name).sort(), "EVERY_FIELD is the proto's fields");
+  for (const f of EngineParamsSchema.fields) {
+    if (f.fieldKind === "enum") {
+      // Enums default to their zero value, UNSPECIFIED, which the server reads as its default.
+      assert.equal(f.enum.values[0]?.number, 0, f.name);
+      assert.ok(f.enum.values[0]?.name.endsWith("_UNSPECIFIED"), f.name);
+      assert.notEqual(EVERY_FIELD[f.name]?.value, 0, `${f.name}: the test value must not be the default`);
+    } else {
+      // A scalar must be `optional`: with implicit presence 0/false could not be sent.
+      assert.equal(f.fieldKind, "scalar", `${f.name} is a ${f.fieldKind}: the wrapper handles scalars and enums`);
+      assert.equal(f.presence, FeatureSet_FieldPresence.EXPLICIT, `${f.name} is not optional in the proto`);
+    }
+  }
+  const params = everyFieldParams();
+  const back = fromBinary(EngineParamsSchema, toBinary(EngineParamsSchema, create(EngineParamsSchema, params)));
+  const init = params as Record<string, unknown>;
+  for (const f of EngineParamsSchema.fields) {
+    assert.ok(isFieldSet(back, f), `${f.name} was not sent`);
+    assert.equal((back as unknown as Record<string, unknown>)[f.localName], init[f.localName], f.name);
+  }
+  // Nothing given, nothing sent: every field takes the server's default.
+  assert.equal(toBinary(EngineParamsSchema, create(EngineParamsSchema, {})).length, 0);
+});
 
 let server: RunningServer;
 before(async () => {
@@ -143,6 +228,31 @@ for (const [name, makeTransport] of [
       await c.deleteSession(id("s"));
       await rejectsWith(c.getSession(id("s")), Code.NotFound, id("s"));
       await rejectsWith(c.createSession("urban", { params: { threshold: 1.5 } }), Code.InvalidArgument, "threshold");
+    });
+
+    test("params: every EngineParams field reaches the engine", async () => {
+      const info = await c.createSession("urban", { sessionId: id("every"), params: everyFieldParams() });
+      const topLevel = new Set<string>();
+      for (const f of EngineParamsSchema.fields) {
+        const entry = EVERY_FIELD[f.name]!;
+        const [path, expected] = entry.json ?? [[f.name], entry.value];
+        assert.deepEqual(dig(info.params, path), expected, `${f.name} in ${JSON.stringify(info.params)}`);
+        topLevel.add(path[0]!);
+      }
+      // And the engine has no parameter the API cannot set.
+      assert.deepEqual(Object.keys(info.params).sort(), [...topLevel].sort());
+    });
+
+    test("params: heading and belief fields; an out-of-range heading_gain is refused", async () => {
+      const params: EngineParams = { headingGain: 0.25, pruneBelow: 1e-6, headingSdRad: 0.1, runSigmaScale: 0.5, keepBeliefOnCreate: true };
+      const info = await c.createSession("urban", { sessionId: id("heading"), params });
+      const keys = ["heading_gain", "prune_below", "heading_sd_rad", "run_sigma_scale", "keep_belief_on_create"];
+      assert.deepEqual(
+        Object.fromEntries(keys.map((k) => [k, info.params[k]])),
+        { heading_gain: 0.25, prune_below: 1e-6, heading_sd_rad: 0.1, run_sigma_scale: 0.5, keep_belief_on_create: true },
+      );
+      assert.deepEqual((await c.getSession(id("heading"))).params, info.params);
+      await rejectsWith(c.createSession("urban", { params: { headingGain: 1.5 } }), Code.InvalidArgument, "heading_gain");
     });
 
     test("SPARQL: select, ask, construct, raw TSV", async () => {

@@ -1,0 +1,148 @@
+//! Maps: copy out, export (Turtle, JSON-LD, GeoJSON) and import.
+
+use std::sync::Arc;
+
+use semmap_core::mapping::{Belief, MapState, PlaceId};
+use semmap_ontology::{Ontology, RdfFormat, json_ld};
+use semmap_store::rdf::{self, SessionMeta};
+
+use crate::{
+    Caller, Hub, HubError, LoadedOntology, SessionSpec, SessionSummary, check_label, invalid, lock, public_id,
+};
+
+/// A session's map, copied out.
+#[derive(Clone, Debug)]
+pub struct MapSnapshot {
+    /// The state.
+    pub state: MapState,
+    /// The ontology.
+    pub ontology: Arc<LoadedOntology>,
+    /// The session's language.
+    pub language: String,
+}
+
+/// Map export formats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapFormat {
+    /// Turtle.
+    Turtle,
+    /// JSON-LD.
+    JsonLd,
+    /// GeoJSON in local metres.
+    GeoJson,
+}
+
+impl Hub {
+    /// A copy of a session's map and belief.
+    pub fn get_map(&self, caller: &Caller, id: &str) -> Result<MapSnapshot, HubError> {
+        let (_, s) = self.session(caller, id)?;
+        let s = lock(&s);
+        Ok(MapSnapshot { state: s.state.clone(), ontology: s.ontology.clone(), language: s.meta.language.clone() })
+    }
+
+    /// Export a session's map: its graph as Turtle or JSON-LD, or GeoJSON.
+    pub fn export_map(
+        &self,
+        caller: &Caller,
+        id: &str,
+        format: MapFormat,
+    ) -> Result<(Vec<u8>, &'static str), HubError> {
+        let (key, s) = self.session(caller, id)?;
+        let s = lock(&s);
+        Ok(match format {
+            MapFormat::Turtle => (self.storage.dump_session(&key, RdfFormat::Turtle)?, "text/turtle"),
+            MapFormat::JsonLd => (self.storage.dump_session(&key, json_ld())?, "application/ld+json"),
+            MapFormat::GeoJson => {
+                (geojson(&s.meta, &s.state, &s.ontology.ontology).into_bytes(), "application/geo+json")
+            }
+        })
+    }
+
+    /// Create a session from an exported map (Turtle or JSON-LD). The walker
+    /// starts at `start` or, if none, anywhere (uniform belief).
+    pub fn import_map(
+        &self,
+        caller: &Caller,
+        content: &[u8],
+        format: MapFormat,
+        spec: SessionSpec<'_>,
+        start: Option<PlaceId>,
+    ) -> Result<SessionSummary, HubError> {
+        let rdf_format = match format {
+            MapFormat::Turtle => RdfFormat::Turtle,
+            MapFormat::JsonLd => json_ld(),
+            MapFormat::GeoJson => return Err(invalid("format", "GeoJSON cannot be imported: use Turtle or JSON-LD")),
+        };
+        let (meta, o) = self.new_session_meta(caller, spec.ontology, spec.params, spec.id, spec.language)?;
+        let subjects = rdf::parse_map_document(content, rdf_format, self.config.rdf_max_depth)
+            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        // The limits a walk obeys, checked before anything is built or
+        // stored: the place count, then (in read_map) ids, positions and
+        // counts, then the words.
+        let places = rdf::count_places(&subjects);
+        if places > self.config.max_places_per_session {
+            return Err(HubError::ResourceExhausted(format!(
+                "content holds {places} places; a session may hold {} (max_places_per_session)",
+                self.config.max_places_per_session
+            )));
+        }
+        let (map, _) = rdf::read_map(&subjects, &o.ontology)?;
+        if map.is_empty() {
+            return Err(invalid("content", "holds no smm:Place"));
+        }
+        for p in map.places() {
+            for word in p.words.keys() {
+                check_label(&format!("content: place {} word", p.id.0), word)?;
+            }
+        }
+        let belief = match start {
+            Some(p) => {
+                if map.place(p).is_none() {
+                    return Err(invalid("start_place_id", format!("{} is not a place of the map", p.0)));
+                }
+                Belief::certain(p)
+            }
+            None => Belief::from_weights(map.places().map(|p| (p.id, 1.0)).collect(), 0.0),
+        };
+        let state = MapState { current: start, map, belief, steps: 0, heading_offset_rad: 0.0 };
+        self.insert_session(meta, o, state)
+    }
+}
+
+/// GeoJSON of a map: places as Points, transitions as LineStrings.
+/// Coordinates are metres in the session's local frame (x east, y north),
+/// not WGS 84; the collection says so in its `properties.frame`.
+fn geojson(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> String {
+    use serde_json::json;
+    let mut features = Vec::new();
+    for p in state.map.places() {
+        let classes: Vec<_> = p
+            .classes
+            .iter()
+            .map(|(c, n)| json!({"iri": ontology.class_iri(*c), "label": ontology.display_label(*c, Some(&meta.language)), "count": n}))
+            .collect();
+        features.push(json!({
+            "type": "Feature",
+            "id": p.id.0,
+            "geometry": {"type": "Point", "coordinates": [p.position_in_map.x, p.position_in_map.y]},
+            "properties": {"kind": "place", "classes": classes, "words": p.words, "visits": p.visits,
+                           "belief": state.belief.probability(p.id)},
+        }));
+    }
+    for (f, t, tr) in state.map.transitions() {
+        let (a, b) = (state.map.place(f).expect("edge end"), state.map.place(t).expect("edge end"));
+        features.push(json!({
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": [[a.position_in_map.x, a.position_in_map.y], [b.position_in_map.x, b.position_in_map.y]]},
+            "properties": {"kind": "transition", "from": f.0, "to": t.0, "count": tr.count,
+                           "dx_m": tr.displacement_in_map.x, "dy_m": tr.displacement_in_map.y},
+        }));
+    }
+    json!({
+        "type": "FeatureCollection",
+        "properties": {"session": public_id(&meta.id), "frame": "local metres: x east, y north, origin at the session start; not WGS 84",
+                       "current_place": state.current.map(|c| c.0)},
+        "features": features,
+    })
+    .to_string()
+}

@@ -1,0 +1,78 @@
+//! Queries: the graphs a caller may read, the effective limits, and the
+//! read-only SPARQL run on the store.
+
+use std::time::Duration;
+
+use semmap_store::QueryGraphs;
+use semmap_store::query::{self, CancellationToken, QueryOutput, ResultFormat};
+
+use crate::{Caller, Hub, HubError, MAX_QUERY_GRAPHS, invalid};
+
+impl Hub {
+    /// The graphs a query may see: the named sessions (the caller's own
+    /// only) and ontologies (latest versions), and the vocabulary.
+    pub fn query_graphs(
+        &self,
+        caller: &Caller,
+        sessions: &[String],
+        ontologies: &[String],
+    ) -> Result<QueryGraphs, HubError> {
+        // A name given twice is one graph; the lists are capped, raw and
+        // without repeats, so a huge list is refused before any lookup.
+        let unique = |field: &str, list: &[String]| -> Result<std::collections::BTreeSet<String>, HubError> {
+            let too_many =
+                |n: usize| invalid(field, format!("names {n} graphs; at most {MAX_QUERY_GRAPHS} (without repeats)"));
+            if list.len() > 4 * MAX_QUERY_GRAPHS {
+                return Err(too_many(list.len()));
+            }
+            let set: std::collections::BTreeSet<String> = list.iter().cloned().collect();
+            if set.len() > MAX_QUERY_GRAPHS {
+                return Err(too_many(set.len()));
+            }
+            Ok(set)
+        };
+        let (sessions, ontologies) = (unique("sessions", sessions)?, unique("ontologies", ontologies)?);
+        let mut graphs = QueryGraphs::default();
+        for id in &sessions {
+            let (key, _) = self.session(caller, id)?;
+            graphs.add_session(&key);
+        }
+        for name in &ontologies {
+            let o = self.ontology(name)?;
+            graphs.add_ontology(name, o.record.version);
+        }
+        Ok(graphs)
+    }
+
+    /// Effective limits for a request's timeout and row limit (0 = the
+    /// server's; never above it) and the server's size limit.
+    pub fn query_limits(&self, timeout_ms: u32, row_limit: u32) -> query::Limits {
+        let t = if timeout_ms == 0 {
+            self.config.query_timeout
+        } else {
+            Duration::from_millis(timeout_ms.into()).min(self.config.query_timeout)
+        };
+        let r = if row_limit == 0 { self.config.row_limit } else { (row_limit as usize).min(self.config.row_limit) };
+        query::Limits {
+            rows: r,
+            bytes: self.config.query_max_bytes,
+            timeout: t,
+            max_depth: self.config.query_max_depth.min(query::DEFAULT_MAX_DEPTH),
+            max_chain: self.config.query_max_chain.min(query::DEFAULT_MAX_CHAIN),
+            max_total: self.config.query_max_total.min(query::DEFAULT_MAX_TOTAL),
+            max_parse_work: self.config.query_max_parse_work.min(query::DEFAULT_MAX_PARSE_WORK),
+        }
+    }
+
+    /// Run a read-only query (blocking; cancel through `cancel`).
+    pub fn query(
+        &self,
+        text: &str,
+        graphs: &QueryGraphs,
+        format: Option<ResultFormat>,
+        limits: query::Limits,
+        cancel: CancellationToken,
+    ) -> Result<QueryOutput, HubError> {
+        Ok(self.storage.query(text, graphs, format, limits, cancel)?)
+    }
+}

@@ -1,0 +1,362 @@
+//! Sessions: create, describe, list, delete, and the localization step
+//! with its commit.
+
+use std::sync::Arc;
+
+use semmap_core::mapping::{EngineParams, MapState, ObservedLabel, Odometry, StepError, StepInput, StepOutcome};
+use semmap_store::rdf::SessionMeta;
+
+use crate::{
+    Caller, Hub, HubError, LoadedOntology, MAX_LABELS_PER_STEP, Session, SessionSlot, check_label, invalid, lock,
+    now_rfc3339, panic_text, public_id, shown, slot, tenant_of,
+};
+
+/// A session's description.
+#[derive(Clone, Debug)]
+pub struct SessionSummary {
+    /// Stored metadata.
+    pub meta: SessionMeta,
+    /// Steps taken.
+    pub steps: u64,
+    /// Places on the map.
+    pub places: usize,
+}
+
+/// A step's result with what callers need to name classes.
+#[derive(Clone, Debug)]
+pub struct StepReport {
+    /// The engine's outcome.
+    pub outcome: StepOutcome,
+    /// Step number.
+    pub step: u64,
+    /// The ontology, to turn class ids into IRIs and labels.
+    pub ontology: Arc<LoadedOntology>,
+    /// The session's language.
+    pub language: String,
+    /// The session instance stepped (see [`Hub::localize_instance`]).
+    pub instance: u64,
+}
+
+/// What a new session is made of.
+#[derive(Clone, Debug)]
+pub struct SessionSpec<'a> {
+    /// Ontology name (latest version).
+    pub ontology: &'a str,
+    /// Engine parameters.
+    pub params: EngineParams,
+    /// Requested id; empty to generate one.
+    pub id: &'a str,
+    /// Preferred label language; empty for English.
+    pub language: &'a str,
+}
+
+impl Hub {
+    /// One of the caller's sessions, by the id the caller knows; another
+    /// tenant's session is NOT_FOUND, exactly as a missing one.
+    pub(crate) fn session(&self, caller: &Caller, id: &str) -> Result<(String, Arc<SessionSlot>), HubError> {
+        let key = caller.session_key(id)?;
+        let reg = self.registry.read().expect("registry lock");
+        if let Some(why) = reg.quarantined.get(&key) {
+            return Err(HubError::FailedPrecondition(format!(
+                "session {id:?} is quarantined: it could not be restored at start-up ({why}); DeleteSession removes it"
+            )));
+        }
+        let s = reg
+            .sessions
+            .get(&key)
+            .cloned()
+            .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?;
+        Ok((key, s))
+    }
+
+    pub(crate) fn new_session_meta(
+        &self,
+        caller: &Caller,
+        ontology: &str,
+        params: EngineParams,
+        id: &str,
+        language: &str,
+    ) -> Result<(SessionMeta, Arc<LoadedOntology>), HubError> {
+        let o = self.ontology(ontology).map_err(|e| match e {
+            HubError::NotFound { .. } => HubError::NotFound { kind: "ontology", name: ontology.to_string() },
+            other => other,
+        })?;
+        params.validate().map_err(|e| invalid("params", e.to_string()))?;
+        let id = if id.is_empty() {
+            use rand::Rng;
+            caller.session_key(&format!("s-{:016x}", rand::rng().random::<u64>()))?
+        } else {
+            caller.session_key(id)?
+        };
+        // Empty means English; otherwise a BCP 47-looking tag.
+        let tag_ok = language.len() <= 16 && language.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if !tag_ok {
+            return Err(invalid("language", format!("{} is not a language tag", shown(language))));
+        }
+        let meta = SessionMeta {
+            id,
+            ontology_name: o.record.name.clone(),
+            ontology_version: o.record.version,
+            ontology_hash: o.record.hash.clone(),
+            params,
+            language: if language.is_empty() { "en".into() } else { language.to_ascii_lowercase() },
+            created_at: now_rfc3339(),
+        };
+        Ok((meta, o))
+    }
+
+    pub(crate) fn insert_session(
+        &self,
+        meta: SessionMeta,
+        ontology: Arc<LoadedOntology>,
+        state: MapState,
+    ) -> Result<SessionSummary, HubError> {
+        let mut reg = self.registry.write().expect("registry lock");
+        if reg.sessions.contains_key(&meta.id) || reg.quarantined.contains_key(&meta.id) {
+            return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
+        }
+        if reg.sessions.len() + reg.quarantined.len() >= self.config.max_sessions {
+            return Err(HubError::ResourceExhausted(format!(
+                "the server holds {} sessions, its limit (max_sessions); delete some first",
+                reg.sessions.len()
+            )));
+        }
+        let tenant = tenant_of(&meta.id);
+        let held = reg.sessions.keys().filter(|k| tenant_of(k) == tenant).count();
+        if held >= self.config.max_sessions_per_tenant {
+            return Err(HubError::ResourceExhausted(format!(
+                "tenant {tenant:?} holds {held} sessions, its limit (max_sessions_per_tenant); delete some first"
+            )));
+        }
+        if !reg.ontologies.get(&meta.ontology_name).is_some_and(|v| v.iter().any(|o| Arc::ptr_eq(o, &ontology))) {
+            return Err(HubError::NotFound { kind: "ontology", name: meta.ontology_name });
+        }
+        // The id is taken in the registry now, by a slot whose lock this call
+        // holds; the registry is released before storing (an imported map
+        // can take seconds), so only callers of this very id wait.
+        let key = meta.id.clone();
+        let summary = SessionSummary { meta: meta.clone(), steps: state.steps, places: state.map.len() };
+        let new = slot(Session { meta, ontology, state, deleted: false });
+        let mut guard = lock(&new);
+        reg.sessions.insert(key.clone(), new.clone());
+        drop(reg);
+        let stored = self.storage.create_session(&guard.meta, &guard.state, &guard.ontology.ontology);
+        if let Err(e) = stored {
+            guard.deleted = true;
+            drop(guard);
+            let mut reg = self.registry.write().expect("registry lock");
+            if reg.sessions.get(&key).is_some_and(|s| Arc::ptr_eq(s, &new)) {
+                reg.sessions.remove(&key);
+            }
+            return Err(e.into());
+        }
+        Ok(summary)
+    }
+
+    /// Create a session on the latest version of an ontology.
+    pub fn create_session(
+        &self,
+        caller: &Caller,
+        ontology: &str,
+        params: EngineParams,
+        id: &str,
+        language: &str,
+    ) -> Result<SessionSummary, HubError> {
+        let (meta, o) = self.new_session_meta(caller, ontology, params, id, language)?;
+        self.insert_session(meta, o, MapState::new())
+    }
+
+    /// Describe a session.
+    pub fn get_session(&self, caller: &Caller, id: &str) -> Result<SessionSummary, HubError> {
+        let (_, s) = self.session(caller, id)?;
+        let s = lock(&s);
+        Ok(SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() })
+    }
+
+    /// A page of the caller's sessions with ids after `after`, and the
+    /// token of the next page if more follow.
+    pub fn list_sessions(
+        &self,
+        caller: &Caller,
+        after: &str,
+        page_size: usize,
+    ) -> Result<(Vec<SessionSummary>, Option<String>), HubError> {
+        let after = if after.is_empty() { String::new() } else { caller.session_key(after)? };
+        let page: Vec<(String, Arc<SessionSlot>)> = {
+            let reg = self.registry.read().expect("registry lock");
+            reg.sessions
+                .range::<str, _>((std::ops::Bound::Excluded(after.as_str()), std::ops::Bound::Unbounded))
+                .filter(|(k, _)| caller.owns(k))
+                .take(page_size + 1)
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect()
+        };
+        let more = page.len() > page_size;
+        let items: Vec<SessionSummary> = page
+            .iter()
+            .take(page_size)
+            .map(|(_, s)| {
+                let s = lock(s);
+                SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() }
+            })
+            .collect();
+        let next = if more { items.last().map(|s| public_id(&s.meta.id).to_string()) } else { None };
+        Ok((items, next))
+    }
+
+    /// Delete a session and its map (a quarantined one too).
+    pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
+        let key = caller.session_key(id)?;
+        if self.registry.read().expect("registry lock").quarantined.contains_key(&key) {
+            self.storage.delete_session(&key)?;
+            self.registry.write().expect("registry lock").quarantined.remove(&key);
+            return Ok(());
+        }
+        let (key, s_slot) = self.session(caller, id)?;
+        let mut s = lock(&s_slot);
+        if s.deleted {
+            return Err(HubError::NotFound { kind: "session", name: id.to_string() });
+        }
+        self.storage.delete_session(&key)?;
+        s.deleted = true;
+        // Never wait for the registry while holding a session (the lock
+        // order is registry, then session). Only this slot is removed: a
+        // session re-created under the same id since is another slot.
+        drop(s);
+        let mut reg = self.registry.write().expect("registry lock");
+        if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &s_slot)) {
+            reg.sessions.remove(&key);
+        }
+        Ok(())
+    }
+
+    /// One localization step, committed before it returns.
+    pub fn localize(
+        &self,
+        caller: &Caller,
+        id: &str,
+        odometry: Odometry,
+        labels: &[String],
+    ) -> Result<StepReport, HubError> {
+        self.localize_instance(caller, id, None, odometry, labels)
+    }
+
+    /// [`Hub::localize`] on one instance of the session: with
+    /// `expected_instance` set (a Walk stream's first step's
+    /// [`StepReport::instance`]), a session deleted and re-created under the
+    /// same id since is NOT_FOUND, not stepped.
+    pub fn localize_instance(
+        &self,
+        caller: &Caller,
+        id: &str,
+        expected_instance: Option<u64>,
+        odometry: Odometry,
+        labels: &[String],
+    ) -> Result<StepReport, HubError> {
+        if labels.len() > MAX_LABELS_PER_STEP {
+            return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
+        }
+        let (key, slot) = self.session(caller, id)?;
+        if expected_instance.is_some_and(|i| i != slot.instance) {
+            return Err(HubError::NotFound {
+                kind: "session",
+                name: format!("{id} (deleted since this stream's first step; the new one needs a new stream)"),
+            });
+        }
+        let mut s = lock(&slot);
+        if s.deleted {
+            return Err(HubError::NotFound { kind: "session", name: id.to_string() });
+        }
+        if labels.is_empty() {
+            return Err(HubError::Step(StepError::NoLabels));
+        }
+        let lang = s.meta.language.clone();
+        let mut observed = Vec::with_capacity(labels.len());
+        for (i, word) in labels.iter().enumerate() {
+            check_label(&format!("labels[{i}]"), word)?;
+            let class = s
+                .ontology
+                .ontology
+                .resolve_one(word, Some(&lang))
+                .map_err(|source| HubError::Ontology { field: format!("labels[{i}]"), source })?;
+            observed.push(ObservedLabel { class, word: word.trim().to_string() });
+        }
+        let input = StepInput { odometry, labels: observed };
+        let session = &mut *s;
+        // The engine checks everything before it changes the state, so it
+        // should never panic; if it does anyway (a bug), the state may be
+        // half-changed: it is put back as stored, and the call fails.
+        let stepped =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.step_locked(&key, id, session, &input)));
+        let outcome = match stepped {
+            Ok(result) => result?,
+            Err(payload) => {
+                let why = panic_text(payload.as_ref());
+                tracing::error!(session = %key, panic = %why, "a step panicked; restoring the session as stored");
+                match self.read_session(&key) {
+                    Ok(fresh) => session.state = fresh.state,
+                    Err(e) => {
+                        // Neither memory nor store can be trusted: quarantine.
+                        session.deleted = true;
+                        drop(s);
+                        let mut reg = self.registry.write().expect("registry lock");
+                        if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &slot)) {
+                            reg.sessions.remove(&key);
+                        }
+                        reg.quarantined
+                            .insert(key.clone(), format!("a step panicked ({why}) and reloading failed: {e}"));
+                        return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
+                    }
+                }
+                return Err(HubError::Internal(format!("the step failed ({why}); the session is unchanged")));
+            }
+        };
+        Ok(StepReport {
+            outcome,
+            step: session.state.steps,
+            ontology: session.ontology.clone(),
+            language: lang,
+            instance: slot.instance,
+        })
+    }
+
+    /// The step and its commit, with the session locked. On any error the
+    /// in-memory state is as stored.
+    pub(crate) fn step_locked(
+        &self,
+        key: &str,
+        id: &str,
+        session: &mut Session,
+        input: &StepInput,
+    ) -> Result<StepOutcome, HubError> {
+        // At the place limit, step a copy: if the step would add a place it
+        // is refused and nothing changes.
+        let places_before = session.state.map.len();
+        let at_limit = places_before >= self.config.max_places_per_session;
+        let mut trial = at_limit.then(|| session.state.clone());
+        let target = trial.as_mut().unwrap_or(&mut session.state);
+        let (outcome, changes) = semmap_core::mapping::localize_recorded(
+            &session.meta.params,
+            session.ontology.ontology.relations(),
+            target,
+            input,
+        )?;
+        if at_limit && outcome.created {
+            return Err(HubError::ResourceExhausted(format!(
+                "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
+            )));
+        }
+        let committed = self.storage.commit_step(key, target, outcome.place, &changes, &session.ontology.ontology);
+        if let Err(e) = committed {
+            // Nothing was stored: put the in-memory state back as stored.
+            if let Ok(fresh) = self.read_session(key) {
+                session.state = fresh.state;
+            }
+            return Err(e.into());
+        }
+        if let Some(t) = trial {
+            session.state = t;
+        }
+        Ok(outcome)
+    }
+}

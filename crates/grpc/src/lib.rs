@@ -1,0 +1,313 @@
+//! The gRPC service: `semmap.v1` over tonic, with health, reflection,
+//! gRPC-Web (HTTP/1.1 + CORS) and gzip. The only code that knows protobuf.
+
+#![warn(missing_docs)]
+
+pub mod convert;
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
+pub mod handlers;
+pub mod status;
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use http::header::HeaderName;
+use tokio::net::TcpListener;
+use tokio_util::sync::CancellationToken;
+use tonic::codec::CompressionEncoding;
+use tonic::transport::Server;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+
+use semmap_app::{Caller, Hub, HubError};
+
+/// Generated protobuf types and services.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod pb {
+    tonic::include_proto!("semmap.v1");
+    /// Encoded descriptor set of proto/, for reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/semmap_descriptor.bin"));
+}
+
+/// The bundled ontologies, preloaded by default: (name, file name, Turtle).
+pub const BUNDLED: &[(&str, &str, &str)] = &[
+    ("urban", "urban.ttl", include_str!("../../../ontologies/urban.ttl")),
+    ("indoor", "indoor.ttl", include_str!("../../../ontologies/indoor.ttl")),
+];
+
+/// Server settings beyond the hub's.
+#[derive(Clone, Debug)]
+pub struct ServiceConfig {
+    /// Largest request or response message, bytes.
+    pub max_message_bytes: usize,
+    /// Calls doing work at once; more are shed with RESOURCE_EXHAUSTED.
+    pub max_inflight: usize,
+    /// Calls in progress on one connection (until the response starts;
+    /// a Walk stream holds no slot once open); more are shed with
+    /// RESOURCE_EXHAUSTED, so one client cannot take every slot of
+    /// `max_inflight` by multiplexing.
+    pub max_inflight_per_connection: usize,
+    /// TLS identity: PEM certificate chain and PEM private key.
+    pub tls: Option<(Vec<u8>, Vec<u8>)>,
+    /// API tokens; `None` turns authentication off (one local tenant).
+    pub tokens: Option<Tokens>,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        ServiceConfig {
+            max_message_bytes: 16 * 1024 * 1024,
+            max_inflight: 256,
+            max_inflight_per_connection: 64,
+            tls: None,
+            tokens: None,
+        }
+    }
+}
+
+/// API tokens → callers. Only SHA-256 digests of the tokens are kept, so
+/// the tokens themselves are never in memory after loading, nor in logs.
+#[derive(Clone, Default)]
+pub struct Tokens {
+    by_digest: std::collections::HashMap<[u8; 32], Caller>,
+}
+
+impl std::fmt::Debug for Tokens {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Tokens({} tokens)", self.by_digest.len())
+    }
+}
+
+/// A malformed tokens file.
+#[derive(Debug, thiserror::Error)]
+pub enum TokensError {
+    /// A line is not `TOKEN TENANT [admin]`.
+    #[error("tokens line {line}: {problem}")]
+    Line {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong (never the token itself).
+        problem: String,
+    },
+    /// No token at all.
+    #[error("the tokens file has no tokens")]
+    Empty,
+}
+
+fn digest(token: &str) -> [u8; 32] {
+    use sha2::Digest;
+    sha2::Sha256::digest(token.as_bytes()).into()
+}
+
+impl Tokens {
+    /// Parse `TOKEN TENANT [admin]` lines (`#` comments, blank lines and
+    /// `;` as a line separator allowed). Tokens are at least 16 characters;
+    /// tenants are names of `[A-Za-z0-9_.-]`.
+    pub fn parse(text: &str) -> Result<Tokens, TokensError> {
+        let mut by_digest = std::collections::HashMap::new();
+        for (i, line) in text.split(['\n', ';']).enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let bad = |problem: &str| TokensError::Line { line: i + 1, problem: problem.to_string() };
+            let parts: Vec<&str> = line.split_whitespace().collect();
+            let (token, tenant, admin) = match parts.as_slice() {
+                [t, n] => (*t, *n, false),
+                [t, n, "admin"] => (*t, *n, true),
+                _ => return Err(bad("expected TOKEN TENANT [admin]")),
+            };
+            if token.len() < 16 {
+                return Err(bad("token shorter than 16 characters"));
+            }
+            semmap_app::validate_name("tenant", tenant).map_err(|e| bad(&e.to_string()))?;
+            by_digest.insert(digest(token), Caller { tenant: tenant.to_string(), admin });
+        }
+        if by_digest.is_empty() {
+            return Err(TokensError::Empty);
+        }
+        Ok(Tokens { by_digest })
+    }
+
+    fn caller(&self, token: &str) -> Option<Caller> {
+        self.by_digest.get(&digest(token)).cloned()
+    }
+}
+
+/// The interceptor: `authorization: Bearer TOKEN` → the caller, attached to
+/// the request; a missing or unknown token is UNAUTHENTICATED.
+#[derive(Clone)]
+pub struct Auth(Option<Arc<Tokens>>);
+
+impl tonic::service::Interceptor for Auth {
+    fn call(&mut self, mut req: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+        let caller = match &self.0 {
+            None => Caller::local(),
+            Some(tokens) => {
+                let token = req
+                    .metadata()
+                    .get("authorization")
+                    .and_then(|v| v.to_str().ok())
+                    .and_then(|v| v.strip_prefix("Bearer "))
+                    .ok_or_else(|| tonic::Status::unauthenticated("missing authorization: Bearer <token>"))?;
+                tokens.caller(token.trim()).ok_or_else(|| tonic::Status::unauthenticated("unknown API token"))?
+            }
+        };
+        req.extensions_mut().insert(caller);
+        Ok(req)
+    }
+}
+
+/// Load the bundled ontologies that are not loaded yet (same name and
+/// content hash: nothing to do).
+pub fn preload_bundled(hub: &Hub) -> Result<(), HubError> {
+    for (name, _, ttl) in BUNDLED {
+        hub.load_ontology(&Caller::local(), name, ttl.as_bytes(), semmap_ontology::RdfFormat::Turtle)?;
+    }
+    Ok(())
+}
+
+/// The `grpc.health.v1` service name that is NOT_SERVING while any stored
+/// session is quarantined (could not be restored at start-up; see
+/// `Hub::quarantined`), SERVING otherwise.
+pub const QUARANTINE_HEALTH: &str = "semmap.v1.Quarantine";
+
+/// Serve on `listener` until `shutdown` completes; then open Walk streams
+/// end, in-flight calls finish, and this returns.
+pub async fn serve(
+    hub: Arc<Hub>,
+    listener: TcpListener,
+    config: ServiceConfig,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), tonic::transport::Error> {
+    use pb::ontology_service_server::OntologyServiceServer;
+    use pb::query_service_server::QueryServiceServer;
+    use pb::session_service_server::SessionServiceServer;
+
+    let stop = CancellationToken::new();
+    let max = config.max_message_bytes;
+    let auth = Auth(config.tokens.clone().map(Arc::new));
+    let admit: handlers::Admission = Arc::new(tokio::sync::Semaphore::new(config.max_inflight.max(1)));
+    let gzip = CompressionEncoding::Gzip;
+    let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone(), admit: admit.clone() })
+        .accept_compressed(gzip)
+        .send_compressed(gzip)
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+    let session = SessionServiceServer::new(handlers::SessionApi {
+        hub: hub.clone(),
+        admit: admit.clone(),
+        shutdown: stop.clone(),
+        max_response_bytes: max,
+    })
+    .accept_compressed(gzip)
+    .send_compressed(gzip)
+    .max_decoding_message_size(max)
+    .max_encoding_message_size(max);
+    let query = QueryServiceServer::new(handlers::QueryApi { hub: hub.clone(), admit })
+        .accept_compressed(gzip)
+        .send_compressed(gzip)
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+
+    let (health, health_service) = tonic_health::server::health_reporter();
+    health.set_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;
+    health.set_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+    health.set_serving::<QueryServiceServer<handlers::QueryApi>>().await;
+    // After a failed write the store refuses writes until reopened: report
+    // the writing services and the server as NOT_SERVING (queries still
+    // work), so that a supervisor restarts it once the disk is fixed.
+    //
+    // Sessions that could not be restored at start-up are quarantined, not
+    // fatal: the health service QUARANTINE_HEALTH reports NOT_SERVING while
+    // any is (the server itself stays SERVING), so monitoring sees them.
+    let watched = hub.clone();
+    let reporter = health.clone();
+    let watch_stop = stop.clone();
+    let quarantine_status = |n: usize| {
+        if n == 0 { tonic_health::ServingStatus::Serving } else { tonic_health::ServingStatus::NotServing }
+    };
+    let mut quarantined = hub.quarantined().len();
+    health.set_service_status(QUARANTINE_HEALTH, quarantine_status(quarantined)).await;
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_millis(500));
+        loop {
+            tokio::select! {
+                _ = watch_stop.cancelled() => return,
+                _ = tick.tick() => {}
+            }
+            let now = watched.quarantined().len();
+            if now != quarantined {
+                quarantined = now;
+                reporter.set_service_status(QUARANTINE_HEALTH, quarantine_status(now)).await;
+            }
+            if let Some(fault) = watched.storage().write_fault() {
+                tracing::error!(%fault, "storage writes are failing; reporting NOT_SERVING until restarted");
+                reporter.set_not_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+                reporter.set_not_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;
+                reporter.set_service_status("", tonic_health::ServingStatus::NotServing).await;
+                return;
+            }
+        }
+    });
+
+    let reflection_v1 = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .expect("descriptor set is valid");
+    let reflection_v1alpha = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1alpha()
+        .expect("descriptor set is valid");
+
+    let header = HeaderName::from_static;
+    let cors = CorsLayer::new()
+        .allow_origin(AllowOrigin::mirror_request())
+        .allow_methods([http::Method::POST, http::Method::OPTIONS])
+        .allow_headers([
+            header("content-type"),
+            header("authorization"),
+            header("x-grpc-web"),
+            header("x-user-agent"),
+            header("grpc-timeout"),
+        ])
+        .expose_headers([header("grpc-status"), header("grpc-message"), header("grpc-status-details-bin")])
+        .max_age(Duration::from_secs(3600));
+
+    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    let stop2 = stop.clone();
+    let mut builder = Server::builder();
+    if let Some((cert, key)) = &config.tls {
+        let identity = tonic::transport::Identity::from_pem(cert, key);
+        builder = builder.tls_config(tonic::transport::ServerTlsConfig::new().identity(identity))?;
+    }
+    // tonic's per-connection limit with load shedding answers
+    // RESOURCE_EXHAUSTED at once instead of queueing the call.
+    builder
+        .concurrency_limit_per_connection(config.max_inflight_per_connection.max(1))
+        .load_shed(true)
+        .accept_http1(true)
+        .layer(cors)
+        .layer(tonic_web::GrpcWebLayer::new())
+        .add_service(health_service)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha)
+        .add_service(tonic::service::interceptor::InterceptedService::new(ontology, auth.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(session, auth.clone()))
+        .add_service(tonic::service::interceptor::InterceptedService::new(query, auth))
+        .serve_with_incoming_shutdown(incoming, async move {
+            shutdown.await;
+            // End the streams so the graceful shutdown does not wait on them.
+            stop2.cancel();
+        })
+        .await
+}
+
+/// Bind a listener (port 0 picks a free one).
+pub async fn bind(addr: SocketAddr) -> std::io::Result<TcpListener> {
+    TcpListener::bind(addr).await
+}

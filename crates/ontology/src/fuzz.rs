@@ -1,0 +1,71 @@
+//! Fuzz harness for ontology loading (`fuzz/fuzz_targets/ontology_load.rs`,
+//! and the corpus replay in `tests/fuzz_corpus.rs`).
+//!
+//! Input: one selector byte (the RDF format, `byte % 4`: Turtle, RDF/XML,
+//! N-Triples, JSON-LD), then the document. The oracle, beyond "no panic, no
+//! hang": a refused document yields a displayable error; an accepted one
+//! yields an index whose relations are consistent — every class is `Same`
+//! to itself, `relate(b, a)` is the inverse of `relate(a, b)`, hop counts
+//! are at least 1 and at most the depth — and every label of a class
+//! resolves to a set that contains it.
+
+use oxigraph::io::{JsonLdProfileSet, RdfFormat};
+use oxigraph::model::NamedNode;
+
+use super::{Ontology, normalize};
+use semmap_core::semantics::{ClassId, ClassRelations, Relation};
+
+/// Classes checked pairwise (the rest only against themselves), so one
+/// input stays fast.
+const PAIRWISE: usize = 48;
+
+/// Load `data` as described in the module docs and check the oracle;
+/// panics on a violation.
+pub fn ontology_load(data: &[u8]) {
+    let Some((&selector, document)) = data.split_first() else { return };
+    let format = match selector % 4 {
+        0 => RdfFormat::Turtle,
+        1 => RdfFormat::RdfXml,
+        2 => RdfFormat::NTriples,
+        _ => RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() },
+    };
+    let graph = NamedNode::new_unchecked("urn:semmap:fuzz:ontology");
+    let ontology = match Ontology::prepare(document, format, graph) {
+        Ok((ontology, _quads)) => ontology,
+        Err(e) => {
+            assert!(!e.to_string().is_empty(), "an empty error message");
+            return;
+        }
+    };
+    let n = ontology.classes().len();
+    assert!(n > 0, "an accepted ontology has classes");
+    let relations = ontology.relations();
+    assert_eq!(relations.class_count(), n);
+    let max_depth = ontology.max_depth();
+    for a in 0..n {
+        let a = ClassId(a as u32);
+        assert_eq!(relations.relate(a, a), Relation::Same, "class {a:?} is not Same to itself");
+        assert!(relations.depth(a) <= max_depth);
+    }
+    for a in 0..n.min(PAIRWISE) {
+        for b in 0..n.min(PAIRWISE) {
+            let (a, b) = (ClassId(a as u32), ClassId(b as u32));
+            let r = relations.relate(a, b);
+            assert_eq!(relations.relate(b, a), r.inverse(), "relate({a:?}, {b:?}) = {r:?} has no matching inverse");
+            if let Relation::Ancestor { hops } | Relation::Descendant { hops } = r {
+                assert!((1..=max_depth.max(1)).contains(&hops), "{r:?} with depth {max_depth}");
+            }
+        }
+    }
+    for (i, class) in ontology.classes().iter().enumerate().take(PAIRWISE) {
+        for (text, lang) in class.labels.iter().chain(&class.synonyms) {
+            // A label that is some class's IRI names that class (documented).
+            if normalize(text).is_empty() || ontology.class_of_iri(text.trim()).is_some() {
+                continue;
+            }
+            let lang = (!lang.is_empty()).then_some(lang.as_str());
+            let found = ontology.resolve(text, lang).unwrap_or_else(|e| panic!("label {text:?} of class {i}: {e}"));
+            assert!(found.contains(&ClassId(i as u32)), "label {text:?} resolves to {found:?}, not class {i}");
+        }
+    }
+}

@@ -1,0 +1,170 @@
+//! Resolving what a person says ("a chemist", "Traffic lights", "panetteria")
+//! to ontology classes.
+
+use std::collections::BTreeMap;
+
+use semmap_core::semantics::ClassId;
+
+/// Where a label came from; earlier kinds rank first when a label is shared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabelKind {
+    /// `rdfs:label`.
+    Label,
+    /// `skos:prefLabel`.
+    PrefLabel,
+    /// The local name of the class IRI (after `#` or the last `/`).
+    LocalName,
+    /// `skos:altLabel` (synonyms).
+    AltLabel,
+}
+
+/// One label of one class.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct LabelEntry {
+    /// The class it names.
+    pub class: ClassId,
+    /// The text as written in the ontology.
+    pub text: String,
+    /// Its language tag, lower case (`""` when none).
+    pub lang: String,
+    /// Which property it came from.
+    pub kind: LabelKind,
+}
+
+/// Case- and space-insensitive key: lower case, with white space, `_` and
+/// `-` removed, so "Traffic lights", "traffic-lights" and the local name
+/// "TrafficLights" are one key.
+pub fn normalize(label: &str) -> String {
+    label.chars().filter(|c| !c.is_whitespace() && *c != '_' && *c != '-').flat_map(char::to_lowercase).collect()
+}
+
+/// Normalised label → every entry with that key.
+#[derive(Clone, Debug, Default)]
+pub struct LabelIndex {
+    by_key: BTreeMap<String, Vec<LabelEntry>>,
+}
+
+impl LabelIndex {
+    /// Index the given entries (duplicates are kept once).
+    pub fn new(entries: impl IntoIterator<Item = LabelEntry>) -> Self {
+        let mut by_key: BTreeMap<String, Vec<LabelEntry>> = BTreeMap::new();
+        for e in entries {
+            let key = normalize(&e.text);
+            if key.is_empty() {
+                continue;
+            }
+            let list = by_key.entry(key).or_default();
+            if !list.contains(&e) {
+                list.push(e);
+            }
+        }
+        for list in by_key.values_mut() {
+            list.sort_by(|a, b| (a.kind, a.class, &a.lang, &a.text).cmp(&(b.kind, b.class, &b.lang, &b.text)));
+        }
+        LabelIndex { by_key }
+    }
+
+    /// Classes a label names, best first: entries in the preferred language
+    /// (or with no language) first, then by label kind, then class id.
+    pub fn lookup(&self, label: &str, preferred_lang: Option<&str>) -> Vec<ClassId> {
+        let Some(entries) = self.by_key.get(&normalize(label)) else {
+            return Vec::new();
+        };
+        let pref = preferred_lang.map(str::to_ascii_lowercase);
+        let rank = |e: &LabelEntry| {
+            let lang_rank = match &pref {
+                Some(p) if e.lang == *p || e.lang.starts_with(&format!("{p}-")) => 0,
+                _ if e.lang.is_empty() => 1,
+                Some(_) => 2,
+                None => 1,
+            };
+            (lang_rank, e.kind, e.class)
+        };
+        let mut ranked: Vec<&LabelEntry> = entries.iter().collect();
+        ranked.sort_by_key(|e| rank(e));
+        let mut out = Vec::new();
+        for e in ranked {
+            if !out.contains(&e.class) {
+                out.push(e.class);
+            }
+        }
+        out
+    }
+
+    /// Keys that name more than one class, with those classes.
+    pub fn ambiguous(&self) -> Vec<(String, Vec<ClassId>)> {
+        self.by_key
+            .iter()
+            .filter_map(|(k, v)| {
+                let mut classes: Vec<ClassId> = v.iter().map(|e| e.class).collect();
+                classes.sort_unstable();
+                classes.dedup();
+                (classes.len() > 1).then(|| (k.clone(), classes))
+            })
+            .collect()
+    }
+
+    /// Up to `n` labels closest to `label` (Jaro–Winkler on the normalised
+    /// keys, at least 0.7), best first, shown as written in the ontology.
+    pub fn suggest(&self, label: &str, n: usize) -> Vec<String> {
+        let key = normalize(label);
+        let mut scored: Vec<(f64, &str)> = self
+            .by_key
+            .iter()
+            .map(|(k, v)| (strsim::jaro_winkler(&key, k), v[0].text.as_str()))
+            .filter(|(s, _)| *s >= 0.7)
+            .collect();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(b.1)));
+        let mut out: Vec<String> = Vec::new();
+        for (_, t) in scored {
+            if !out.iter().any(|o| o == t) {
+                out.push(t.to_string());
+            }
+            if out.len() == n {
+                break;
+            }
+        }
+        out
+    }
+
+    /// Number of distinct keys.
+    pub fn len(&self) -> usize {
+        self.by_key.len()
+    }
+
+    /// Whether there are no labels.
+    pub fn is_empty(&self) -> bool {
+        self.by_key.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn e(class: u32, text: &str, lang: &str, kind: LabelKind) -> LabelEntry {
+        LabelEntry { class: ClassId(class), text: text.into(), lang: lang.into(), kind }
+    }
+
+    #[test]
+    fn normalisation_ignores_case_space_and_dashes() {
+        assert_eq!(normalize("  Traffic   Lights "), "trafficlights");
+        assert_eq!(normalize("traffic-lights"), normalize("TrafficLights"));
+    }
+
+    #[test]
+    fn preferred_language_ranks_first() {
+        let idx = LabelIndex::new([e(1, "Bar", "en", LabelKind::Label), e(2, "bar", "it", LabelKind::Label)]);
+        assert_eq!(idx.lookup("BAR", Some("it")), vec![ClassId(2), ClassId(1)]);
+        assert_eq!(idx.lookup("bar", Some("en")), vec![ClassId(1), ClassId(2)]);
+        assert_eq!(idx.ambiguous().len(), 1);
+        assert!(idx.lookup("pub", None).is_empty());
+    }
+
+    #[test]
+    fn suggestions_are_close_labels() {
+        let idx = LabelIndex::new([e(1, "Bakery", "en", LabelKind::Label), e(2, "Church", "en", LabelKind::Label)]);
+        assert_eq!(idx.suggest("bakrey", 3), vec!["Bakery".to_string()]);
+    }
+}

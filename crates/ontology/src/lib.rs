@@ -1,0 +1,736 @@
+//! Environment ontologies for semmap: loading, validation, label resolution
+//! and the relation index.
+//!
+//! oxigraph is used here only as an in-memory SPARQL engine over one
+//! ontology (no RocksDB: `tests/architecture.rs` checks the tree); the
+//! durable store is `semmap-store`'s. Each
+//! ontology lives in its own named graph; every question about classes is a
+//! SPARQL query from [`sparql`] run on that graph. Loading runs those queries
+//! once and keeps their answers as a [`RelationTable`] and a [`LabelIndex`],
+//! so localization never queries the store. The one exception is the
+//! closure (`ancestor.rq`): loading computes it by breadth-first search over
+//! the direct-parent answers, because the property-path query costs about
+//! the cube of the depth; the tests check the two agree for every pair.
+
+#![warn(missing_docs)]
+
+mod depth;
+mod error;
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
+mod labels;
+pub mod sparql;
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::Path;
+
+use oxigraph::io::{JsonLdProfileSet, RdfParser};
+use oxigraph::model::{GraphNameRef, NamedNode, Quad, Term};
+use oxigraph::store::Store;
+
+pub use depth::{
+    DEFAULT_RDF_MAX_DEPTH, MAX_RDF_MAX_DEPTH, RDF_MAX_DEPTH_SETTING, check_depth, jsonld_buffer_budget,
+    jsonld_buffered_bytes, jsonld_stack_bytes, nesting_depth, nesting_kind,
+};
+pub use error::{MAX_WARNING_BYTES, MAX_WARNING_CLASSES, MAX_WARNINGS, OntologyError, OntologyWarning};
+pub use labels::{LabelEntry, LabelIndex, LabelKind, normalize};
+/// The RDF syntaxes documents arrive in, re-exported so that callers name
+/// a format without depending on oxigraph themselves.
+pub use oxigraph::io::RdfFormat;
+
+/// JSON-LD as semmap reads and writes it: plain JSON-LD 1.1, no profile.
+pub fn json_ld() -> RdfFormat {
+    RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }
+}
+
+use semmap_core::semantics::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, find_cycles};
+
+/// Most (class, ancestor) pairs an ontology's index may hold: 8 bytes each,
+/// so at most 80 MB. A tree of 10⁵ classes of depth 10 needs 10⁶; a single
+/// chain of 4,473 classes exceeds the limit.
+pub const MAX_ANCESTOR_PAIRS: usize = 10_000_000;
+
+/// One class: an equivalence group of IRIs (the canonical, smallest, first).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ClassInfo {
+    /// IRIs of the group, canonical first, the rest sorted.
+    pub iris: Vec<String>,
+    /// `(text, language)` of its `rdfs:label`s, sorted.
+    pub labels: Vec<(String, String)>,
+    /// `(text, language)` of its `skos:prefLabel`s and `skos:altLabel`s
+    /// (synonyms), sorted.
+    pub synonyms: Vec<(String, String)>,
+}
+
+/// A loaded, validated ontology: its classes, labels and relation index.
+#[derive(Clone, Debug)]
+pub struct Ontology {
+    graph: NamedNode,
+    iri: Option<String>,
+    version: Option<String>,
+    classes: Vec<ClassInfo>,
+    by_iri: HashMap<String, ClassId>,
+    labels: LabelIndex,
+    relations: RelationTable,
+    warnings: Vec<OntologyWarning>,
+    triples: usize,
+}
+
+/// The RDF format for a format name (`turtle`, `rdfxml`, `ntriples`,
+/// `jsonld`, or a media type) or a file name (by its extension; `.owl` is
+/// RDF/XML).
+pub fn format_from_name(name: &str) -> Result<RdfFormat, OntologyError> {
+    let lower = name.to_ascii_lowercase();
+    let ext = Path::new(&lower).extension().and_then(|e| e.to_str()).unwrap_or(&lower).to_string();
+    let format = match ext.as_str() {
+        "turtle" | "ttl" => Some(RdfFormat::Turtle),
+        "rdfxml" | "rdf/xml" | "rdf" | "owl" | "xml" => Some(RdfFormat::RdfXml),
+        "ntriples" | "n-triples" | "nt" => Some(RdfFormat::NTriples),
+        "jsonld" | "json-ld" | "json" => Some(RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }),
+        _ => RdfFormat::from_media_type(&lower),
+    };
+    format.ok_or(OntologyError::UnknownFormat { name: name.to_string() })
+}
+
+/// IRIs that are never classes of an ontology: the top and bottom of OWL,
+/// RDFS's everything, and the meta-classes. `classes.rq` and `same.rq`
+/// exclude the same list.
+pub const NOT_CLASSES: [&str; 5] = [
+    "http://www.w3.org/2002/07/owl#Thing",
+    "http://www.w3.org/2002/07/owl#Nothing",
+    "http://www.w3.org/2000/01/rdf-schema#Resource",
+    "http://www.w3.org/2002/07/owl#Class",
+    "http://www.w3.org/2000/01/rdf-schema#Class",
+];
+
+/// Parse `data` into quads of `graph`, nested at most
+/// [`DEFAULT_RDF_MAX_DEPTH`] levels: [`parse_with_limit`] with the default.
+pub fn parse(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
+    parse_with_limit(data, format, graph, DEFAULT_RDF_MAX_DEPTH)
+}
+
+/// Parse `data` into quads of `graph`. Nothing is stored; a syntax error
+/// names the line and column (1-based). Content nested deeper than
+/// `max_depth` levels (lowered to [`MAX_RDF_MAX_DEPTH`]; what a level is
+/// depends on the format, see [`nesting_kind`]) is refused with
+/// [`OntologyError::TooDeep`] before any parser runs. JSON-LD is parsed on a
+/// thread of its own whose stack is sized for the limit, because oxjsonld
+/// recurses once per level.
+pub fn parse_with_limit(
+    data: &[u8],
+    format: RdfFormat,
+    graph: &NamedNode,
+    max_depth: usize,
+) -> Result<Vec<Quad>, OntologyError> {
+    // XML entity declarations are how "billion laughs" expansion and external
+    // entities get in; RDF/XML has no need of them, so refuse them outright.
+    if matches!(format, RdfFormat::RdfXml) && data.windows(8).any(|w| w == b"<!ENTITY") {
+        return Err(OntologyError::Unsafe {
+            reason: "RDF/XML with <!ENTITY> declarations (entity expansion, external entities) is not accepted".into(),
+        });
+    }
+    check_depth(data, format, max_depth)?;
+    if !matches!(format, RdfFormat::JsonLd { .. }) {
+        // oxttl and oxrdfxml keep their state on the heap: no recursion.
+        return parse_here(data, format, graph);
+    }
+    std::thread::scope(|scope| {
+        let worker = std::thread::Builder::new()
+            .name("semmap-jsonld".into())
+            .stack_size(jsonld_stack_bytes(max_depth))
+            .spawn_scoped(scope, || parse_here(data, format, graph))
+            // Out of threads or memory: a transient shortage (UNAVAILABLE),
+            // not a fault of the document.
+            .map_err(|e| OntologyError::Storage(format!("no thread to parse JSON-LD on: {e}")))?;
+        // A panic in the parser stays a panic of the caller, as it would be
+        // without the thread.
+        worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
+}
+
+/// The parse itself, on the calling thread.
+fn parse_here(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
+    let parser = RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone());
+    let mut quads = Vec::new();
+    for quad in parser.for_slice(data) {
+        match quad {
+            Ok(q) => quads.push(q),
+            Err(e) => {
+                let (line, column) = e.location().map(|r| (r.start.line + 1, r.start.column + 1)).unwrap_or((0, 0));
+                return Err(OntologyError::Syntax {
+                    format: format.name().to_string(),
+                    line,
+                    column,
+                    message: e.to_string(),
+                });
+            }
+        }
+    }
+    Ok(quads)
+}
+
+fn storage_err(e: impl std::fmt::Display) -> OntologyError {
+    OntologyError::Storage(e.to_string())
+}
+
+fn iri_of(term: &Option<Term>) -> Option<&str> {
+    match term {
+        Some(Term::NamedNode(n)) => Some(n.as_str()),
+        _ => None,
+    }
+}
+
+/// A file's bytes and its RDF format (from its name unless given).
+fn read_document(path: &Path, format: Option<RdfFormat>) -> Result<(Vec<u8>, RdfFormat), OntologyError> {
+    let format = match format {
+        Some(f) => f,
+        None => format_from_name(&path.to_string_lossy())?,
+    };
+    let data = std::fs::read(path).map_err(|source| OntologyError::Io { path: path.display().to_string(), source })?;
+    Ok((data, format))
+}
+
+/// The part of an IRI after `#`, else after the last `/`.
+pub fn local_name(iri: &str) -> &str {
+    iri.rsplit(['#', '/']).next().unwrap_or(iri)
+}
+
+impl Ontology {
+    /// Parse, validate and store an ontology in `graph` of `store`, replacing
+    /// what the graph held. Validation runs on a scratch in-memory store
+    /// first, so a rejected ontology leaves `store` unchanged.
+    pub fn load(store: &Store, graph: NamedNode, data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
+        let (ontology, quads) = Ontology::prepare(data, format, graph.clone())?;
+        let mut tx = store.start_transaction().map_err(storage_err)?;
+        tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref())).map_err(storage_err)?;
+        tx.extend(quads.iter());
+        tx.commit().map_err(storage_err)?;
+        Ok(ontology)
+    }
+
+    /// Parse and validate an ontology on a scratch in-memory store, without
+    /// storing it anywhere: the index and the quads (in `graph`) to store.
+    /// Nested at most [`DEFAULT_RDF_MAX_DEPTH`] levels: see
+    /// [`Ontology::prepare_with_limit`].
+    pub fn prepare(data: &[u8], format: RdfFormat, graph: NamedNode) -> Result<(Ontology, Vec<Quad>), OntologyError> {
+        Ontology::prepare_with_limit(data, format, graph, DEFAULT_RDF_MAX_DEPTH)
+    }
+
+    /// [`Ontology::prepare`] with the nesting limit of [`parse_with_limit`].
+    pub fn prepare_with_limit(
+        data: &[u8],
+        format: RdfFormat,
+        graph: NamedNode,
+        max_depth: usize,
+    ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
+        let quads = parse_with_limit(data, format, &graph, max_depth)?;
+        let staging = Store::new().map_err(storage_err)?;
+        let mut loader = staging.bulk_loader();
+        loader.load_quads(quads.iter().cloned()).map_err(storage_err)?;
+        loader.commit().map_err(storage_err)?;
+        let ontology = Ontology::from_store(&staging, graph)?;
+        Ok((ontology, quads))
+    }
+
+    /// [`Ontology::load`] from a file; the format comes from its name unless
+    /// given.
+    pub fn load_file(
+        store: &Store,
+        graph: NamedNode,
+        path: &Path,
+        format: Option<RdfFormat>,
+    ) -> Result<Ontology, OntologyError> {
+        let (data, format) = read_document(path, format)?;
+        Ontology::load(store, graph, &data, format)
+    }
+
+    /// Read, validate and index an ontology file without storing it (on a
+    /// scratch in-memory store, as [`Ontology::prepare`]); the format comes
+    /// from its name unless given. For command-line tools and the simulator.
+    pub fn read_file(path: &Path, format: Option<RdfFormat>) -> Result<Ontology, OntologyError> {
+        let (data, format) = read_document(path, format)?;
+        Ok(Ontology::prepare(&data, format, NamedNode::new_unchecked("urn:semmap:ontology:file"))?.0)
+    }
+
+    /// Build the index of an ontology already stored in `graph`.
+    pub fn from_store(store: &Store, graph: NamedNode) -> Result<Ontology, OntologyError> {
+        let iris = |text: &str| -> Result<Vec<(String, String)>, OntologyError> {
+            Ok(sparql::select(store, &graph, text, &[], &["a", "b"])?
+                .iter()
+                .filter_map(|r| Some((iri_of(&r[0])?.to_string(), iri_of(&r[1])?.to_string())))
+                .collect())
+        };
+
+        // Classes, merged into equivalence groups.
+        let mut all: BTreeSet<String> = sparql::select(store, &graph, sparql::CLASSES, &[], &["class"])?
+            .iter()
+            .filter_map(|r| iri_of(&r[0]).map(str::to_string))
+            .collect();
+        if all.is_empty() {
+            return Err(OntologyError::NoClasses);
+        }
+        // same.rq already leaves out owl:Thing and the like; filtering here
+        // too keeps them out of the class list whatever the query returns.
+        let same: Vec<(String, String)> = iris(sparql::SAME)?
+            .into_iter()
+            .filter(|(a, b)| !NOT_CLASSES.contains(&a.as_str()) && !NOT_CLASSES.contains(&b.as_str()))
+            .collect();
+        for (a, b) in &same {
+            all.insert(a.clone());
+            all.insert(b.clone());
+        }
+        let names: Vec<String> = all.into_iter().collect();
+        let pos: HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
+        let mut uf: Vec<usize> = (0..names.len()).collect();
+        fn find(uf: &mut [usize], mut x: usize) -> usize {
+            while uf[x] != x {
+                uf[x] = uf[uf[x]];
+                x = uf[x];
+            }
+            x
+        }
+        for (a, b) in &same {
+            let (ra, rb) = (find(&mut uf, pos[a.as_str()]), find(&mut uf, pos[b.as_str()]));
+            // The smaller index (the smaller IRI) stays the representative.
+            uf[ra.max(rb)] = ra.min(rb);
+        }
+        let mut groups: BTreeMap<usize, Vec<String>> = BTreeMap::new();
+        for (i, n) in names.iter().enumerate() {
+            groups.entry(find(&mut uf, i)).or_default().push(n.clone());
+        }
+        let mut classes = Vec::with_capacity(groups.len());
+        let mut by_iri = HashMap::with_capacity(names.len());
+        for (id, (_, group)) in groups.into_iter().enumerate() {
+            for iri in &group {
+                by_iri.insert(iri.clone(), ClassId(id as u32));
+            }
+            classes.push(ClassInfo { iris: group, labels: Vec::new(), synonyms: Vec::new() });
+        }
+        let id_of = |iri: &str| by_iri.get(iri).copied();
+
+        // Direct parents and the closure, on class ids.
+        let to_ids = |pairs: Vec<(String, String)>| -> Vec<(ClassId, ClassId)> {
+            // Queries give (a, b) = (parent/ancestor, child/descendant).
+            let mut v: Vec<(ClassId, ClassId)> =
+                pairs.iter().filter_map(|(a, b)| Some((id_of(b)?, id_of(a)?))).filter(|(c, p)| c != p).collect();
+            v.sort_unstable();
+            v.dedup();
+            v
+        };
+        let parent_edges = to_ids(iris(sparql::PARENT)?);
+        let cycles = find_cycles(classes.len(), &parent_edges);
+        if let Some(cycle) = cycles.first() {
+            return Err(OntologyError::Cycle {
+                classes: cycle.iter().map(|c| classes[c.index()].iris[0].clone()).collect(),
+            });
+        }
+        // The closure by breadth-first search over the parent edges, which is
+        // what ancestor.rq defines; the property-path query itself costs about
+        // the cube of the depth (2,000 levels: 28 s), the search O(pairs).
+        let relations = RelationTable::from_parent_edges(classes.len(), &parent_edges, MAX_ANCESTOR_PAIRS)?;
+
+        // Labels, plus each IRI's local name.
+        let mut entries = Vec::new();
+        for row in sparql::select(store, &graph, sparql::LABELS, &[], &["class", "property", "label"])? {
+            let (Some(class), Some(prop), Some(Term::Literal(lit))) = (iri_of(&row[0]), iri_of(&row[1]), &row[2])
+            else {
+                continue;
+            };
+            let Some(class) = id_of(class) else { continue };
+            // A label with nothing to match on ("   ", "--") could never be
+            // resolved and would show as a blank name: ignore it.
+            if normalize(lit.value()).is_empty() {
+                continue;
+            }
+            let kind = match local_name(prop) {
+                "label" => LabelKind::Label,
+                "prefLabel" => LabelKind::PrefLabel,
+                _ => LabelKind::AltLabel,
+            };
+            let lang = lit.language().unwrap_or("").to_ascii_lowercase();
+            let pair = (lit.value().to_string(), lang.clone());
+            if kind == LabelKind::Label {
+                classes[class.index()].labels.push(pair);
+            } else {
+                classes[class.index()].synonyms.push(pair);
+            }
+            entries.push(LabelEntry { class, text: lit.value().to_string(), lang, kind });
+        }
+        for (id, c) in classes.iter_mut().enumerate() {
+            c.labels.sort();
+            c.synonyms.sort();
+            c.synonyms.dedup();
+            for iri in &c.iris {
+                entries.push(LabelEntry {
+                    class: ClassId(id as u32),
+                    text: local_name(iri).to_string(),
+                    lang: String::new(),
+                    kind: LabelKind::LocalName,
+                });
+            }
+        }
+        let labels = LabelIndex::new(entries);
+        // Capped: one label shared by 10⁴ classes, or 10⁴ shared labels,
+        // would otherwise make a list too large for every ListOntologies.
+        let warnings = OntologyWarning::capped(labels.ambiguous().into_iter().map(|(label, ids)| {
+            OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))
+        }));
+
+        let header = sparql::select(store, &graph, sparql::HEADER, &[], &["ontology", "version"])?;
+        let (iri, version) = match header.first() {
+            Some(row) => (
+                iri_of(&row[0]).map(str::to_string),
+                match &row[1] {
+                    Some(Term::Literal(l)) => Some(l.value().to_string()),
+                    _ => None,
+                },
+            ),
+            None => (None, None),
+        };
+        let triples = store.quads_for_pattern(None, None, None, Some(GraphNameRef::NamedNode(graph.as_ref()))).count();
+        Ok(Ontology { graph, iri, version, classes, by_iri, labels, relations, warnings, triples })
+    }
+
+    /// The named graph holding it.
+    pub fn graph(&self) -> &NamedNode {
+        &self.graph
+    }
+    /// The `owl:Ontology` IRI, if declared.
+    pub fn iri(&self) -> Option<&str> {
+        self.iri.as_deref()
+    }
+    /// `owl:versionInfo`, if declared.
+    pub fn version(&self) -> Option<&str> {
+        self.version.as_deref()
+    }
+    /// Number of triples in its graph.
+    pub fn triple_count(&self) -> usize {
+        self.triples
+    }
+    /// All classes, indexed by [`ClassId`].
+    pub fn classes(&self) -> &[ClassInfo] {
+        &self.classes
+    }
+    /// Warnings found on load.
+    pub fn warnings(&self) -> &[OntologyWarning] {
+        &self.warnings
+    }
+    /// The relation index.
+    pub fn relations(&self) -> &RelationTable {
+        &self.relations
+    }
+    /// The label index.
+    pub fn labels(&self) -> &LabelIndex {
+        &self.labels
+    }
+    /// Canonical IRI of a class.
+    pub fn class_iri(&self, class: ClassId) -> &str {
+        &self.classes[class.index()].iris[0]
+    }
+    /// The class an IRI belongs to.
+    pub fn class_of_iri(&self, iri: &str) -> Option<ClassId> {
+        self.by_iri.get(iri).copied()
+    }
+    /// The longest chain from any class to a root.
+    pub fn max_depth(&self) -> u32 {
+        self.relations.max_depth()
+    }
+
+    /// A class's `rdfs:label` in `lang` (else English, else any, else its
+    /// local name, else, when that is empty, its IRI). Labels with nothing
+    /// but white space, `_` and `-` were dropped on load.
+    pub fn display_label(&self, class: ClassId, lang: Option<&str>) -> &str {
+        let c = &self.classes[class.index()];
+        let pick = |l: &str| c.labels.iter().find(|(_, x)| x == l).map(|(t, _)| t.as_str());
+        lang.and_then(pick)
+            .or_else(|| pick("en"))
+            .or_else(|| pick(""))
+            .or_else(|| c.labels.first().map(|(t, _)| t.as_str()))
+            .unwrap_or_else(|| match local_name(&c.iris[0]) {
+                "" => &c.iris[0],
+                name => name,
+            })
+    }
+
+    /// Classes that a label (or a full IRI) names, best first; an unknown
+    /// label is an error with the closest known labels.
+    pub fn resolve(&self, label: &str, preferred_lang: Option<&str>) -> Result<Vec<ClassId>, OntologyError> {
+        if normalize(label).is_empty() {
+            return Err(OntologyError::EmptyLabel { label: label.to_string() });
+        }
+        if let Some(id) = self.class_of_iri(label.trim()) {
+            return Ok(vec![id]);
+        }
+        let found = self.labels.lookup(label, preferred_lang);
+        if found.is_empty() {
+            return Err(OntologyError::UnknownLabel {
+                label: label.to_string(),
+                suggestions: self.labels.suggest(label, 3),
+            });
+        }
+        Ok(found)
+    }
+
+    /// The best class for a label: the first of [`Ontology::resolve`].
+    pub fn resolve_one(&self, label: &str, preferred_lang: Option<&str>) -> Result<ClassId, OntologyError> {
+        Ok(self.resolve(label, preferred_lang)?[0])
+    }
+}
+
+impl ClassRelations for Ontology {
+    fn class_count(&self) -> usize {
+        self.classes.len()
+    }
+    fn relate(&self, a: ClassId, b: ClassId) -> Relation {
+        self.relations.relate(a, b)
+    }
+}
+
+/// What `a` is to `b`, asked of the store pair by pair with the SPARQL
+/// definitions (no index). Slow; the reference the index is tested against.
+pub fn relation_by_sparql(store: &Store, graph: &NamedNode, a: &str, b: &str) -> Result<Relation, OntologyError> {
+    let node = |iri: &str| NamedNode::new(iri).map(Term::NamedNode).map_err(|e| OntologyError::Query(e.to_string()));
+    let (ta, tb) = (node(a)?, node(b)?);
+    let ab = [("a", ta.clone()), ("b", tb.clone())];
+    let ba = [("a", tb), ("b", ta)];
+    let hops = |bind: &[(&str, Term)]| -> Result<Option<u32>, OntologyError> {
+        if !sparql::ask(store, graph, sparql::ANCESTOR, bind)? {
+            return Ok(None);
+        }
+        // The shortest chain is at most the number of classes long.
+        for k in 1..=100_000u32 {
+            if sparql::ask(store, graph, &sparql::ancestor_at_hops(k), bind)? {
+                return Ok(Some(k));
+            }
+        }
+        Ok(None)
+    };
+    let facts = RelationFacts {
+        same: a == b || sparql::ask(store, graph, sparql::SAME, &ab)?,
+        a_parent_of_b: sparql::ask(store, graph, sparql::PARENT, &ab)?,
+        b_parent_of_a: sparql::ask(store, graph, sparql::PARENT, &ba)?,
+        sibling: sparql::ask(store, graph, sparql::SIBLING, &ab)?,
+        a_above_b_hops: hops(&ab)?,
+        b_above_a_hops: hops(&ba)?,
+    };
+    Ok(facts.relation())
+}
+
+#[cfg(test)]
+mod tests {
+    use oxigraph::io::{JsonLdProfileSet, RdfFormat};
+    use oxigraph::model::{BlankNode, GraphName, Literal, NamedNode, Quad};
+    use oxigraph::store::Store;
+
+    use super::*;
+
+    const PREFIXES: &str = "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+        @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n\
+        @prefix skos: <http://www.w3.org/2004/02/skos/core#> .\n\
+        @prefix x: <http://x/> .\n";
+
+    fn graph() -> NamedNode {
+        NamedNode::new_unchecked("urn:semmap:test:unit")
+    }
+
+    fn turtle(body: &str) -> Ontology {
+        let text = format!("{PREFIXES}{body}");
+        Ontology::prepare(text.as_bytes(), RdfFormat::Turtle, graph()).unwrap_or_else(|e| panic!("{e}")).0
+    }
+
+    #[test]
+    fn owl_thing_never_becomes_a_class_through_equivalence() {
+        let o = turtle(
+            "x:A owl:equivalentClass owl:Thing .\n\
+             owl:Thing owl:equivalentClass x:D ; rdfs:label \"thing\" .\n\
+             x:B rdfs:subClassOf x:A ; owl:equivalentClass rdfs:Resource .\n\
+             x:C rdfs:subClassOf x:B ; owl:equivalentClass owl:Nothing .\n",
+        );
+        for iri in NOT_CLASSES {
+            assert_eq!(o.class_of_iri(iri), None, "{iri} became a class");
+        }
+        for class in o.classes() {
+            assert!(class.iris.iter().all(|iri| !NOT_CLASSES.contains(&iri.as_str())), "{class:?}");
+        }
+        // A and D are both equivalent to owl:Thing, hence the same class;
+        // B and C are classes of their own.
+        let (a, b, c) = (o.class_of_iri("http://x/A"), o.class_of_iri("http://x/B"), o.class_of_iri("http://x/C"));
+        assert!(a.is_some() && b.is_some() && c.is_some());
+        assert_eq!(o.class_of_iri("http://x/D"), a);
+        assert_eq!(o.classes().len(), 3);
+        // owl:Thing's label names nothing.
+        assert!(o.resolve("thing", None).is_err());
+    }
+
+    #[test]
+    fn blank_labels_are_neither_indexed_nor_displayed() {
+        let o = turtle(
+            "x:Room a owl:Class ; rdfs:label \"   \" , \"\\t\\n\"@en ; skos:prefLabel \" \" ; skos:altLabel \"--\" .\n\
+             x:Hall a owl:Class ; rdfs:label \"  \"@it , \"Hall way\" .\n",
+        );
+        let room = o.class_of_iri("http://x/Room").unwrap();
+        let hall = o.class_of_iri("http://x/Hall").unwrap();
+        assert!(o.classes()[room.index()].labels.is_empty(), "{:?}", o.classes()[room.index()]);
+        assert!(o.classes()[room.index()].synonyms.is_empty());
+        assert_eq!(o.display_label(room, None), "Room");
+        assert_eq!(o.display_label(room, Some("en")), "Room");
+        assert_eq!(o.display_label(hall, Some("it")), "Hall way");
+        assert_eq!(o.classes()[hall.index()].labels, vec![("Hall way".to_string(), String::new())]);
+        assert!(matches!(o.resolve("   ", None), Err(OntologyError::EmptyLabel { .. })));
+    }
+
+    #[test]
+    fn a_class_whose_local_name_is_empty_displays_its_iri() {
+        let o = turtle("<http://x/room/> a owl:Class .\n");
+        assert_eq!(o.display_label(ClassId(0), None), "http://x/room/");
+    }
+
+    #[test]
+    fn warnings_are_capped_in_number_and_size() {
+        // One label shared by 1,000 classes with 2 KB IRIs, then 300 labels
+        // shared by two classes each.
+        const TYPE: &str = "<http://www.w3.org/1999/02/22-rdf-syntax-ns#type>";
+        let long = "l".repeat(2_000);
+        let mut doc = String::new();
+        for i in 0..1_000 {
+            doc.push_str(&format!(
+                "<http://x/{long}{i}> <http://www.w3.org/2000/01/rdf-schema#label> \"aaa room\" .\n"
+            ));
+        }
+        for i in 0..300 {
+            for j in 0..2 {
+                doc.push_str(&format!(
+                    "<http://x/c{i}-{j}> <http://www.w3.org/2000/01/rdf-schema#label> \"label {i:03}\" .\n"
+                ));
+            }
+        }
+        doc.push_str("<http://x/c0-0> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <http://x/c0-1> .\n");
+        for i in 0..1_000 {
+            doc.push_str(&format!("<http://x/{long}{i}> {TYPE} <http://www.w3.org/2002/07/owl#Class> .\n"));
+        }
+        for i in 0..300 {
+            for j in 0..2 {
+                doc.push_str(&format!("<http://x/c{i}-{j}> {TYPE} <http://www.w3.org/2002/07/owl#Class> .\n"));
+            }
+        }
+        let (o, _) = Ontology::prepare(doc.as_bytes(), RdfFormat::NTriples, graph()).unwrap();
+        let warnings = o.warnings();
+        assert_eq!(warnings.len(), MAX_WARNINGS + 1);
+        assert_eq!(warnings.last(), Some(&OntologyWarning::More { count: 301 - MAX_WARNINGS }));
+        assert_eq!(warnings.last().unwrap().to_string(), format!("... and {} more warnings", 301 - MAX_WARNINGS));
+        let OntologyWarning::AmbiguousLabel { label, classes, count } = &warnings[0] else { panic!("{warnings:?}") };
+        assert_eq!((label.as_str(), classes.len(), *count), ("aaaroom", MAX_WARNING_CLASSES, 1_000));
+        let text = warnings[0].to_string();
+        assert!(text.starts_with("label \"aaaroom\" names 1000 classes: http://x/lll"), "{text}");
+        assert!(text.ends_with(" and 997 more"), "{text}");
+        let total: usize = warnings.iter().map(|w| w.to_string().len()).sum();
+        assert!(warnings.iter().all(|w| w.to_string().len() <= MAX_WARNING_BYTES), "{warnings:?}");
+        assert!(total <= (MAX_WARNINGS + 1) * MAX_WARNING_BYTES);
+        assert_eq!(warnings[1].to_string(), "label \"label000\" names 2 classes: http://x/c0-0, http://x/c0-1");
+    }
+
+    #[test]
+    fn a_long_label_is_cut_at_a_character_boundary() {
+        let label = "é".repeat(500);
+        let w = OntologyWarning::ambiguous_label(&label, ["http://x/a", "http://x/b"].into_iter());
+        let OntologyWarning::AmbiguousLabel { label: cut, .. } = &w else { unreachable!() };
+        assert!(cut.len() <= MAX_WARNING_BYTES / 5 && cut.ends_with('…'), "{cut}");
+        assert!(w.to_string().len() <= MAX_WARNING_BYTES);
+        assert!(w.to_string().ends_with("http://x/a, http://x/b"), "{w}");
+    }
+
+    #[test]
+    fn too_deep_names_the_limit_and_its_setting() {
+        let doc = format!("{}1{}", "[".repeat(65), "]".repeat(65));
+        let e = parse(doc.as_bytes(), RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }, &graph()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "JSON-LD content nests 65 levels of JSON objects/arrays; the limit is 64 (rdf_max_depth)"
+        );
+        let e = parse_with_limit(b"<x:a> <x:b> ( ( ( 1 ) ) ) .", RdfFormat::Turtle, &graph(), 2).unwrap_err();
+        assert!(matches!(e, OntologyError::TooDeep { depth: 3, limit: 2, .. }), "{e}");
+        assert!(e.to_string().ends_with("the limit is 2 (rdf_max_depth)"), "{e}");
+        // A limit above the largest honoured is lowered to it.
+        let doc = "[".repeat(MAX_RDF_MAX_DEPTH + 1);
+        let e = parse_with_limit(doc.as_bytes(), RdfFormat::Turtle, &graph(), usize::MAX).unwrap_err();
+        assert!(matches!(e, OntologyError::TooDeep { limit: MAX_RDF_MAX_DEPTH, .. }), "{e}");
+    }
+
+    #[test]
+    fn trig_and_n3_are_checked_ntriples_has_nothing_to_check() {
+        let trig = "GRAPH <http://x/g> { <http://x/a> <http://x/b> [ <http://x/c> [ ] ] }";
+        assert_eq!(nesting_depth(trig.as_bytes(), RdfFormat::TriG).unwrap(), 3);
+        assert!(matches!(
+            check_depth(trig.as_bytes(), RdfFormat::TriG, 2),
+            Err(OntologyError::TooDeep { depth: 3, .. })
+        ));
+        let n3 = "{ <http://x/a> <http://x/b> ( { } ) } => { } .";
+        assert_eq!(nesting_depth(n3.as_bytes(), RdfFormat::N3).unwrap(), 3);
+        assert_eq!(nesting_depth(b"[[[[[[[[", RdfFormat::NTriples).unwrap(), 0);
+        assert!(check_depth(b"[[[[[[[[", RdfFormat::NQuads, 1).is_ok());
+    }
+
+    /// Every ontology in `ontologies/` and `tests/data/` nests far below the
+    /// default limit (this is what the default was chosen on).
+    #[test]
+    fn shipped_ontologies_nest_a_few_levels() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut seen = 0;
+        for dir in ["ontologies", "tests/data"] {
+            for entry in std::fs::read_dir(root.join(dir)).unwrap() {
+                let path = entry.unwrap().path();
+                let Ok(format) = format_from_name(&path.to_string_lossy()) else { continue };
+                let data = std::fs::read(&path).unwrap();
+                let depth = nesting_depth(&data, format).unwrap();
+                assert!(depth <= 4, "{} nests {depth} levels", path.display());
+                seen += 1;
+            }
+        }
+        assert!(seen >= 3);
+    }
+
+    /// An exported map (oxigraph's JSON-LD of a graph with IRIs, blank
+    /// nodes, typed and language-tagged literals), as ExportMap writes it
+    /// and ImportMap reads it back, nests a few levels and buffers little.
+    #[test]
+    fn exported_json_ld_nests_a_few_levels() {
+        let store = Store::new().unwrap();
+        let g = GraphName::NamedNode(graph());
+        let smm = |l: &str| NamedNode::new_unchecked(format!("https://w3id.org/semmap/vocab#{l}"));
+        for i in 0..50 {
+            let place = NamedNode::new_unchecked(format!("urn:semmap:session:s:place:{i}"));
+            let pose = BlankNode::default();
+            for q in [
+                Quad::new(
+                    place.clone(),
+                    smm("label"),
+                    Literal::new_language_tagged_literal_unchecked("bar", "en"),
+                    g.clone(),
+                ),
+                Quad::new(
+                    place.clone(),
+                    smm("x"),
+                    Literal::new_typed_literal("1.5", oxigraph::model::vocab::xsd::DOUBLE),
+                    g.clone(),
+                ),
+                Quad::new(place.clone(), smm("pose"), pose.clone(), g.clone()),
+                Quad::new(pose, smm("y"), Literal::from(2), g.clone()),
+                Quad::new(place, oxigraph::model::vocab::rdf::TYPE, smm("Place"), g.clone()),
+            ] {
+                store.insert(&q).unwrap();
+            }
+        }
+        let format = RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() };
+        let mut graph_dump = Vec::new();
+        store.dump_graph_to_writer(graph().as_ref(), format, &mut graph_dump).unwrap();
+        let mut dataset_dump = Vec::new();
+        store.dump_to_writer(format, &mut dataset_dump).unwrap();
+        for dump in [&graph_dump, &dataset_dump] {
+            let depth = nesting_depth(dump, format).unwrap();
+            assert!((2..=6).contains(&depth), "{depth}: {}", String::from_utf8_lossy(dump));
+            assert!(jsonld_buffered_bytes(dump) <= dump.len() + 1_000);
+        }
+        // (The dataset has a named graph, which parse refuses as such.)
+        assert_eq!(parse(&graph_dump, format, &graph()).unwrap().len(), 250);
+    }
+}

@@ -1,0 +1,419 @@
+//! Durable state on one oxigraph store (RocksDB under `--data-dir`):
+//! ontologies, sessions and their maps, and read-only SPARQL over them.
+//!
+//! Layout (named graphs):
+//! * `urn:semmap:registry`: one node per ontology version and per session;
+//! * `urn:semmap:ontology:NAME:vN`: an ontology version, as loaded;
+//! * `urn:semmap:session:ID`: a session's node and its map (see [`rdf`]);
+//! * `urn:semmap:vocabulary`: `ontologies/semmap.ttl`.
+//!
+//! Every write is one transaction, so a crash leaves either all or none of a
+//! step. RocksDB transactions do not detect write-write conflicts: callers
+//! serialise writes per session (the hub holds the session's lock).
+
+#![warn(missing_docs)]
+
+/// Fuzz harness (see `fuzz/`).
+pub mod fuzz;
+pub mod query;
+pub mod rdf;
+
+use oxigraph::io::{RdfFormat, RdfParser};
+use oxigraph::model::vocab::rdf as rdf_vocab;
+use oxigraph::model::{GraphNameRef, Literal, NamedNode, Quad, QuadRef, Term};
+use oxigraph::store::{Store, Transaction};
+
+use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
+use semmap_core::mapping::{MapState, PlaceId, StepChanges};
+use semmap_ontology::Ontology;
+
+/// The vocabulary, bundled.
+pub const VOCABULARY_TTL: &str = include_str!("../../../ontologies/semmap.ttl");
+
+/// A failure of the store itself, with the error that caused it as its
+/// [`source`](std::error::Error::source).
+#[derive(Debug, thiserror::Error)]
+pub enum StorageError {
+    /// RocksDB or oxigraph failed (disk full, read-only, I/O).
+    #[error("storage failure: {0}")]
+    Store(#[from] oxigraph::store::StorageError),
+    /// Writing a graph out failed.
+    #[error("storage failure: {0}")]
+    Serialize(#[from] oxigraph::store::SerializerError),
+    /// The data directory could not be created.
+    #[error("storage failure: {}: {source}", path.display())]
+    Dir {
+        /// The directory.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A stored ontology version cannot be indexed again.
+    #[error("stored data is corrupt: ontology {name} v{version}: {source}")]
+    Ontology {
+        /// Its name.
+        name: String,
+        /// Its version.
+        version: u32,
+        /// Why.
+        #[source]
+        source: semmap_ontology::OntologyError,
+    },
+    /// What is stored cannot be read back.
+    #[error("stored data is corrupt: {0}")]
+    Corrupt(String),
+}
+
+/// An ontology version as registered.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct OntologyRecord {
+    /// Name.
+    pub name: String,
+    /// Version, from 1.
+    pub version: u32,
+    /// SHA-256 of the loaded bytes.
+    pub hash: String,
+    /// RFC 3339 load time.
+    pub loaded_at: String,
+}
+
+/// A session's graph as stored, with the ontology version it was mapped on.
+#[derive(Clone, Debug)]
+pub struct StoredSession {
+    id: String,
+    /// The ontology's name.
+    pub ontology_name: String,
+    /// The ontology's version.
+    pub ontology_version: u32,
+    subjects: Subjects,
+}
+
+impl StoredSession {
+    /// The metadata and whole state, read with the session's ontology.
+    pub fn decode(&self, ontology: &Ontology) -> Result<(SessionMeta, MapState), rdf::MapReadError> {
+        rdf::read_session(&self.id, &self.subjects, ontology)
+    }
+}
+
+/// The named graphs a query may read: always the vocabulary, plus the
+/// sessions and ontology versions a caller was allowed to name.
+#[derive(Clone, Debug)]
+pub struct QueryGraphs(Vec<NamedNode>);
+
+impl Default for QueryGraphs {
+    fn default() -> Self {
+        QueryGraphs(vec![g(VOCABULARY_GRAPH)])
+    }
+}
+
+impl QueryGraphs {
+    /// Add a session's graph (by its key).
+    pub fn add_session(&mut self, key: &str) {
+        self.0.push(rdf::session_iri(key));
+    }
+
+    /// Add an ontology version's graph.
+    pub fn add_ontology(&mut self, name: &str, version: u32) {
+        self.0.push(rdf::ontology_iri(name, version));
+    }
+
+    /// The graphs' IRIs.
+    pub fn iris(&self) -> impl Iterator<Item = &str> {
+        self.0.iter().map(NamedNode::as_str)
+    }
+}
+
+/// The store and the layout on it.
+#[derive(Clone)]
+pub struct Storage {
+    store: Store,
+    /// The first failed write, if any. RocksDB does not recover from a
+    /// failed write (a full disk, a read-only file system) by itself: later
+    /// writes fail too until the store is reopened, so the service reports
+    /// itself unhealthy from then on.
+    fault: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+}
+
+fn g(iri: &str) -> NamedNode {
+    NamedNode::new_unchecked(iri)
+}
+
+impl Storage {
+    /// Open (or create) the RocksDB store in `dir`.
+    #[cfg(feature = "rocksdb")]
+    pub fn open(dir: &std::path::Path) -> Result<Storage, StorageError> {
+        std::fs::create_dir_all(dir).map_err(|source| StorageError::Dir { path: dir.to_path_buf(), source })?;
+        let s = Storage { store: Store::open(dir)?, fault: Default::default() };
+        s.write_vocabulary()?;
+        Ok(s)
+    }
+
+    /// An in-memory store (tests, throwaway servers).
+    pub fn in_memory() -> Result<Storage, StorageError> {
+        let s = Storage { store: Store::new()?, fault: Default::default() };
+        s.write_vocabulary()?;
+        Ok(s)
+    }
+
+    /// Run a read-only query on the graphs of `graphs` (blocking; cancel
+    /// through `cancel`): see [`query::run`].
+    pub fn query(
+        &self,
+        text: &str,
+        graphs: &QueryGraphs,
+        format: Option<query::ResultFormat>,
+        limits: query::Limits,
+        cancel: query::CancellationToken,
+    ) -> Result<query::QueryOutput, query::QueryError> {
+        query::run(&self.store, text, &graphs.0, format, limits, cancel)
+    }
+
+    fn write_vocabulary(&self) -> Result<(), StorageError> {
+        let graph = g(VOCABULARY_GRAPH);
+        let quads: Vec<Quad> = RdfParser::from_format(RdfFormat::Turtle)
+            .with_default_graph(graph.clone())
+            .for_slice(VOCABULARY_TTL.as_bytes())
+            .collect::<Result<_, _>>()
+            .map_err(|e| StorageError::Corrupt(format!("bundled vocabulary: {e}")))?;
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref()))?;
+            tx.extend(quads.iter());
+            Ok(())
+        })
+    }
+
+    fn transaction(
+        &self,
+        f: impl FnOnce(&mut Transaction<'_>) -> Result<(), oxigraph::store::StorageError>,
+    ) -> Result<(), StorageError> {
+        let result = (|| {
+            let mut tx = self.store.start_transaction()?;
+            f(&mut tx)?;
+            tx.commit()
+        })();
+        if let Err(e) = &result {
+            let mut fault = self.fault.lock().unwrap_or_else(|p| p.into_inner());
+            fault.get_or_insert_with(|| e.to_string());
+        }
+        Ok(result?)
+    }
+
+    /// Every quad of the store as N-Quads text, sorted: a snapshot to
+    /// compare (tests, fuzzing), not for big stores.
+    pub fn dump(&self) -> Result<Vec<String>, StorageError> {
+        let mut quads = self.store.iter().map(|q| q.map(|q| q.to_string())).collect::<Result<Vec<_>, _>>()?;
+        quads.sort();
+        Ok(quads)
+    }
+
+    /// The first write that failed since the store was opened, if any.
+    pub fn write_fault(&self) -> Option<String> {
+        self.fault.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    fn subjects_of(&self, graph: &NamedNode) -> Result<Subjects, StorageError> {
+        let quads: Vec<Quad> = self
+            .store
+            .quads_for_pattern(None, None, None, Some(GraphNameRef::NamedNode(graph.as_ref())))
+            .collect::<Result<_, _>>()?;
+        Ok(rdf::group_by_subject(quads))
+    }
+
+    /// Every registered ontology version, sorted by (name, version).
+    pub fn ontology_records(&self) -> Result<Vec<OntologyRecord>, StorageError> {
+        let subjects = self.subjects_of(&g(REGISTRY_GRAPH))?;
+        let mut out = Vec::new();
+        for (s, props) in &subjects {
+            let is = props.iter().any(|(p, o)| {
+                p == rdf_vocab::TYPE.as_str()
+                    && matches!(o, Term::NamedNode(n) if n.as_str() == format!("{SMM}OntologyVersion"))
+            });
+            if !is {
+                continue;
+            }
+            let lit = |local: &str| {
+                props.iter().find(|(p, _)| *p == format!("{SMM}{local}")).and_then(|(_, o)| match o {
+                    Term::Literal(l) => Some(l.value().to_string()),
+                    _ => None,
+                })
+            };
+            let corrupt = || StorageError::Corrupt(format!("registry entry <{s}>"));
+            out.push(OntologyRecord {
+                name: lit("ontologyName").ok_or_else(corrupt)?,
+                version: lit("ontologyVersion").and_then(|v| v.parse().ok()).ok_or_else(corrupt)?,
+                hash: lit("ontologyHash").ok_or_else(corrupt)?,
+                loaded_at: lit("createdAt").ok_or_else(corrupt)?,
+            });
+        }
+        out.sort_by(|a, b| (&a.name, a.version).cmp(&(&b.name, b.version)));
+        Ok(out)
+    }
+
+    /// Store an ontology version's quads (already in its graph) and register
+    /// it, in one transaction.
+    pub fn save_ontology(&self, record: &OntologyRecord, quads: &[Quad]) -> Result<(), StorageError> {
+        let node = rdf::ontology_iri(&record.name, record.version);
+        let reg = g(REGISTRY_GRAPH);
+        let rq = |p: NamedNode, o: Term| Quad::new(node.clone(), p, o, reg.clone());
+        let registry = [
+            rq(rdf_vocab::TYPE.into_owned(), smm("OntologyVersion").into()),
+            rq(smm("ontologyName"), Literal::from(record.name.as_str()).into()),
+            rq(smm("ontologyVersion"), Literal::from(record.version).into()),
+            rq(smm("ontologyHash"), Literal::from(record.hash.as_str()).into()),
+            rq(
+                smm("createdAt"),
+                Literal::new_typed_literal(record.loaded_at.as_str(), oxigraph::model::vocab::xsd::DATE_TIME).into(),
+            ),
+        ];
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
+            tx.extend(quads.iter());
+            tx.extend(registry.iter());
+            Ok(())
+        })
+    }
+
+    /// Remove ontology versions and their registry entries.
+    pub fn delete_ontology(&self, name: &str, versions: &[u32]) -> Result<(), StorageError> {
+        let reg = g(REGISTRY_GRAPH);
+        self.transaction(|tx| {
+            for &v in versions {
+                let node = rdf::ontology_iri(name, v);
+                tx.remove_named_graph(node.as_ref())?;
+                let quads: Vec<Quad> = tx
+                    .quads_for_pattern(
+                        Some(node.as_ref().into()),
+                        None,
+                        None,
+                        Some(GraphNameRef::NamedNode(reg.as_ref())),
+                    )
+                    .collect::<Result<_, _>>()?;
+                for q in &quads {
+                    tx.remove(q);
+                }
+            }
+            Ok(())
+        })
+    }
+
+    /// Load a stored ontology version's index.
+    pub fn read_ontology(&self, name: &str, version: u32) -> Result<Ontology, StorageError> {
+        Ontology::from_store(&self.store, rdf::ontology_iri(name, version)).map_err(|source| StorageError::Ontology {
+            name: name.to_string(),
+            version,
+            source,
+        })
+    }
+
+    /// Ids of every registered session, sorted.
+    pub fn session_ids(&self) -> Result<Vec<String>, StorageError> {
+        let subjects = self.subjects_of(&g(REGISTRY_GRAPH))?;
+        let prefix = "urn:semmap:session:";
+        Ok(subjects.keys().filter_map(|s| s.strip_prefix(prefix).map(str::to_string)).collect())
+    }
+
+    /// A stored session's graph, read but not yet decoded: its ontology
+    /// tells which index [`StoredSession::decode`] needs.
+    pub fn stored_session(&self, id: &str) -> Result<StoredSession, StorageError> {
+        let subjects = self.subjects_of(&rdf::session_iri(id))?;
+        let (ontology_name, ontology_version) = rdf::session_ontology(id, &subjects)?;
+        Ok(StoredSession { id: id.to_string(), ontology_name, ontology_version, subjects })
+    }
+
+    /// Register a session and write its whole state (new, or imported).
+    pub fn create_session(
+        &self,
+        meta: &SessionMeta,
+        state: &MapState,
+        ontology: &Ontology,
+    ) -> Result<(), StorageError> {
+        let node = rdf::session_iri(&meta.id);
+        let reg = g(REGISTRY_GRAPH);
+        let mut quads = vec![Quad::new(node.clone(), rdf_vocab::TYPE.into_owned(), smm("Session"), reg)];
+        quads.extend(rdf::session_fixed_quads(meta));
+        quads.extend(rdf::session_state_quads(
+            &meta.id,
+            state.steps,
+            &state.belief,
+            state.current,
+            state.heading_offset_rad,
+        ));
+        for p in state.map.places() {
+            quads.extend(rdf::place_quads(&meta.id, p, ontology));
+        }
+        for (from, to, t) in state.map.transitions() {
+            quads.extend(rdf::transition_quads(&meta.id, from, to, t));
+        }
+        self.transaction(|tx| {
+            tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
+            tx.extend(quads.iter());
+            Ok(())
+        })
+    }
+
+    /// Commit one step: the triples it changed (the session's step count,
+    /// belief and current place, the place it ended at, the transition it
+    /// walked) replaced in one transaction. The old triples are computed
+    /// from `changes`, not read back, and only the difference is written.
+    pub fn commit_step(
+        &self,
+        id: &str,
+        state: &MapState,
+        place: PlaceId,
+        changes: &StepChanges,
+        ontology: &Ontology,
+    ) -> Result<(), StorageError> {
+        let mut old = rdf::session_state_quads(
+            id,
+            changes.steps_before,
+            &changes.belief_before,
+            changes.current_before,
+            changes.heading_offset_before,
+        );
+        if let Some(p) = &changes.place_before {
+            old.extend(rdf::place_quads(id, p, ontology));
+        }
+        let mut new = rdf::session_state_quads(id, state.steps, &state.belief, state.current, state.heading_offset_rad);
+        if let Some(p) = state.map.place(place) {
+            new.extend(rdf::place_quads(id, p, ontology));
+        }
+        if let Some((f, t)) = changes.transition {
+            if let Some(before) = &changes.transition_before {
+                old.extend(rdf::transition_quads(id, f, t, before));
+            }
+            if let Some(tr) = state.map.transition(f, t) {
+                new.extend(rdf::transition_quads(id, f, t, tr));
+            }
+        }
+        let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
+        let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
+        self.transaction(|tx| {
+            for q in old.iter().filter(|q| !new_set.contains(q)) {
+                tx.remove(q);
+            }
+            for q in new.iter().filter(|q| !old_set.contains(q)) {
+                tx.insert(q);
+            }
+            Ok(())
+        })
+    }
+
+    /// Remove a session's graph and registry entry.
+    pub fn delete_session(&self, id: &str) -> Result<(), StorageError> {
+        let node = rdf::session_iri(id);
+        let reg = g(REGISTRY_GRAPH);
+        self.transaction(|tx| {
+            tx.remove_named_graph(node.as_ref())?;
+            tx.remove(QuadRef::new(node.as_ref(), rdf_vocab::TYPE, smm("Session").as_ref(), reg.as_ref()));
+            Ok(())
+        })
+    }
+
+    /// A session's graph serialised (Turtle, JSON-LD, ...).
+    pub fn dump_session(&self, id: &str, format: RdfFormat) -> Result<Vec<u8>, StorageError> {
+        let mut out = Vec::new();
+        self.store.dump_graph_to_writer(rdf::session_iri(id).as_ref(), format, &mut out)?;
+        Ok(out)
+    }
+}
