@@ -71,7 +71,7 @@ fn tree(package: &str) -> BTreeSet<String> {
 
 /// Layers, bottom up: a crate may depend only on crates of lower layers.
 const LAYERS: &[&[&str]] = &[
-    &["semmap-core", "semmap-testkit"],
+    &["semmap-core", "semmap-journal", "semmap-testkit"],
     &["semmap-ontology"],
     &["semmap-store", "semmap-sim"],
     &["semmap-app"],

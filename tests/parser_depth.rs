@@ -60,7 +60,7 @@ fn rdf_xml(n: usize) -> String {
         open.push_str(&format!("<{name}>"));
         close.insert_str(0, &format!("</{name}>"));
     }
-    let innermost = if n % 2 == 0 { "<rdf:Description/>" } else { "<x:p>1</x:p>" };
+    let innermost = if n.is_multiple_of(2) { "<rdf:Description/>" } else { "<x:p>1</x:p>" };
     format!("{open}{innermost}{close}")
 }
 

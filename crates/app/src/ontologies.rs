@@ -8,7 +8,7 @@ use sha2::{Digest, Sha256};
 use semmap_core::semantics::{ClassId, ClassRelations, LikelihoodModel, PaperTable, Relation};
 use semmap_ontology::{Ontology, RdfFormat};
 use semmap_store::OntologyRecord;
-use semmap_store::rdf::{self};
+use semmap_store::rdf;
 
 use crate::{Caller, Hub, HubError, check_label, hex, invalid, lang_opt, lock, now_rfc3339, validate_name};
 
@@ -19,6 +19,13 @@ pub struct LoadedOntology {
     pub record: OntologyRecord,
     /// The index.
     pub ontology: Ontology,
+}
+
+impl LoadedOntology {
+    /// The IRI of the named graph this version is stored (and queried) in.
+    pub fn graph_iri(&self) -> String {
+        rdf::ontology_iri(&self.record.name, self.record.version).as_str().to_string()
+    }
 }
 
 /// Summary of an ontology version for callers.

@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use semmap_core::mapping::{EngineParams, MapState, ObservedLabel, Odometry, StepError, StepInput, StepOutcome};
-use semmap_store::rdf::SessionMeta;
+use semmap_store::rdf::{self, SessionMeta};
 
 use crate::{
     Caller, Hub, HubError, LoadedOntology, MAX_LABELS_PER_STEP, Session, SessionSlot, check_label, invalid, lock,
@@ -20,6 +20,14 @@ pub struct SessionSummary {
     pub steps: u64,
     /// Places on the map.
     pub places: usize,
+}
+
+impl SessionSummary {
+    /// The IRI of the named graph the session's map is stored (and
+    /// queried) in.
+    pub fn graph_iri(&self) -> String {
+        rdf::session_iri(&self.meta.id).as_str().to_string()
+    }
 }
 
 /// A step's result with what callers need to name classes.

@@ -11,7 +11,6 @@ use semmap_core::mapping::{DecisionRule, EngineParams, LabelMatch, Leg, Odometry
 use semmap_core::semantics::{ClassId, HopDecay, Likelihoods, PaperTable, Relation};
 use semmap_ontology::{RdfFormat, json_ld};
 use semmap_store::query::ResultFormat;
-use semmap_store::rdf;
 
 impl From<Relation> for pb::Relation {
     fn from(r: Relation) -> Self {
@@ -240,7 +239,7 @@ impl From<&OntologySummary> for pb::OntologyInfo {
             max_depth: o.ontology.max_depth(),
             content_hash: o.record.hash.clone(),
             warnings: o.ontology.warnings().iter().map(|w| w.to_string()).collect(),
-            graph_iri: rdf::ontology_iri(&o.record.name, o.record.version).as_str().to_string(),
+            graph_iri: o.graph_iri(),
             session_count: s.session_count as u32,
         }
     }
@@ -257,7 +256,7 @@ impl From<&SessionSummary> for pb::SessionInfo {
             created_at: s.meta.created_at.clone(),
             steps: s.steps,
             place_count: s.places as u32,
-            graph_iri: rdf::session_iri(&s.meta.id).as_str().to_string(),
+            graph_iri: s.graph_iri(),
             language: s.meta.language.clone(),
         }
     }

@@ -24,7 +24,7 @@ pub fn to_status(e: HubError) -> Status {
             | OntologyError::TooLarge(_)
             | OntologyError::TooDeep { .. } => Code::InvalidArgument,
             OntologyError::Io { .. } | OntologyError::Query(_) => Code::Internal,
-            OntologyError::Storage(_) => Code::Unavailable,
+            OntologyError::Storage(_) | OntologyError::Thread(_) => Code::Unavailable,
         },
         HubError::Step(s) => match s {
             StepError::Params(_)

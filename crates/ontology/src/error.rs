@@ -84,7 +84,10 @@ pub enum OntologyError {
     },
     /// The store failed (disk, RocksDB).
     #[error("storage error: {0}")]
-    Storage(String),
+    Storage(#[from] oxigraph::store::StorageError),
+    /// No thread could be started for a parser (out of threads or memory).
+    #[error("no thread to parse JSON-LD on: {0}")]
+    Thread(#[source] std::io::Error),
     /// A built-in query failed to run; a bug or a storage fault.
     #[error("query error: {0}")]
     Query(String),

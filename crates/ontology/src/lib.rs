@@ -141,7 +141,7 @@ pub fn parse_with_limit(
             .spawn_scoped(scope, || parse_here(data, format, graph))
             // Out of threads or memory: a transient shortage (UNAVAILABLE),
             // not a fault of the document.
-            .map_err(|e| OntologyError::Storage(format!("no thread to parse JSON-LD on: {e}")))?;
+            .map_err(OntologyError::Thread)?;
         // A panic in the parser stays a panic of the caller, as it would be
         // without the thread.
         worker.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))
@@ -167,10 +167,6 @@ fn parse_here(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Q
         }
     }
     Ok(quads)
-}
-
-fn storage_err(e: impl std::fmt::Display) -> OntologyError {
-    OntologyError::Storage(e.to_string())
 }
 
 fn iri_of(term: &Option<Term>) -> Option<&str> {
@@ -201,10 +197,10 @@ impl Ontology {
     /// first, so a rejected ontology leaves `store` unchanged.
     pub fn load(store: &Store, graph: NamedNode, data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
         let (ontology, quads) = Ontology::prepare(data, format, graph.clone())?;
-        let mut tx = store.start_transaction().map_err(storage_err)?;
-        tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref())).map_err(storage_err)?;
+        let mut tx = store.start_transaction()?;
+        tx.clear_graph(GraphNameRef::NamedNode(graph.as_ref()))?;
         tx.extend(quads.iter());
-        tx.commit().map_err(storage_err)?;
+        tx.commit()?;
         Ok(ontology)
     }
 
@@ -224,10 +220,10 @@ impl Ontology {
         max_depth: usize,
     ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
         let quads = parse_with_limit(data, format, &graph, max_depth)?;
-        let staging = Store::new().map_err(storage_err)?;
+        let staging = Store::new()?;
         let mut loader = staging.bulk_loader();
-        loader.load_quads(quads.iter().cloned()).map_err(storage_err)?;
-        loader.commit().map_err(storage_err)?;
+        loader.load_quads(quads.iter().cloned())?;
+        loader.commit()?;
         let ontology = Ontology::from_store(&staging, graph)?;
         Ok((ontology, quads))
     }

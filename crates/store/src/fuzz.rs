@@ -83,10 +83,10 @@ fn watch(token: CancellationToken) -> impl Drop {
             loop {
                 std::thread::sleep(Duration::from_millis(10));
                 let guard = slot.lock().unwrap_or_else(|e| e.into_inner());
-                if let Some((deadline, token)) = guard.as_ref() {
-                    if Instant::now() >= *deadline {
-                        token.cancel();
-                    }
+                if let Some((deadline, token)) = guard.as_ref()
+                    && Instant::now() >= *deadline
+                {
+                    token.cancel();
                 }
             }
         });

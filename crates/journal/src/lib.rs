@@ -1,0 +1,602 @@
+//! The step log: an append-only journal of opaque records grouped in
+//! streams (one per session), made durable with group commit, with one
+//! snapshot per stream that bounds what recovery replays.
+//!
+//! This is the seam the service's durability is meant to stand on (a step
+//! is answered once its record is durable; the RDF view becomes a
+//! projection of the log): [`StepLog`] is the interface, and [`Journal`]
+//! the embedded implementation on [fjall](https://docs.rs/fjall), a
+//! log-structured store with its own write-ahead journal. A replicated log
+//! (the cluster) would be a second implementation. The records are bytes:
+//! what a step holds is the caller's business.
+//!
+//! **Group commit.** An append writes its record into fjall (a memtable
+//! insert and a buffered journal write, microseconds) under a short lock
+//! that hands out log sequence numbers ([`Lsn`]) in order, then waits until
+//! the journal is durable up to its LSN. The first waiter becomes the
+//! leader: it reads the highest LSN written so far, calls
+//! `Database::persist` once (`fdatasync` with [`Durability::Fsync`]; a
+//! flush to the OS with [`Durability::Os`]) and wakes every waiter whose
+//! record it covered. Appends that arrive during that sync wait for the
+//! next leader, so under load one sync serves many records, and with one
+//! writer the cost is one sync per record, as it must be.
+//!
+//! **Failure.** If a sync fails, fjall poisons the database and so does the
+//! journal: that append and every later one fail with
+//! [`JournalError::Poisoned`]; nothing is acknowledged after a failed sync.
+//! A record whose sync failed may still be on disk after a restart (its
+//! bytes may have reached the file before the error): a caller must treat
+//! a failed append as "outcome unknown until recovery", not as "absent".
+
+#![warn(missing_docs)]
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Condvar, Mutex, MutexGuard};
+
+use fjall::{Database, Keyspace, KeyspaceCreateOptions, PersistMode};
+
+/// A log sequence number: records are numbered 1, 2, … across all streams,
+/// in the order they were appended; never reused, also after a restart.
+pub type Lsn = u64;
+
+/// What an acknowledged append survives.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Durability {
+    /// `fdatasync` before acknowledging: a power loss keeps it.
+    #[default]
+    Fsync,
+    /// Written to the operating system before acknowledging: a crash of the
+    /// process keeps it, a power loss or kernel crash may not.
+    Os,
+}
+
+impl std::str::FromStr for Durability {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fsync" => Ok(Durability::Fsync),
+            "os" => Ok(Durability::Os),
+            other => Err(format!("durability {other:?} is not one of: fsync, os")),
+        }
+    }
+}
+
+impl Durability {
+    fn mode(self) -> PersistMode {
+        match self {
+            Durability::Fsync => PersistMode::SyncData,
+            Durability::Os => PersistMode::Buffer,
+        }
+    }
+}
+
+/// A failure of the journal.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    /// fjall failed (I/O, a full disk, corruption found while reading).
+    #[error("journal failure: {0}")]
+    Store(#[from] fjall::Error),
+    /// An earlier sync failed; the journal accepts nothing more until it is
+    /// reopened (what was acknowledged before is safe).
+    #[error("journal failure: an earlier sync failed ({0}); nothing more is accepted until a restart")]
+    Poisoned(String),
+    /// A stored key or value is not what this code writes.
+    #[error("journal is corrupt: {0}")]
+    Corrupt(String),
+    /// A stream name that cannot be stored.
+    #[error("stream name of {0} bytes: 1 to 1024 bytes allowed")]
+    BadStreamName(usize),
+}
+
+/// One stream as recovery finds it: its snapshot, if any, and the records
+/// appended after it, in LSN order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Recovered {
+    /// The stream's name.
+    pub stream: String,
+    /// The last snapshot: the LSN it covers and its bytes.
+    pub snapshot: Option<(Lsn, Vec<u8>)>,
+    /// The records after the snapshot, oldest first.
+    pub tail: Vec<(Lsn, Vec<u8>)>,
+}
+
+/// The step log's interface: what the rest of the service may know about
+/// where steps are kept.
+pub trait StepLog: Send + Sync {
+    /// Append a record to `stream` (created on first use); returns once the
+    /// record is durable as configured, with its LSN.
+    fn append(&self, stream: &str, record: &[u8]) -> Result<Lsn, JournalError>;
+    /// Replace `stream`'s snapshot with `state`, which covers every record
+    /// of the stream up to `upto`; those records are dropped. Durable on
+    /// return.
+    fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError>;
+    /// Remove a stream, its records and its snapshot. Durable on return.
+    fn drop_stream(&self, stream: &str) -> Result<(), JournalError>;
+    /// Every stream with its snapshot and tail, by name.
+    fn recover(&self) -> Result<Vec<Recovered>, JournalError>;
+    /// The highest LSN that is durable.
+    fn durable_lsn(&self) -> Lsn;
+}
+
+/// LSNs handed out, and the stream ids, behind one short lock.
+struct Order {
+    next_lsn: Lsn,
+    /// Every LSN up to this one has been written into fjall.
+    written: Lsn,
+    ids: HashMap<String, u64>,
+    next_stream: u64,
+}
+
+/// Who is syncing, and up to where the journal is durable.
+struct SyncState {
+    durable: Lsn,
+    syncing: bool,
+    failed: Option<String>,
+}
+
+/// The embedded step log on fjall (see the crate docs).
+pub struct Journal {
+    db: Database,
+    /// (stream id, LSN) → record.
+    records: Keyspace,
+    /// stream id → (LSN, state).
+    snapshots: Keyspace,
+    /// stream name → stream id.
+    streams: Keyspace,
+    durability: Durability,
+    order: Mutex<Order>,
+    sync: Mutex<SyncState>,
+    synced: Condvar,
+    syncs: AtomicU64,
+    /// Test hook: extra time each sync takes (a slow disk).
+    #[cfg(test)]
+    sync_delay: std::time::Duration,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn record_key(stream: u64, lsn: Lsn) -> [u8; 16] {
+    let mut k = [0u8; 16];
+    k[..8].copy_from_slice(&stream.to_be_bytes());
+    k[8..].copy_from_slice(&lsn.to_be_bytes());
+    k
+}
+
+fn u64_at(bytes: &[u8], at: usize, what: &str) -> Result<u64, JournalError> {
+    bytes
+        .get(at..at + 8)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map(u64::from_be_bytes)
+        .ok_or_else(|| JournalError::Corrupt(format!("{what}: {} bytes", bytes.len())))
+}
+
+impl Journal {
+    /// Open (or create) the journal in `dir`.
+    pub fn open(dir: &Path, durability: Durability) -> Result<Journal, JournalError> {
+        let db = Database::builder(dir).open()?;
+        // Manual journal persistence: a write only fills fjall's journal
+        // buffer, and the group commit below is what flushes (and syncs) it,
+        // once for many writes.
+        let options = || KeyspaceCreateOptions::default().manual_journal_persist(true);
+        let records = db.keyspace("records", options)?;
+        let snapshots = db.keyspace("snapshots", options)?;
+        let streams = db.keyspace("streams", options)?;
+        let mut ids = HashMap::new();
+        let mut next_stream = 1;
+        for kv in streams.iter() {
+            let (name, id) = kv.into_inner()?;
+            let id = u64_at(&id, 0, "stream id")?;
+            let name = String::from_utf8(name.to_vec()).map_err(|_| JournalError::Corrupt("stream name".into()))?;
+            next_stream = next_stream.max(id + 1);
+            ids.insert(name, id);
+        }
+        // The next LSN follows the highest one stored anywhere (records, and
+        // snapshots, which outlive the records they cover).
+        let mut last: Lsn = 0;
+        for kv in records.iter() {
+            last = last.max(u64_at(&kv.key()?, 8, "record key")?);
+        }
+        for kv in snapshots.iter() {
+            last = last.max(u64_at(&kv.value()?, 0, "snapshot")?);
+        }
+        Ok(Journal {
+            db,
+            records,
+            snapshots,
+            streams,
+            durability,
+            order: Mutex::new(Order { next_lsn: last + 1, written: last, ids, next_stream }),
+            sync: Mutex::new(SyncState { durable: last, syncing: false, failed: None }),
+            synced: Condvar::new(),
+            syncs: AtomicU64::new(0),
+            #[cfg(test)]
+            sync_delay: std::time::Duration::ZERO,
+        })
+    }
+
+    /// How many syncs (`persist` calls) this journal has made: with group
+    /// commit, fewer than its appends under concurrency.
+    pub fn sync_count(&self) -> u64 {
+        self.syncs.load(Ordering::Relaxed)
+    }
+
+    /// The durability it was opened with.
+    pub fn durability(&self) -> Durability {
+        self.durability
+    }
+
+    /// Bytes on disk (fjall's accounting: tables, blobs, journals).
+    pub fn disk_space(&self) -> Result<u64, JournalError> {
+        Ok(self.db.disk_space()?)
+    }
+
+    fn check_name(stream: &str) -> Result<(), JournalError> {
+        if stream.is_empty() || stream.len() > 1024 { Err(JournalError::BadStreamName(stream.len())) } else { Ok(()) }
+    }
+
+    fn poisoned(&self) -> Result<(), JournalError> {
+        match &lock(&self.sync).failed {
+            Some(why) => Err(JournalError::Poisoned(why.clone())),
+            None => Ok(()),
+        }
+    }
+
+    /// Wait until everything up to `lsn` is durable, leading a sync if no
+    /// one is (group commit: see the crate docs).
+    fn make_durable(&self, lsn: Lsn) -> Result<(), JournalError> {
+        let mut s = lock(&self.sync);
+        loop {
+            if let Some(why) = &s.failed {
+                return Err(JournalError::Poisoned(why.clone()));
+            }
+            if s.durable >= lsn {
+                return Ok(());
+            }
+            if s.syncing {
+                s = self.synced.wait(s).unwrap_or_else(|p| p.into_inner());
+                continue;
+            }
+            s.syncing = true;
+            drop(s);
+            // Everything written up to here is in fjall's journal buffer;
+            // one persist makes all of it durable.
+            let target = lock(&self.order).written;
+            #[cfg(test)]
+            std::thread::sleep(self.sync_delay);
+            let result = self.db.persist(self.durability.mode());
+            self.syncs.fetch_add(1, Ordering::Relaxed);
+            s = lock(&self.sync);
+            s.syncing = false;
+            match result {
+                Ok(()) => s.durable = s.durable.max(target),
+                Err(e) => s.failed = Some(e.to_string()),
+            }
+            self.synced.notify_all();
+        }
+    }
+
+    fn stream_id(&self, order: &mut Order, stream: &str, create: bool) -> Result<Option<u64>, JournalError> {
+        if let Some(&id) = order.ids.get(stream) {
+            return Ok(Some(id));
+        }
+        if !create {
+            return Ok(None);
+        }
+        let id = order.next_stream;
+        self.streams.insert(stream.as_bytes(), id.to_be_bytes())?;
+        order.next_stream += 1;
+        order.ids.insert(stream.to_string(), id);
+        Ok(Some(id))
+    }
+
+    /// Make a batch just committed durable: wait for any sync in progress
+    /// (it may have started before the batch), then lead one.
+    fn sync_after_batch(&self) -> Result<(), JournalError> {
+        let mut s = lock(&self.sync);
+        while s.syncing {
+            s = self.synced.wait(s).unwrap_or_else(|p| p.into_inner());
+        }
+        if let Some(why) = &s.failed {
+            return Err(JournalError::Poisoned(why.clone()));
+        }
+        s.syncing = true;
+        drop(s);
+        let target = lock(&self.order).written;
+        let result = self.db.persist(self.durability.mode());
+        self.syncs.fetch_add(1, Ordering::Relaxed);
+        let mut s = lock(&self.sync);
+        s.syncing = false;
+        let out = match result {
+            Ok(()) => {
+                s.durable = s.durable.max(target);
+                Ok(())
+            }
+            Err(e) => {
+                s.failed = Some(e.to_string());
+                Err(JournalError::Poisoned(e.to_string()))
+            }
+        };
+        self.synced.notify_all();
+        out
+    }
+}
+
+impl StepLog for Journal {
+    fn append(&self, stream: &str, record: &[u8]) -> Result<Lsn, JournalError> {
+        Self::check_name(stream)?;
+        self.poisoned()?;
+        let lsn = {
+            let mut o = lock(&self.order);
+            let id = self.stream_id(&mut o, stream, true)?.expect("created");
+            let lsn = o.next_lsn;
+            self.records.insert(record_key(id, lsn), record)?;
+            o.next_lsn += 1;
+            o.written = lsn;
+            lsn
+        };
+        self.make_durable(lsn)?;
+        Ok(lsn)
+    }
+
+    fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError> {
+        Self::check_name(stream)?;
+        self.poisoned()?;
+        {
+            let mut o = lock(&self.order);
+            let id = self.stream_id(&mut o, stream, true)?.expect("created");
+            let mut value = Vec::with_capacity(8 + state.len());
+            value.extend_from_slice(&upto.to_be_bytes());
+            value.extend_from_slice(state);
+            // One atomic batch: the new snapshot and the removal of the
+            // records it covers, so recovery never sees one without the other.
+            let mut batch = self.db.batch();
+            batch.insert(&self.snapshots, id.to_be_bytes(), value);
+            for kv in self.records.range(record_key(id, 0)..=record_key(id, upto)) {
+                batch.remove(&self.records, kv.key()?);
+            }
+            batch.commit()?;
+        }
+        self.sync_after_batch()
+    }
+
+    fn drop_stream(&self, stream: &str) -> Result<(), JournalError> {
+        Self::check_name(stream)?;
+        self.poisoned()?;
+        {
+            let mut o = lock(&self.order);
+            let Some(id) = self.stream_id(&mut o, stream, false)? else { return Ok(()) };
+            let mut batch = self.db.batch();
+            for kv in self.records.prefix(id.to_be_bytes()) {
+                batch.remove(&self.records, kv.key()?);
+            }
+            batch.remove(&self.snapshots, id.to_be_bytes());
+            batch.remove(&self.streams, stream.as_bytes());
+            batch.commit()?;
+            // A stream made again under the same name is a new stream.
+            o.ids.remove(stream);
+        }
+        self.sync_after_batch()
+    }
+
+    fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
+        let ids: Vec<(String, u64)> = {
+            let o = lock(&self.order);
+            let mut v: Vec<(String, u64)> = o.ids.iter().map(|(n, &i)| (n.clone(), i)).collect();
+            v.sort();
+            v
+        };
+        let mut out = Vec::with_capacity(ids.len());
+        for (stream, id) in ids {
+            let snapshot = match self.snapshots.get(id.to_be_bytes())? {
+                Some(v) => Some((u64_at(&v, 0, "snapshot")?, v[8..].to_vec())),
+                None => None,
+            };
+            let after = snapshot.as_ref().map_or(0, |(l, _)| *l);
+            let mut tail = Vec::new();
+            for kv in self.records.prefix(id.to_be_bytes()) {
+                let (k, v) = kv.into_inner()?;
+                let lsn = u64_at(&k, 8, "record key")?;
+                if lsn > after {
+                    tail.push((lsn, v.to_vec()));
+                }
+            }
+            out.push(Recovered { stream, snapshot, tail });
+        }
+        Ok(out)
+    }
+
+    fn durable_lsn(&self) -> Lsn {
+        lock(&self.sync).durable
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Barrier};
+    use std::time::Duration;
+
+    use super::*;
+
+    fn open(dir: &Path) -> Journal {
+        Journal::open(dir, Durability::Fsync).unwrap()
+    }
+
+    #[test]
+    fn records_survive_a_reopen_in_order_per_stream() {
+        let dir = tempfile::tempdir().unwrap();
+        {
+            let j = open(dir.path());
+            assert_eq!(j.append("a", b"a1").unwrap(), 1);
+            assert_eq!(j.append("b", b"b1").unwrap(), 2);
+            assert_eq!(j.append("a", b"a2").unwrap(), 3);
+            assert_eq!(j.durable_lsn(), 3);
+        }
+        let j = open(dir.path());
+        let r = j.recover().unwrap();
+        assert_eq!(r.len(), 2);
+        assert_eq!(r[0].stream, "a");
+        assert_eq!(r[0].tail, vec![(1, b"a1".to_vec()), (3, b"a2".to_vec())]);
+        assert_eq!(r[1].tail, vec![(2, b"b1".to_vec())]);
+        // Numbering goes on after the highest stored LSN.
+        assert_eq!(j.append("b", b"b2").unwrap(), 4);
+    }
+
+    #[test]
+    fn a_snapshot_replaces_the_records_it_covers() {
+        let dir = tempfile::tempdir().unwrap();
+        {
+            let j = open(dir.path());
+            for i in 1..=5u8 {
+                j.append("s", &[i]).unwrap();
+            }
+            j.snapshot("s", 3, b"state@3").unwrap();
+            let r = j.recover().unwrap();
+            assert_eq!(r[0].snapshot, Some((3, b"state@3".to_vec())));
+            assert_eq!(r[0].tail, vec![(4, vec![4]), (5, vec![5])]);
+        }
+        let j = open(dir.path());
+        let r = j.recover().unwrap();
+        assert_eq!(r[0].snapshot, Some((3, b"state@3".to_vec())));
+        assert_eq!(r[0].tail.iter().map(|(l, _)| *l).collect::<Vec<_>>(), vec![4, 5]);
+        // A snapshot of everything leaves an empty tail, and LSNs still go on.
+        j.snapshot("s", 5, b"state@5").unwrap();
+        drop(j);
+        let j = open(dir.path());
+        assert_eq!(j.recover().unwrap()[0].tail, vec![]);
+        assert_eq!(j.append("s", b"x").unwrap(), 6);
+    }
+
+    #[test]
+    fn a_dropped_stream_is_gone_and_its_name_starts_afresh() {
+        let dir = tempfile::tempdir().unwrap();
+        {
+            let j = open(dir.path());
+            j.append("gone", b"1").unwrap();
+            j.snapshot("gone", 1, b"s").unwrap();
+            j.append("gone", b"2").unwrap();
+            j.append("kept", b"k").unwrap();
+            j.drop_stream("gone").unwrap();
+            j.drop_stream("never-there").unwrap();
+        }
+        let j = open(dir.path());
+        let r = j.recover().unwrap();
+        assert_eq!(r.iter().map(|s| s.stream.as_str()).collect::<Vec<_>>(), vec!["kept"]);
+        j.append("gone", b"new").unwrap();
+        let r = j.recover().unwrap();
+        let gone = r.iter().find(|s| s.stream == "gone").unwrap();
+        assert_eq!((gone.snapshot.clone(), gone.tail.len()), (None, 1));
+    }
+
+    #[test]
+    fn concurrent_appends_share_syncs() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut j = open(dir.path());
+        // A slow disk: each sync takes 20 ms, so appends that arrive during
+        // one wait for the next and are covered by it.
+        j.sync_delay = Duration::from_millis(20);
+        let j = Arc::new(j);
+        let threads = 16;
+        let barrier = Arc::new(Barrier::new(threads));
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let (j, barrier) = (j.clone(), barrier.clone());
+                std::thread::spawn(move || {
+                    barrier.wait();
+                    (0..4).map(|i| j.append(&format!("s{t}"), &[i]).unwrap()).collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        let mut lsns: Vec<Lsn> = handles.into_iter().flat_map(|h| h.join().unwrap()).collect();
+        lsns.sort();
+        assert_eq!(lsns, (1..=64).collect::<Vec<_>>(), "every append has its own LSN");
+        let syncs = j.sync_count();
+        assert!(syncs <= 16, "64 appends from 16 threads took {syncs} syncs");
+        assert_eq!(j.durable_lsn(), 64);
+        assert_eq!(j.recover().unwrap().iter().map(|r| r.tail.len()).sum::<usize>(), 64);
+    }
+
+    #[test]
+    fn one_writer_syncs_every_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = open(dir.path());
+        for i in 0..10u8 {
+            j.append("one", &[i]).unwrap();
+        }
+        assert_eq!(j.sync_count(), 10);
+    }
+
+    /// The child of `acknowledged_appends_survive_a_killed_process`: appends
+    /// to the journal in `SEMMAP_JOURNAL_CHILD` and prints each
+    /// acknowledged LSN, until it is killed. Does nothing in a normal run.
+    #[test]
+    fn child_appender() {
+        let Some(dir) = std::env::var_os("SEMMAP_JOURNAL_CHILD") else { return };
+        let durability = std::env::var("SEMMAP_JOURNAL_DURABILITY").unwrap().parse().unwrap();
+        let j = Journal::open(Path::new(&dir), durability).unwrap();
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        for i in 0u64.. {
+            let lsn = j.append(&format!("s{}", i % 3), &i.to_be_bytes()).unwrap();
+            writeln!(out, "acked {lsn}").unwrap();
+            out.flush().unwrap();
+        }
+    }
+
+    /// SIGKILL a process that is appending: every LSN it acknowledged is
+    /// there after reopening, with each durability (`os` promises exactly
+    /// this much).
+    #[test]
+    fn acknowledged_appends_survive_a_killed_process() {
+        use std::io::BufRead;
+        for durability in ["os", "fsync"] {
+            let dir = tempfile::tempdir().unwrap();
+            let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+                .args(["--exact", "tests::child_appender", "--nocapture", "--test-threads", "1"])
+                .env("SEMMAP_JOURNAL_CHILD", dir.path())
+                .env("SEMMAP_JOURNAL_DURABILITY", durability)
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let mut acked = Vec::new();
+            for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+                let line = line.unwrap();
+                if let Some(lsn) = line.strip_prefix("acked ") {
+                    acked.push(lsn.parse::<Lsn>().unwrap());
+                    if acked.len() == 300 {
+                        child.kill().unwrap();
+                        break;
+                    }
+                }
+            }
+            child.wait().unwrap();
+            let j = open(dir.path());
+            let found: std::collections::BTreeSet<Lsn> =
+                j.recover().unwrap().into_iter().flat_map(|r| r.tail.into_iter().map(|(l, _)| l)).collect();
+            let lost: Vec<&Lsn> = acked.iter().filter(|l| !found.contains(l)).collect();
+            assert!(lost.is_empty(), "{durability}: acknowledged and lost: {lost:?}");
+            // And numbering goes on past everything the child wrote.
+            assert!(j.append("after", b"x").unwrap() > *acked.last().unwrap());
+        }
+    }
+
+    #[test]
+    fn durability_names_parse_and_bad_ones_are_named() {
+        assert_eq!("fsync".parse::<Durability>().unwrap(), Durability::Fsync);
+        assert_eq!("os".parse::<Durability>().unwrap(), Durability::Os);
+        let e = "always".parse::<Durability>().unwrap_err();
+        assert!(e.contains("\"always\"") && e.contains("fsync, os"), "{e}");
+    }
+
+    #[test]
+    fn stream_names_are_bounded() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = open(dir.path());
+        assert!(matches!(j.append("", b"x"), Err(JournalError::BadStreamName(0))));
+        assert!(matches!(j.append(&"x".repeat(1025), b"x"), Err(JournalError::BadStreamName(1025))));
+        assert_eq!(j.recover().unwrap(), vec![]);
+    }
+}
