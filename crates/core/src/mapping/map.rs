@@ -210,6 +210,13 @@ impl TopoMap {
         self.next_id = self.next_id.max(id.0.saturating_add(1));
     }
 
+    /// Set the id the next created place gets (restoring a snapshot); the
+    /// caller checks it is above every id on the map and at most
+    /// [`MAX_PLACE_ID`] + 1.
+    pub(crate) fn set_next_id(&mut self, next: u64) {
+        self.next_id = next;
+    }
+
     /// A place by id.
     pub fn place(&self, id: PlaceId) -> Option<&Place> {
         self.node_of.get(&id).map(|&n| &self.graph[n])

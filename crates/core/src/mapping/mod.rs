@@ -11,6 +11,7 @@ mod engine;
 mod map;
 mod odometry;
 mod params;
+mod record;
 
 pub use belief::Belief;
 pub use engine::{
@@ -20,6 +21,7 @@ pub use engine::{
 pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap, Transition, check_position};
 pub use odometry::{Leg, MAX_HEADING_RAD, MAX_STEP_M, Odometry, OdometryError};
 pub use params::{DecisionRule, EngineParams, ParamError};
+pub use record::{ReplayError, SnapshotError, StateSnapshot, StepRecord, replay};
 
 /// A number as error messages show it: as Rust prints it when that is
 /// short, in exponent form when it is very large or very small (Rust's
