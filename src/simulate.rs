@@ -39,8 +39,10 @@ pub struct SimulateArgs {
 /// The options of `semmap simulate`.
 #[derive(Debug, clap::Args)]
 pub struct SimulateOptions {
-    /// The ontology worlds' features and the user's words come from.
-    #[arg(long, default_value = "ontologies/urban.ttl")]
+    /// The ontology worlds' features and the user's words come from: a file,
+    /// or the name of a bundled ontology (`urban`, `indoor`) when no file
+    /// has that name.
+    #[arg(long, value_name = "FILE|NAME", default_value = "urban")]
     pub ontology: PathBuf,
     /// Run on these world files (JSON, `semmap-world/1`) instead of the 18
     /// built-in worlds. Repeatable.
@@ -163,12 +165,32 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
     })
 }
 
+/// The simulator's ontology from `--ontology`: the file of that name if
+/// there is one, else the bundled ontology of that name; with the name a
+/// server knows it by (the file's stem, or the bundled name) and its bytes
+/// (which the server's copy must equal).
+fn simulator_ontology(arg: &Path) -> anyhow::Result<(Ontology, String, Vec<u8>)> {
+    if arg.is_file() {
+        let bytes = std::fs::read(arg).with_context(|| format!("reading {}", arg.display()))?;
+        let ontology = Ontology::read_file(arg, None).with_context(|| format!("loading {}", arg.display()))?;
+        let name = arg.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        return Ok((ontology, name, bytes));
+    }
+    let name = arg.to_string_lossy().to_string();
+    let Some(ttl) = semmap_ontology::bundled(&name) else {
+        let names: Vec<&str> = semmap_ontology::BUNDLED.iter().map(|(n, _, _)| *n).collect();
+        anyhow::bail!("--ontology {name:?}: no such file, and no bundled ontology of that name ({})", names.join(", "));
+    };
+    let ontology = Ontology::read(ttl.as_bytes(), semmap_ontology::RdfFormat::Turtle)
+        .with_context(|| format!("loading the bundled ontology {name}"))?;
+    Ok((ontology, name, ttl.as_bytes().to_vec()))
+}
+
 /// Run `semmap simulate`: in process, or through the server of `--server`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let args = *args.options;
     let started = Instant::now();
-    let ontology =
-        Ontology::read_file(&args.ontology, None).with_context(|| format!("loading {}", args.ontology.display()))?;
+    let (ontology, ontology_name, ontology_bytes) = simulator_ontology(&args.ontology)?;
     let features = user::feature_classes(&ontology);
 
     if let Some(dir) = &args.write_worlds {
@@ -231,12 +253,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let factory: Box<dyn MapperFactory> = match &args.server {
         None => Box::new(InProcess),
         Some(url) => {
-            let name = args.server_ontology.clone().unwrap_or_else(|| {
-                args.ontology.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
-            });
-            let content =
-                std::fs::read(&args.ontology).with_context(|| format!("reading {}", args.ontology.display()))?;
-            Box::new(RemoteFactory::connect(url, args.token.as_deref(), &name, &content)?)
+            let name = args.server_ontology.clone().unwrap_or_else(|| ontology_name.clone());
+            Box::new(RemoteFactory::connect(url, args.token.as_deref(), &name, &ontology_bytes)?)
         }
     };
     let outcome =

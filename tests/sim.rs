@@ -290,3 +290,38 @@ fn heading_re_estimation_improves_purity_on_a_fixed_seed() {
     };
     assert!(purity("heading") > purity("default"), "{} vs {}", purity("heading"), purity("default"));
 }
+
+/// `semmap simulate` needs no repository: from an empty directory it runs
+/// on the bundled `urban`, with exactly the numbers the file gives; an
+/// unknown name is refused naming the bundled ones.
+#[test]
+fn simulate_runs_anywhere_on_the_bundled_ontology() {
+    let bin = env!("CARGO_BIN_EXE_semmap");
+    let empty = tempfile::tempdir().unwrap();
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("ontologies/urban.ttl");
+    let run = |ontology: Option<&Path>| {
+        let mut cmd = std::process::Command::new(bin);
+        cmd.current_dir(empty.path())
+            .args(["simulate", "--runs", "1", "--errors", "3", "--sigma", "engine", "--quiet"]);
+        if let Some(o) = ontology {
+            cmd.arg("--ontology").arg(o);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let bundled = run(None);
+    assert!(bundled.contains("simple") && bundled.contains("hard"), "{bundled}");
+    // Every figure, without the last line (its timings differ run to run).
+    let table = |s: &str| s.lines().filter(|l| !l.contains(" runs mapped in ")).collect::<Vec<_>>().join("\n");
+    assert!(table(&bundled).contains("Purity") && table(&bundled).contains("±3°"), "{bundled}");
+    assert_eq!(table(&bundled), table(&run(Some(&file))));
+    let out = std::process::Command::new(bin)
+        .current_dir(empty.path())
+        .args(["simulate", "--ontology", "nowhere", "--runs", "1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("\"nowhere\"") && err.contains("urban, indoor"), "{err}");
+}

@@ -32,10 +32,7 @@ pub mod pb {
 }
 
 /// The bundled ontologies, preloaded by default: (name, file name, Turtle).
-pub const BUNDLED: &[(&str, &str, &str)] = &[
-    ("urban", "urban.ttl", include_str!("../../../ontologies/urban.ttl")),
-    ("indoor", "indoor.ttl", include_str!("../../../ontologies/indoor.ttl")),
-];
+pub use semmap_ontology::BUNDLED;
 
 /// Server settings beyond the hub's.
 #[derive(Clone, Debug)]

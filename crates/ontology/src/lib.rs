@@ -38,6 +38,19 @@ pub use labels::{LabelEntry, LabelIndex, LabelKind, normalize};
 /// a format without depending on oxigraph themselves.
 pub use oxigraph::io::RdfFormat;
 
+/// The ontologies built into the binary, as (name, file name, Turtle): the
+/// server preloads them, and the simulator uses `urban` unless given a file,
+/// so neither needs the repository's `ontologies/` at run time.
+pub const BUNDLED: &[(&str, &str, &str)] = &[
+    ("urban", "urban.ttl", include_str!("../../../ontologies/urban.ttl")),
+    ("indoor", "indoor.ttl", include_str!("../../../ontologies/indoor.ttl")),
+];
+
+/// A bundled ontology's Turtle by name.
+pub fn bundled(name: &str) -> Option<&'static str> {
+    BUNDLED.iter().find(|(n, _, _)| *n == name).map(|(_, _, ttl)| *ttl)
+}
+
 /// JSON-LD as semmap reads and writes it: plain JSON-LD 1.1, no profile.
 pub fn json_ld() -> RdfFormat {
     RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }
@@ -245,7 +258,12 @@ impl Ontology {
     /// from its name unless given. For command-line tools and the simulator.
     pub fn read_file(path: &Path, format: Option<RdfFormat>) -> Result<Ontology, OntologyError> {
         let (data, format) = read_document(path, format)?;
-        Ok(Ontology::prepare(&data, format, NamedNode::new_unchecked("urn:semmap:ontology:file"))?.0)
+        Ontology::read(&data, format)
+    }
+
+    /// [`Ontology::read_file`] from bytes already read (a bundled ontology).
+    pub fn read(data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
+        Ok(Ontology::prepare(data, format, NamedNode::new_unchecked("urn:semmap:ontology:file"))?.0)
     }
 
     /// Build the index of an ontology already stored in `graph`.
