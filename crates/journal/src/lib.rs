@@ -196,9 +196,13 @@ impl Journal {
         }
         // The next LSN follows the highest one stored anywhere (records, and
         // snapshots, which outlive the records they cover).
+        // Keys are (stream, LSN) big-endian, so each stream's last key is
+        // its highest LSN: one reverse seek per stream, not a scan.
         let mut last: Lsn = 0;
-        for kv in records.iter() {
-            last = last.max(u64_at(&kv.key()?, 8, "record key")?);
+        for &id in ids.values() {
+            if let Some(kv) = records.prefix(id.to_be_bytes()).next_back() {
+                last = last.max(u64_at(&kv.key()?, 8, "record key")?);
+            }
         }
         for kv in snapshots.iter() {
             last = last.max(u64_at(&kv.value()?, 0, "snapshot")?);

@@ -6,7 +6,8 @@
 //! store and on RocksDB; reported: write and read time per place, RSS
 //! growth per place (in-memory; the process's VmRSS, so the map's own
 //! memory is in it too: it is reported apart), and disk per place (RocksDB,
-//! after a flush).
+//! after a flush), and the engine's own state as a JSON snapshot
+//! (`StateSnapshot`: bytes, encode and restore time per place).
 //!
 //! `cargo bench --profile dev -p semmap-store --bench footprint` runs
 //! N = 10⁵ (`SEMMAP_FOOTPRINT_PLACES` overrides); without `--bench` it is a
@@ -15,7 +16,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use semmap_core::mapping::{EngineParams, Leg, MapState, ObservedLabel, Odometry, StepInput, localize};
+use semmap_core::mapping::{EngineParams, Leg, MapState, ObservedLabel, Odometry, StateSnapshot, StepInput, localize};
 use semmap_ontology::Ontology;
 use semmap_store::Storage;
 use semmap_store::rdf::SessionMeta;
@@ -94,6 +95,21 @@ fn main() {
     let meta = meta();
     println!("stored map footprint, N = {n} places, {} transitions", state.map.transitions().len());
     println!("engine's MapState: {:.0} B RSS per place", map_rss / n as f64);
+    // The state as a snapshot would keep it (JSON of StateSnapshot).
+    let t = Instant::now();
+    let snapshot = serde_json::to_vec(&StateSnapshot::from(&state)).expect("serialise");
+    let encode = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let restored: StateSnapshot = serde_json::from_slice(&snapshot).expect("parse");
+    let restored = MapState::try_from(restored).expect("restore");
+    let decode = t.elapsed().as_secs_f64();
+    assert_eq!(restored.map.len(), n);
+    println!(
+        "snapshot (JSON): {:.0} B per place; encode {:.2} µs/place, parse + restore {:.2} µs/place",
+        snapshot.len() as f64 / n as f64,
+        encode * 1e6 / n as f64,
+        decode * 1e6 / n as f64
+    );
 
     // In memory.
     let before = rss_bytes();
