@@ -172,7 +172,8 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
 fn simulator_ontology(arg: &Path) -> anyhow::Result<(Ontology, String, Vec<u8>)> {
     if arg.is_file() {
         let bytes = std::fs::read(arg).with_context(|| format!("reading {}", arg.display()))?;
-        let ontology = Ontology::read_file(arg, None).with_context(|| format!("loading {}", arg.display()))?;
+        let format = semmap_ontology::format_from_name(&arg.to_string_lossy())?;
+        let ontology = Ontology::read(&bytes, format).with_context(|| format!("loading {}", arg.display()))?;
         let name = arg.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         return Ok((ontology, name, bytes));
     }

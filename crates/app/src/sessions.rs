@@ -23,6 +23,11 @@ pub struct SessionSummary {
 }
 
 impl SessionSummary {
+    /// The summary of a session with this metadata and state.
+    pub(crate) fn of(meta: &SessionMeta, state: &MapState) -> SessionSummary {
+        SessionSummary { meta: meta.clone(), steps: state.steps, places: state.map.len() }
+    }
+
     /// The IRI of the named graph the session's map is stored (and
     /// queried) in.
     pub fn graph_iri(&self) -> String {
@@ -143,7 +148,7 @@ impl Hub {
         // holds; the registry is released before storing (an imported map
         // can take seconds), so only callers of this very id wait.
         let key = meta.id.clone();
-        let summary = SessionSummary { meta: meta.clone(), steps: state.steps, places: state.map.len() };
+        let summary = SessionSummary::of(&meta, &state);
         let new = slot(Session { meta, ontology, state, deleted: false });
         let mut guard = lock(&new);
         reg.sessions.insert(key.clone(), new.clone());
@@ -178,7 +183,7 @@ impl Hub {
     pub fn get_session(&self, caller: &Caller, id: &str) -> Result<SessionSummary, HubError> {
         let (_, s) = self.session(caller, id)?;
         let s = lock(&s);
-        Ok(SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() })
+        Ok(SessionSummary::of(&s.meta, &s.state))
     }
 
     /// A page of the caller's sessions with ids after `after`, and the
@@ -205,7 +210,7 @@ impl Hub {
             .take(page_size)
             .map(|(_, s)| {
                 let s = lock(s);
-                SessionSummary { meta: s.meta.clone(), steps: s.state.steps, places: s.state.map.len() }
+                SessionSummary::of(&s.meta, &s.state)
             })
             .collect();
         let next = if more { items.last().map(|s| public_id(&s.meta.id).to_string()) } else { None };

@@ -31,9 +31,6 @@ pub mod pb {
     pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/semmap_descriptor.bin"));
 }
 
-/// The bundled ontologies, preloaded by default: (name, file name, Turtle).
-pub use semmap_ontology::BUNDLED;
-
 /// Server settings beyond the hub's.
 #[derive(Clone, Debug)]
 pub struct ServiceConfig {
@@ -160,7 +157,7 @@ impl tonic::service::Interceptor for Auth {
 /// Load the bundled ontologies that are not loaded yet (same name and
 /// content hash: nothing to do).
 pub fn preload_bundled(hub: &Hub) -> Result<(), HubError> {
-    for (name, _, ttl) in BUNDLED {
+    for (name, _, ttl) in semmap_ontology::BUNDLED {
         hub.load_ontology(&Caller::local(), name, ttl.as_bytes(), semmap_ontology::RdfFormat::Turtle)?;
     }
     Ok(())

@@ -228,11 +228,6 @@ impl Journal {
         self.syncs.load(Ordering::Relaxed)
     }
 
-    /// The durability it was opened with.
-    pub fn durability(&self) -> Durability {
-        self.durability
-    }
-
     /// Bytes on disk (fjall's accounting: tables, blobs, journals).
     pub fn disk_space(&self) -> Result<u64, JournalError> {
         Ok(self.db.disk_space()?)

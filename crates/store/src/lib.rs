@@ -117,11 +117,6 @@ impl QueryGraphs {
     pub fn add_ontology(&mut self, name: &str, version: u32) {
         self.0.push(rdf::ontology_iri(name, version));
     }
-
-    /// The graphs' IRIs.
-    pub fn iris(&self) -> impl Iterator<Item = &str> {
-        self.0.iter().map(NamedNode::as_str)
-    }
 }
 
 /// The store and the layout on it.
