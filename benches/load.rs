@@ -4,7 +4,10 @@
 //! trivial RPC (health check) of the same server — the transport's ceiling.
 //! Ends with the store's size per place.
 //!
-//! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each;
+//! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each,
+//! once with `--durability fsync` (the default) and once with `os`; beside
+//! the walkers, a probe session steps and queries its own step at once,
+//! whose query latency is what the projection's lag costs a caller;
 //! `cargo bench --profile dev --bench load -- --soak` drives 64 sessions for
 //! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
 //! throughput and store size every 30 s; without `--bench` (as `cargo test
@@ -15,6 +18,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use semmap_grpc::pb;
+use semmap_grpc::pb::query_service_client::QueryServiceClient;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_testkit::Server;
 use tonic::transport::Channel;
@@ -23,7 +27,43 @@ use tonic_health::pb::health_client::HealthClient;
 
 /// The real binary on `dir`, logging warnings.
 fn start_server(dir: &std::path::Path) -> Server {
-    semmap_testkit::serve!(dir).log_level("warn").start().expect("semmap serve starts")
+    start_server_with(dir, "fsync")
+}
+
+/// The real binary on `dir` with `--durability durability`.
+fn start_server_with(dir: &std::path::Path, durability: &str) -> Server {
+    semmap_testkit::serve!(dir)
+        .args(["--durability", durability])
+        .log_level("warn")
+        .start()
+        .expect("semmap serve starts")
+}
+
+/// The probe's query: the session's step count, from the store.
+const STEPS_QUERY: &str =
+    "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?n WHERE { ?s a smm:Session ; smm:steps ?n }";
+
+/// Query the probe session's step count; its latency, ms.
+async fn probe_query(q: &mut QueryServiceClient<Channel>, session: &str, expect: u64) -> f64 {
+    let t = Instant::now();
+    let mut stream = q
+        .query(pb::QueryRequest {
+            query: STEPS_QUERY.into(),
+            sessions: vec![session.into()],
+            format: pb::ResultFormat::Csv as i32,
+            ..Default::default()
+        })
+        .await
+        .expect("query")
+        .into_inner();
+    let mut data = Vec::new();
+    while let Some(chunk) = stream.message().await.expect("query chunk") {
+        data.extend(chunk.data);
+    }
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    let text = String::from_utf8(data).unwrap();
+    assert_eq!(text.lines().nth(1).map(str::trim), Some(expect.to_string().as_str()), "read-your-writes: {text}");
+    ms
 }
 
 const WORDS: [&str; 8] = ["bakery", "church", "pharmacy", "pizzeria", "bus stop", "fountain", "school", "cinema"];
@@ -202,8 +242,15 @@ fn main() {
     } else {
         (vec![2], Duration::from_millis(500), 200)
     };
+    for durability in ["fsync", "os"] {
+        println!("== --durability {durability}");
+        run(durability, &ks, duration, max_calls);
+    }
+}
+
+fn run(durability: &str, ks: &[usize], duration: Duration, max_calls: usize) {
     let dir = tempfile::tempdir().unwrap();
-    let server = start_server(dir.path());
+    let server = start_server_with(dir.path(), durability);
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     rt.block_on(async {
         let url = server.url();
@@ -212,8 +259,28 @@ fn main() {
             channels.push(Channel::from_shared(url.clone()).unwrap().connect().await.unwrap());
         }
         let mut total_places = 0u64;
-        for &k in &ks {
-            let mut c = SessionServiceClient::new(channels[0].clone());
+        let mut c = SessionServiceClient::new(channels[0].clone());
+        let mut q = QueryServiceClient::new(channels[1].clone());
+        // The probe: one more session, its query latency idle first.
+        let probe = "probe".to_string();
+        c.create_session(pb::CreateSessionRequest {
+            ontology: "urban".into(),
+            session_id: probe.clone(),
+            ..Default::default()
+        })
+        .await
+        .unwrap();
+        let mut probe_steps = 0u64;
+        let mut idle = Vec::new();
+        for _ in 0..20 {
+            c.localize(step_request(&probe, 99, probe_steps as usize)).await.unwrap();
+            probe_steps += 1;
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            idle.push(probe_query(&mut q, &probe, probe_steps).await);
+        }
+        idle.sort_by(f64::total_cmp);
+        println!("probe query, idle (20 ms after its step): p50 {:.2} ms  p99 {:.2} ms", percentile(&idle, 0.5), percentile(&idle, 0.99));
+        for &k in ks {
             for s in 0..k {
                 c.create_session(pb::CreateSessionRequest {
                     ontology: "urban".into(),
@@ -223,6 +290,23 @@ fn main() {
                 .await
                 .unwrap();
             }
+            // The probe steps and at once reads its step back, while the
+            // walkers load the server.
+            let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let probe_task = {
+                let (mut c, mut q, stop, probe) = (c.clone(), q.clone(), stop.clone(), probe.clone());
+                let mut n = probe_steps;
+                tokio::spawn(async move {
+                    let mut lat = Vec::new();
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        c.localize(step_request(&probe, 99, n as usize)).await.unwrap();
+                        n += 1;
+                        lat.push(probe_query(&mut q, &probe, n).await);
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                    }
+                    (lat, n)
+                })
+            };
             let chans = channels.clone();
             let f = drive(&server, k, duration, max_calls, move |task, i| {
                 let mut c = SessionServiceClient::new(chans[task % chans.len()].clone());
@@ -231,7 +315,17 @@ fn main() {
                 }
             })
             .await;
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            let (mut lat, n) = probe_task.await.unwrap();
+            probe_steps = n;
             print("Localize", k, &f);
+            lat.sort_by(f64::total_cmp);
+            println!(
+                "          K={k:<3} probe query straight after its step, under load: n={} p50 {:.2} ms  p99 {:.2} ms",
+                lat.len(),
+                percentile(&lat, 0.5),
+                percentile(&lat, 0.99)
+            );
             let chans = channels.clone();
             let h = drive(&server, k, duration, max_calls, move |task, _| {
                 let mut c = HealthClient::new(chans[task % chans.len()].clone());
@@ -242,8 +336,9 @@ fn main() {
             .await;
             print("Health", k, &h);
             println!(
-                "          K={k:<3} Localize reaches {:.1}% of the trivial RPC's throughput",
-                100.0 * (f.calls as f64 / f.secs) / (h.calls as f64 / h.secs)
+                "          K={k:<3} Localize reaches {:.1}% of the trivial RPC's throughput; server CPU per call {:.1}x the trivial RPC's",
+                100.0 * (f.calls as f64 / f.secs) / (h.calls as f64 / h.secs),
+                f.cpu_ms_per_call / h.cpu_ms_per_call
             );
             for s in 0..k {
                 let info = c.get_session(pb::GetSessionRequest { session_id: format!("k{k}-{s}") }).await.unwrap();
@@ -252,10 +347,12 @@ fn main() {
         }
         println!("server RSS {:.0} MiB", server.rss_mib());
         let bytes = dir_bytes(dir.path());
+        let journal = dir_bytes(&dir.path().join("journal"));
         println!(
-            "store: {:.1} MiB on disk for {total_places} places ({:.0} bytes/place, RocksDB files incl. WAL, before compaction)",
+            "store: {:.1} MiB on disk for {total_places} places ({:.0} bytes/place; of it the step log {:.1} MiB), before compaction",
             bytes as f64 / (1 << 20) as f64,
-            bytes as f64 / total_places.max(1) as f64
+            bytes as f64 / total_places.max(1) as f64,
+            journal as f64 / (1 << 20) as f64
         );
     });
 }

@@ -57,9 +57,20 @@ struct ServeArgs {
     /// Address to listen on (loopback by default).
     #[arg(long, env = "SEMMAP_LISTEN", default_value = "127.0.0.1:50051")]
     listen: std::net::SocketAddr,
-    /// Directory of the RocksDB store.
+    /// Directory of the store: the step log in `journal/`, the RDF store
+    /// (RocksDB) beside it.
     #[arg(long, env = "SEMMAP_DATA_DIR", default_value = "./semmap-data")]
     data_dir: PathBuf,
+    /// What an answered step survives: `fsync` (each step's record is
+    /// fdatasync'd before the answer, shared by concurrent steps: a power
+    /// loss keeps it) or `os` (written to the operating system: a crash of
+    /// the process keeps it, a power loss may not).
+    #[arg(long, env = "SEMMAP_DURABILITY", default_value = "fsync")]
+    durability: semmap_app::Durability,
+    /// A read of the RDF store (a query, an RDF export) waits at most this
+    /// long for the projection to have the steps answered before it.
+    #[arg(long, env = "SEMMAP_PROJECTION_WAIT_MS", default_value_t = hub_default().projection_wait.as_millis() as u64)]
+    projection_wait_ms: u64,
     /// Ontologies to load at start, as NAME=FILE (repeatable). The bundled
     /// `urban` and `indoor` are always available unless --no-bundled.
     #[arg(long = "preload", env = "SEMMAP_PRELOAD", value_delimiter = ',')]
@@ -302,8 +313,13 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         query_max_chain: args.query_max_chain,
         query_max_total: args.query_max_total,
         query_max_parse_work: args.query_max_parse_work,
+        projection_wait: std::time::Duration::from_millis(args.projection_wait_ms),
+        ..semmap_app::HubConfig::default()
     };
-    let hub = Arc::new(semmap_app::Hub::open(storage, config)?);
+    let journal_dir = args.data_dir.join("journal");
+    let journal = semmap_app::Journal::open(&journal_dir, args.durability)
+        .with_context(|| format!("opening the step log in {}", journal_dir.display()))?;
+    let hub = Arc::new(semmap_app::Hub::open_with_log(storage, Some(Arc::new(journal)), config)?);
     if !args.no_bundled {
         semmap_grpc::preload_bundled(&hub)?;
     }

@@ -285,13 +285,15 @@ async fn imported_numbers_are_validated_and_the_store_restarts() {
     server.stop();
 }
 
-/// A session that cannot be restored (its stored place at x = NaN, written
-/// behind the server's back) is quarantined: the server starts, health
-/// reports it, the session answers FAILED_PRECONDITION with the reason,
-/// other sessions work, and DeleteSession removes it.
+/// A session that cannot be restored (a record in its step log that does
+/// not replay as it was taken, written behind the server's back) is
+/// quarantined: the server starts, health reports it, the session answers
+/// FAILED_PRECONDITION with the reason, other sessions work, and
+/// DeleteSession removes it. (The session graphs in the RDF store are a
+/// projection of the log, so the log is what a restart trusts.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_session_that_cannot_be_restored_is_quarantined() {
-    use oxigraph::model::{GraphName, Literal, NamedNode, Quad, vocab::xsd};
+    use semmap_app::StepLog;
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let server = start_server(&data, &[]);
@@ -303,21 +305,15 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     let good = c.map("good").await;
     server.stop();
 
-    // Corrupt one stored place of "bad": x becomes NaN.
+    // One more record for "bad" that says the step ended at place 9999.
     {
-        // Straight into the RocksDB store, past every check of semmap's.
-        let store = oxigraph::store::Store::open(&data).unwrap();
-        let graph = GraphName::NamedNode(NamedNode::new("urn:semmap:session:bad").unwrap());
-        let place = NamedNode::new("urn:semmap:session:bad:place:2").unwrap();
-        let x = NamedNode::new(format!("{SMM}x")).unwrap();
-        let old: Vec<Quad> = store
-            .quads_for_pattern(Some(place.as_ref().into()), Some(x.as_ref()), None, Some(graph.as_ref()))
-            .map(Result::unwrap)
-            .collect();
-        assert_eq!(old.len(), 1, "the stored place has one x");
-        store.remove(&old[0]).unwrap();
-        store.insert(&Quad::new(place, x, Literal::new_typed_literal("NaN", xsd::DOUBLE), graph)).unwrap();
-        store.flush().unwrap();
+        let journal = semmap_app::Journal::open(&data.join("journal"), semmap_app::Durability::Fsync).unwrap();
+        let bad = journal.recover().unwrap().into_iter().find(|r| r.stream == "bad").expect("bad's stream");
+        let (_, last) = bad.tail.last().expect("bad has records");
+        let mut record: serde_json::Value = serde_json::from_slice(last).unwrap();
+        record["step"] = serde_json::json!(record["step"].as_u64().unwrap() + 1);
+        record["place"] = serde_json::json!(9999);
+        journal.append("bad", &serde_json::to_vec(&record).unwrap()).unwrap();
     }
 
     let mut server = start_server(&data, &[]);
@@ -327,7 +323,7 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     expect_err(
         c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
         Code::FailedPrecondition,
-        &["quarantined", "x = NaN"],
+        &["quarantined", "the log says p9999"],
     );
     expect_err(c.step("bad", &[(0.0, 5.0)], &["bakery"]).await, Code::FailedPrecondition, &["quarantined"]);
     expect_err(

@@ -190,15 +190,27 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
     server.stop();
 
     // More room, restart: every answered step is there and the walk goes on.
+    // The first refused step's record may have reached the disk before the
+    // write that failed (its outcome is unknown until the restart, as with
+    // any commit whose sync failed): then it is there whole, never half.
     if disk.mounted {
         disk.remount("size=64m");
     }
+    let places_before = map.matches("Place {").count() as u64;
     let server = start_server(&data, None).expect("restarts");
     let mut c = server.client().await;
     let (steps_after, map_after) = steps_of(&mut c).await;
-    assert_eq!(steps_after, answered as u64, "answered steps lost");
-    assert_eq!(map_after, map);
-    c.localize(step(answered)).await.expect("the walk goes on");
+    let next = if steps_after == answered as u64 {
+        assert_eq!(map_after, map);
+        answered
+    } else {
+        assert_eq!(steps_after, answered as u64 + 1, "answered steps lost, or more than the refused one appeared");
+        let places = map_after.matches("Place {").count() as u64;
+        assert_eq!(places, places_before + 1, "the refused step is there whole (a new place)");
+        answered + 1
+    };
+    println!("after the restart: {steps_after} steps ({answered} answered)");
+    c.localize(step(next)).await.expect("the walk goes on");
     server.stop();
 }
 

@@ -41,6 +41,15 @@ pub struct HubConfig {
     /// arguments twice, so nesting them is exponential); at most
     /// [`query::DEFAULT_MAX_PARSE_WORK`] (lowered to it).
     pub query_max_parse_work: usize,
+    /// How long a read of the store (a query, an RDF export) waits for the
+    /// projection to have every step acknowledged before it began; past it
+    /// the read is refused with UNAVAILABLE.
+    pub projection_wait: Duration,
+    /// A session's step log is snapshotted once it has this many records
+    /// since the last snapshot, or as many as the session has places if
+    /// that is more (so a snapshot costs at most one place's bytes per
+    /// step, and a restart replays at most that many steps per session).
+    pub snapshot_every: u64,
 }
 
 impl Default for HubConfig {
@@ -57,6 +66,8 @@ impl Default for HubConfig {
             query_max_chain: query::DEFAULT_MAX_CHAIN,
             query_max_total: query::DEFAULT_MAX_TOTAL,
             query_max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
+            projection_wait: Duration::from_secs(5),
+            snapshot_every: 1_000,
         }
     }
 }

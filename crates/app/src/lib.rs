@@ -2,17 +2,29 @@
 //! memory, made durable through [`semmap_store`]. Blocking and synchronous;
 //! the gRPC layer calls it from blocking threads. It knows no protobuf.
 //!
+//! Durability: a hub opened with a step log ([`Hub::open_with_log`], what
+//! `semmap serve` does) answers a step once its record is durable in the
+//! log; the sessions' RDF graphs in the store are a projection, written in
+//! batches by a background applier ([`projection`]), and reads that go to
+//! the store (queries, RDF exports) first wait until the projection has
+//! every step acknowledged before they began. At start the sessions come
+//! from the log (snapshot + replay), and graphs that are behind are written
+//! again. A hub without a log ([`Hub::open`]: tests, fuzzing, in-memory
+//! stores) restores from the graphs and keeps nothing across a crash.
+//!
 //! Concurrency: the registry is behind one `RwLock` held only to look things
 //! up or insert them; each session has its own `Mutex`, held for the whole
-//! step (engine + commit), so steps on one session are serialised and
+//! step (engine + append), so steps on one session are serialised and
 //! different sessions run in parallel.
 
 #![warn(missing_docs)]
 
 mod config;
 mod error;
+mod log;
 mod maps;
 mod ontologies;
+mod projection;
 mod queries;
 mod sessions;
 mod tenants;
@@ -27,19 +39,34 @@ pub use sessions::{SessionSpec, SessionSummary, StepReport};
 pub(crate) use tenants::tenant_of;
 pub use tenants::{Caller, DEFAULT_TENANT, public_id};
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::SystemTime;
 
-use semmap_core::mapping::MapState;
+use semmap_core::mapping::{MapState, StateSnapshot};
+pub use semmap_journal::{Durability, Journal, JournalError, Recovered, StepLog};
 use semmap_store::rdf::SessionMeta;
 use semmap_store::{Storage, StorageError};
+
+use projection::{Applier, Lagging, Pending, Projection};
 
 struct Session {
     meta: SessionMeta,
     ontology: Arc<LoadedOntology>,
     state: MapState,
     deleted: bool,
+    /// What the projection has not written yet.
+    pending: Pending,
+    /// The LSN of the session's last record in the step log.
+    lsn: u64,
+    /// Records in the step log since its last snapshot.
+    tail: u64,
+}
+
+impl Session {
+    fn new(meta: SessionMeta, ontology: Arc<LoadedOntology>, state: MapState) -> Session {
+        Session { meta, ontology, state, deleted: false, pending: Pending::default(), lsn: 0, tail: 0 }
+    }
 }
 
 /// A session in the registry: what the registry needs without the lock
@@ -89,11 +116,25 @@ pub const MAX_QUERY_GRAPHS: usize = 256;
 /// The hub.
 pub struct Hub {
     storage: Storage,
+    /// Where steps are made durable; `None`: nowhere (in-memory hubs).
+    log: Option<Arc<dyn StepLog>>,
     registry: RwLock<Registry>,
     config: HubConfig,
     /// Serialises ontology loads (each name's versions are numbered in
     /// order) without holding the registry while a large ontology is stored.
     loading: Mutex<()>,
+    projection: Arc<Projection>,
+    applier: Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+impl Drop for Hub {
+    /// The applier writes what is queued and stops.
+    fn drop(&mut self) {
+        self.projection.stop();
+        if let Some(t) = lock(&self.applier).take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// The text of a panic's payload, for logs and errors.
@@ -134,9 +175,40 @@ pub(crate) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl Hub {
-    /// Open a hub over a storage, restoring every ontology and session.
+    /// Open a hub over a storage without a step log, restoring every
+    /// ontology and session from the store's graphs. Steps are acknowledged
+    /// before they are stored (tests, fuzzing, in-memory stores; see
+    /// [`Hub::open_with_log`] for durability).
     pub fn open(storage: Storage, config: HubConfig) -> Result<Hub, HubError> {
-        let hub = Hub { storage, registry: RwLock::new(Registry::default()), config, loading: Mutex::new(()) };
+        Self::open_with_log(storage, None, config)
+    }
+
+    /// Open a hub over a storage and a step log: ontologies from the store,
+    /// sessions from the log (snapshot + replay), graphs that are behind the
+    /// log written again in the background. A store whose sessions are not
+    /// in the log yet (made before the step log) has them written into it
+    /// first.
+    pub fn open_with_log(storage: Storage, log: Option<Arc<dyn StepLog>>, config: HubConfig) -> Result<Hub, HubError> {
+        let projection = Projection::new();
+        let applier = Applier {
+            projection: projection.clone(),
+            storage: storage.clone(),
+            log: log.clone(),
+            snapshot_every: config.snapshot_every,
+        };
+        let thread = std::thread::Builder::new()
+            .name("semmap-projection".into())
+            .spawn(move || applier.run())
+            .map_err(|e| HubError::Internal(format!("starting the projection thread: {e}")))?;
+        let hub = Hub {
+            storage,
+            log,
+            registry: RwLock::new(Registry::default()),
+            config,
+            loading: Mutex::new(()),
+            projection,
+            applier: Mutex::new(Some(thread)),
+        };
         let records = hub.storage.ontology_records()?;
         {
             let mut reg = hub.registry.write().expect("registry lock");
@@ -148,24 +220,131 @@ impl Hub {
                     .push(Arc::new(LoadedOntology { record, ontology }));
             }
         }
-        for id in hub.storage.session_ids()? {
+        match hub.log.clone() {
+            None => hub.restore_from_graphs()?,
+            Some(log) => hub.restore_from_log(log.as_ref())?,
+        }
+        Ok(hub)
+    }
+
+    fn restore_from_graphs(&self) -> Result<(), HubError> {
+        for id in self.storage.session_ids()? {
             // One session that cannot be restored must not keep the server
             // (and every other session) down: it is quarantined, and a
             // panic while reading it counts as a failure to restore.
-            let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| hub.read_session(&id)));
+            let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.read_session(&id)));
             let why = match restored {
                 Ok(Ok(session)) => {
-                    hub.registry.write().expect("registry lock").sessions.insert(id, slot(session));
+                    self.registry.write().expect("registry lock").sessions.insert(id, slot(session));
                     continue;
                 }
                 Ok(Err(HubError::Storage(StorageError::Store(e)))) => return Err(StorageError::Store(e).into()),
                 Ok(Err(e)) => e.to_string(),
                 Err(payload) => format!("restoring it panicked: {}", panic_text(payload.as_ref())),
             };
-            tracing::error!(session = %id, reason = %why, "session quarantined: it could not be restored");
-            hub.registry.write().expect("registry lock").quarantined.insert(id, why);
+            self.quarantine_at_start(id, why);
         }
-        Ok(hub)
+        Ok(())
+    }
+
+    fn quarantine_at_start(&self, key: String, why: String) {
+        tracing::error!(session = %key, reason = %why, "session quarantined: it could not be restored");
+        self.registry.write().expect("registry lock").quarantined.insert(key, why);
+    }
+
+    fn restore_from_log(&self, log: &dyn StepLog) -> Result<(), HubError> {
+        let streams = log.recover()?;
+        if !streams.iter().any(|r| r.stream == log::ADOPTED_STREAM) {
+            // The store's graphs are the truth this once: into the log.
+            self.restore_from_graphs()?;
+            let sessions: Vec<(String, Arc<SessionSlot>)> = self
+                .registry
+                .read()
+                .expect("registry lock")
+                .sessions
+                .iter()
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            for (key, slot) in sessions {
+                let s = lock(&slot);
+                log.snapshot(&key, 0, &log::snapshot_bytes(&s.meta, &StateSnapshot::from(&s.state)))?;
+            }
+            log.snapshot(log::ADOPTED_STREAM, 0, b"every session is in this log")?;
+            return Ok(());
+        }
+        let mut in_log = BTreeSet::new();
+        for r in &streams {
+            if r.stream == log::ADOPTED_STREAM {
+                continue;
+            }
+            in_log.insert(r.stream.clone());
+            let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(self, r)));
+            let session = match restored {
+                Ok(Ok(session)) => session,
+                Ok(Err(why)) => {
+                    self.quarantine_at_start(r.stream.clone(), why);
+                    continue;
+                }
+                Err(payload) => {
+                    self.quarantine_at_start(
+                        r.stream.clone(),
+                        format!("restoring it panicked: {}", panic_text(payload.as_ref())),
+                    );
+                    continue;
+                }
+            };
+            // The graph is a projection: if it is behind the log (a crash
+            // before a batch was written), it is written again.
+            let behind = self.storage.stored_steps(&r.stream)? != Some(session.state.steps);
+            let new = slot(session);
+            if behind {
+                lock(&new).pending.whole = true;
+                self.projection.enqueue(&r.stream, &new);
+            }
+            self.registry.write().expect("registry lock").sessions.insert(r.stream.clone(), new);
+        }
+        // A graph without a stream is a session whose delete was
+        // interrupted after the log dropped it.
+        for id in self.storage.session_ids()? {
+            if !in_log.contains(&id) {
+                tracing::warn!(session = %id, "removing the graph of a deleted session");
+                self.storage.delete_session(&id)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Wait until the store has every step acknowledged before this call
+    /// (at most [`HubConfig::projection_wait`]): what a read of the store
+    /// does first, so that a caller reads its own writes.
+    pub fn settle(&self) -> Result<(), HubError> {
+        self.projection.wait(self.config.projection_wait).map_err(|lag| match lag {
+            Lagging::Failed(why) => HubError::Unavailable(format!(
+                "storage failure: the maps' RDF projection cannot be written ({why}); steps are kept in the step \
+                 log and the projection catches up after a restart"
+            )),
+            Lagging::Timeout { behind, waited } => HubError::Unavailable(format!(
+                "the maps' RDF projection is {behind} steps behind after waiting {} ms (projection_wait); retry",
+                waited.as_millis()
+            )),
+        })
+    }
+
+    /// The first failure of a write path (the store, the step log or the
+    /// projection), if any: from then on steps are refused until a restart,
+    /// and the service reports itself unhealthy.
+    pub fn write_fault(&self) -> Option<String> {
+        self.storage
+            .write_fault()
+            .or_else(|| self.log.as_ref().and_then(|l| l.fault()))
+            .or_else(|| self.projection.fault())
+    }
+
+    /// The largest time a step waited from its acknowledgement until its
+    /// graph was written, since the last call, and the batches written so
+    /// far (for benches and logs).
+    pub fn projection_lag(&self) -> (std::time::Duration, u64) {
+        self.projection.take_lag()
     }
 
     /// Sessions that could not be restored at start-up, as (key, reason).
@@ -179,10 +358,11 @@ impl Hub {
         let ontology = self.ontology_version(&stored.ontology_name, stored.ontology_version)?;
         let (meta, state) = stored.decode(&ontology.ontology)?;
         meta.params.validate().map_err(|e| invalid("params", format!("stored engine parameters are invalid: {e}")))?;
-        Ok(Session { meta, ontology, state, deleted: false })
+        Ok(Session::new(meta, ontology, state))
     }
 
-    /// The storage (for the query layer and tests).
+    /// The storage (for the query layer and tests). Its session graphs
+    /// are a projection: [`Hub::settle`] first to read the latest steps.
     pub fn storage(&self) -> &Storage {
         &self.storage
     }

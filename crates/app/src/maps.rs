@@ -48,6 +48,10 @@ impl Hub {
         format: MapFormat,
     ) -> Result<(Vec<u8>, &'static str), HubError> {
         let (key, s) = self.session(caller, id)?;
+        if format != MapFormat::GeoJson {
+            // The graph is the projection's: it has to have the caller's steps.
+            self.settle()?;
+        }
         let s = lock(&s);
         Ok(match format {
             MapFormat::Turtle => (self.storage.dump_session(&key, RdfFormat::Turtle)?, "text/turtle"),

@@ -118,6 +118,11 @@ impl Hub {
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
         let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
         self.storage.save_ontology(&record, &quads)?;
+        if self.log.is_some() {
+            // Sessions in the step log name this version: it must survive
+            // what they survive.
+            self.storage.sync()?;
+        }
         let loaded = Arc::new(LoadedOntology { record, ontology });
         self.registry
             .write()

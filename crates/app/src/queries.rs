@@ -73,6 +73,8 @@ impl Hub {
         limits: query::Limits,
         cancel: CancellationToken,
     ) -> Result<QueryOutput, HubError> {
+        // Read-your-writes: the graphs have every step acknowledged before.
+        self.settle()?;
         Ok(self.storage.query(text, graphs, format, limits, cancel)?)
     }
 }

@@ -3,11 +3,14 @@
 
 use std::sync::Arc;
 
-use semmap_core::mapping::{EngineParams, MapState, ObservedLabel, Odometry, StepError, StepInput, StepOutcome};
+use semmap_core::mapping::{
+    EngineParams, MapState, ObservedLabel, Odometry, StateSnapshot, StepError, StepInput, StepOutcome, StepRecord,
+    undo_step,
+};
 use semmap_store::rdf::{self, SessionMeta};
 
 use crate::{
-    Caller, Hub, HubError, LoadedOntology, MAX_LABELS_PER_STEP, Session, SessionSlot, check_label, invalid, lock,
+    Caller, Hub, HubError, LoadedOntology, MAX_LABELS_PER_STEP, Session, SessionSlot, check_label, invalid, lock, log,
     now_rfc3339, panic_text, public_id, shown, slot, tenant_of,
 };
 
@@ -145,24 +148,29 @@ impl Hub {
             return Err(HubError::NotFound { kind: "ontology", name: meta.ontology_name });
         }
         // The id is taken in the registry now, by a slot whose lock this call
-        // holds; the registry is released before storing (an imported map
-        // can take seconds), so only callers of this very id wait.
+        // holds; the registry is released before the session is made
+        // durable, so only callers of this very id wait.
         let key = meta.id.clone();
         let summary = SessionSummary::of(&meta, &state);
-        let new = slot(Session { meta, ontology, state, deleted: false });
+        let new = slot(Session::new(meta, ontology, state));
         let mut guard = lock(&new);
         reg.sessions.insert(key.clone(), new.clone());
         drop(reg);
-        let stored = self.storage.create_session(&guard.meta, &guard.state, &guard.ontology.ontology);
-        if let Err(e) = stored {
-            guard.deleted = true;
-            drop(guard);
-            let mut reg = self.registry.write().expect("registry lock");
-            if reg.sessions.get(&key).is_some_and(|s| Arc::ptr_eq(s, &new)) {
-                reg.sessions.remove(&key);
+        if let Some(log) = &self.log {
+            let bytes = log::snapshot_bytes(&guard.meta, &StateSnapshot::from(&guard.state));
+            if let Err(e) = log.snapshot(&key, 0, &bytes) {
+                guard.deleted = true;
+                drop(guard);
+                let mut reg = self.registry.write().expect("registry lock");
+                if reg.sessions.get(&key).is_some_and(|s| Arc::ptr_eq(s, &new)) {
+                    reg.sessions.remove(&key);
+                }
+                return Err(e.into());
             }
-            return Err(e.into());
         }
+        // Its graph is written by the projection, like every step's.
+        guard.pending.whole = true;
+        self.projection.enqueue(&key, &new);
         Ok(summary)
     }
 
@@ -221,17 +229,38 @@ impl Hub {
     pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
         let key = caller.session_key(id)?;
         if self.registry.read().expect("registry lock").quarantined.contains_key(&key) {
+            if let Some(log) = &self.log {
+                log.drop_stream(&key)?;
+            }
             self.storage.delete_session(&key)?;
             self.registry.write().expect("registry lock").quarantined.remove(&key);
             return Ok(());
         }
         let (key, s_slot) = self.session(caller, id)?;
+        // The gate first (the lock order is gate, then session): no batch of
+        // the projection can write this session's graph back after it is
+        // removed.
+        let gate = lock(&self.projection.gate);
         let mut s = lock(&s_slot);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
-        self.storage.delete_session(&key)?;
+        // The log is the truth: once the stream is dropped the session is
+        // gone, also after a crash (its graph, if still there at the next
+        // start, is removed then).
+        if let Some(log) = &self.log {
+            log.drop_stream(&key)?;
+        }
         s.deleted = true;
+        s.pending = Default::default();
+        if let Err(e) = self.storage.delete_session(&key) {
+            if self.log.is_none() {
+                s.deleted = false;
+                return Err(e.into());
+            }
+            tracing::error!(session = %key, error = %e, "removing a deleted session's graph failed; it is removed at the next start");
+        }
+        drop(gate);
         // Never wait for the registry while holding a session (the lock
         // order is registry, then session). Only this slot is removed: a
         // session re-created under the same id since is another slot.
@@ -243,7 +272,8 @@ impl Hub {
         Ok(())
     }
 
-    /// One localization step, committed before it returns.
+    /// One localization step, durable in the step log (if the hub has one)
+    /// before it returns.
     pub fn localize(
         &self,
         caller: &Caller,
@@ -304,26 +334,24 @@ impl Hub {
         let outcome = match stepped {
             Ok(result) => result?,
             Err(payload) => {
+                // Memory cannot be trusted: the session is quarantined until
+                // a restart restores it from the step log as acknowledged.
                 let why = panic_text(payload.as_ref());
-                tracing::error!(session = %key, panic = %why, "a step panicked; restoring the session as stored");
-                match self.read_session(&key) {
-                    Ok(fresh) => session.state = fresh.state,
-                    Err(e) => {
-                        // Neither memory nor store can be trusted: quarantine.
-                        session.deleted = true;
-                        drop(s);
-                        let mut reg = self.registry.write().expect("registry lock");
-                        if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &slot)) {
-                            reg.sessions.remove(&key);
-                        }
-                        reg.quarantined
-                            .insert(key.clone(), format!("a step panicked ({why}) and reloading failed: {e}"));
-                        return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
-                    }
+                tracing::error!(session = %key, panic = %why, "a step panicked; the session is quarantined");
+                session.deleted = true;
+                drop(s);
+                let mut reg = self.registry.write().expect("registry lock");
+                if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &slot)) {
+                    reg.sessions.remove(&key);
                 }
-                return Err(HubError::Internal(format!("the step failed ({why}); the session is unchanged")));
+                reg.quarantined.insert(
+                    key.clone(),
+                    format!("a step panicked ({why}); a restart restores it from the step log as acknowledged"),
+                );
+                return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
             }
         };
+        self.projection.enqueue(&key, &slot);
         Ok(StepReport {
             outcome,
             step: session.state.steps,
@@ -333,8 +361,8 @@ impl Hub {
         })
     }
 
-    /// The step and its commit, with the session locked. On any error the
-    /// in-memory state is as stored.
+    /// The step and its append to the step log, with the session locked. On
+    /// any error the in-memory state is as before the step.
     pub(crate) fn step_locked(
         &self,
         key: &str,
@@ -342,6 +370,11 @@ impl Hub {
         session: &mut Session,
         input: &StepInput,
     ) -> Result<StepOutcome, HubError> {
+        if let Some(fault) = self.write_fault() {
+            return Err(HubError::Unavailable(format!(
+                "storage failure: {fault}; steps are refused until the server is restarted"
+            )));
+        }
         // At the place limit, step a copy: if the step would add a place it
         // is refused and nothing changes.
         let places_before = session.state.map.len();
@@ -359,16 +392,30 @@ impl Hub {
                 "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
             )));
         }
-        let committed = self.storage.commit_step(key, target, outcome.place, &changes, &session.ontology.ontology);
-        if let Err(e) = committed {
-            // Nothing was stored: put the in-memory state back as stored.
-            if let Ok(fresh) = self.read_session(key) {
-                session.state = fresh.state;
+        if let Some(log) = &self.log {
+            let record = log::step_bytes(&StepRecord::new(target.steps, input.clone(), &outcome));
+            match log.append(key, &record) {
+                Ok(lsn) => {
+                    session.lsn = lsn;
+                    session.tail += 1;
+                }
+                Err(e) => {
+                    // Not durable, so not taken: the state goes back (a
+                    // trial copy is simply dropped).
+                    if trial.is_none() {
+                        undo_step(&mut session.state, &outcome, changes);
+                    }
+                    return Err(e.into());
+                }
             }
-            return Err(e.into());
         }
         if let Some(t) = trial {
             session.state = t;
+        }
+        session.pending.state = true;
+        session.pending.places.insert(outcome.place);
+        if let Some(t) = changes.transition {
+            session.pending.transitions.insert(t);
         }
         Ok(outcome)
     }

@@ -115,6 +115,8 @@ impl Fixture {
 
     /// Every quad of the store, and the `walk` map as the service shows it.
     async fn snapshot(&self) -> (Vec<String>, Option<pb::GetMapResponse>) {
+        // The graphs are a projection, written off the step's path.
+        self.hub.settle().expect("the projection keeps up");
         let quads = self.hub.storage().dump().expect("in-memory store");
         let map = self.session.get_map(Request::new(pb::GetMapRequest { session_id: "walk".into() })).await;
         (quads, map.ok().map(|m| m.into_inner()))

@@ -237,7 +237,7 @@ pub async fn serve(
                 quarantined = now;
                 reporter.set_service_status(QUARANTINE_HEALTH, quarantine_status(now)).await;
             }
-            if let Some(fault) = watched.storage().write_fault() {
+            if let Some(fault) = watched.write_fault() {
                 tracing::error!(%fault, "storage writes are failing; reporting NOT_SERVING until restarted");
                 reporter.set_not_serving::<SessionServiceServer<handlers::SessionApi>>().await;
                 reporter.set_not_serving::<OntologyServiceServer<handlers::OntologyApi>>().await;

@@ -52,6 +52,7 @@ pub fn to_status(e: HubError) -> Status {
         HubError::PermissionDenied(_) => Code::PermissionDenied,
         HubError::Map(_) => Code::InvalidArgument,
         HubError::Internal(_) => Code::Internal,
+        HubError::Journal(_) | HubError::Unavailable(_) => Code::Unavailable,
         HubError::Storage(s) => match s {
             StorageError::Store(_) | StorageError::Serialize(_) | StorageError::Dir { .. } => Code::Unavailable,
             StorageError::Ontology { .. } | StorageError::Corrupt(_) => Code::Internal,

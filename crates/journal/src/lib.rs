@@ -118,6 +118,8 @@ pub trait StepLog: Send + Sync {
     fn recover(&self) -> Result<Vec<Recovered>, JournalError>;
     /// The highest LSN that is durable.
     fn durable_lsn(&self) -> Lsn;
+    /// Why the log accepts no more writes (a sync failed), if it does not.
+    fn fault(&self) -> Option<String>;
 }
 
 /// LSNs handed out, and the stream ids, behind one short lock.
@@ -332,7 +334,13 @@ impl StepLog for Journal {
             let mut o = lock(&self.order);
             let id = self.stream_id(&mut o, stream, true)?.expect("created");
             let lsn = o.next_lsn;
-            self.records.insert(record_key(id, lsn), record)?;
+            if let Err(e) = self.records.insert(record_key(id, lsn), record) {
+                // A write that fails (a full disk) may have left part of a
+                // batch in the journal file: accept nothing more, as after a
+                // failed sync.
+                lock(&self.sync).failed.get_or_insert_with(|| e.to_string());
+                return Err(e.into());
+            }
             o.next_lsn += 1;
             o.written = lsn;
             lsn
@@ -410,6 +418,10 @@ impl StepLog for Journal {
 
     fn durable_lsn(&self) -> Lsn {
         lock(&self.sync).durable
+    }
+
+    fn fault(&self) -> Option<String> {
+        lock(&self.sync).failed.clone()
     }
 }
 

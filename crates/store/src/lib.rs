@@ -24,7 +24,7 @@ use oxigraph::model::{GraphNameRef, Literal, NamedNode, Quad, QuadRef, Term};
 use oxigraph::store::{Store, Transaction};
 
 use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
-use semmap_core::mapping::{MapState, PlaceId, StepChanges};
+use semmap_core::mapping::{Belief, MapState, Place, PlaceId, Transition};
 use semmap_ontology::Ontology;
 
 /// The vocabulary, bundled.
@@ -117,6 +117,68 @@ impl QueryGraphs {
     pub fn add_ontology(&mut self, name: &str, version: u32) {
         self.0.push(rdf::ontology_iri(name, version));
     }
+}
+
+/// One session's part of a projection batch ([`Storage::project`]).
+#[derive(Clone, Debug)]
+pub struct ProjectedSession<'a> {
+    /// The session's key.
+    pub id: &'a str,
+    /// Its ontology (class IRIs).
+    pub ontology: &'a Ontology,
+    /// What to write.
+    pub change: &'a Projected,
+}
+
+/// What a projection batch writes for one session.
+#[derive(Clone, Debug)]
+pub enum Projected {
+    /// The whole graph, replaced (a session restored from the step log
+    /// whose stored graph is behind, or one made anew).
+    Whole {
+        /// Its metadata.
+        meta: Box<SessionMeta>,
+        /// Its whole state.
+        state: Box<MapState>,
+    },
+    /// The session node's changing triples (step count, heading offset,
+    /// current place, belief), and the places and transitions that changed
+    /// since the last batch, as they are now.
+    Parts {
+        /// Steps taken.
+        steps: u64,
+        /// The heading offset estimate.
+        heading_offset_rad: f64,
+        /// The belief.
+        belief: Belief,
+        /// The current place.
+        current: Option<PlaceId>,
+        /// The places that changed.
+        places: Vec<Place>,
+        /// The transitions that changed.
+        transitions: Vec<(PlaceId, PlaceId, Transition)>,
+    },
+}
+
+/// Every quad of a session: its registry entry and its whole graph.
+fn whole_session_quads(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> Vec<Quad> {
+    let node = rdf::session_iri(&meta.id);
+    let mut quads = vec![Quad::new(node, rdf_vocab::TYPE.into_owned(), smm("Session"), g(REGISTRY_GRAPH))];
+    quads.extend(rdf::session_fixed_quads(meta));
+    quads.extend(rdf::session_state_quads(
+        &meta.id,
+        state.steps,
+        &state.belief,
+        state.current,
+        state.heading_offset_rad,
+    ));
+    for p in state.map.places() {
+        quads.extend(rdf::place_quads(&meta.id, p, ontology));
+    }
+    for (from, to, t) in state.map.transitions() {
+        quads.extend(rdf::transition_quads(&meta.id, from, to, t));
+    }
+    quads
 }
 
 /// The store and the layout on it.
@@ -324,22 +386,7 @@ impl Storage {
         ontology: &Ontology,
     ) -> Result<(), StorageError> {
         let node = rdf::session_iri(&meta.id);
-        let reg = g(REGISTRY_GRAPH);
-        let mut quads = vec![Quad::new(node.clone(), rdf_vocab::TYPE.into_owned(), smm("Session"), reg)];
-        quads.extend(rdf::session_fixed_quads(meta));
-        quads.extend(rdf::session_state_quads(
-            &meta.id,
-            state.steps,
-            &state.belief,
-            state.current,
-            state.heading_offset_rad,
-        ));
-        for p in state.map.places() {
-            quads.extend(rdf::place_quads(&meta.id, p, ontology));
-        }
-        for (from, to, t) in state.map.transitions() {
-            quads.extend(rdf::transition_quads(&meta.id, from, to, t));
-        }
+        let quads = whole_session_quads(meta, state, ontology);
         self.transaction(|tx| {
             tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
             tx.extend(quads.iter());
@@ -347,51 +394,122 @@ impl Storage {
         })
     }
 
-    /// Commit one step: the triples it changed (the session's step count,
-    /// belief and current place, the place it ended at, the transition it
-    /// walked) replaced in one transaction. The old triples are computed
-    /// from `changes`, not read back, and only the difference is written.
-    pub fn commit_step(
-        &self,
-        id: &str,
-        state: &MapState,
-        place: PlaceId,
-        changes: &StepChanges,
-        ontology: &Ontology,
-    ) -> Result<(), StorageError> {
-        let mut old = rdf::session_state_quads(
-            id,
-            changes.steps_before,
-            &changes.belief_before,
-            changes.current_before,
-            changes.heading_offset_before,
-        );
-        if let Some(p) = &changes.place_before {
-            old.extend(rdf::place_quads(id, p, ontology));
+    /// Write a batch of the projection in one transaction: for each session
+    /// either its whole graph again or the parts that changed since the
+    /// last batch (see [`Projected`]). The old triples of a changed part are
+    /// read back inside the transaction, so a part is replaced whatever was
+    /// stored before, and only the difference is written (a triple that
+    /// stays costs no tombstone).
+    pub fn project(&self, batch: &[ProjectedSession<'_>]) -> Result<(), StorageError> {
+        if batch.is_empty() {
+            return Ok(());
         }
-        let mut new = rdf::session_state_quads(id, state.steps, &state.belief, state.current, state.heading_offset_rad);
-        if let Some(p) = state.map.place(place) {
-            new.extend(rdf::place_quads(id, p, ontology));
-        }
-        if let Some((f, t)) = changes.transition {
-            if let Some(before) = &changes.transition_before {
-                old.extend(rdf::transition_quads(id, f, t, before));
-            }
-            if let Some(tr) = state.map.transition(f, t) {
-                new.extend(rdf::transition_quads(id, f, t, tr));
-            }
-        }
-        let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
-        let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
         self.transaction(|tx| {
-            for q in old.iter().filter(|q| !new_set.contains(q)) {
-                tx.remove(q);
-            }
-            for q in new.iter().filter(|q| !old_set.contains(q)) {
-                tx.insert(q);
+            for s in batch {
+                let g = rdf::session_iri(s.id);
+                let graph = GraphNameRef::NamedNode(g.as_ref());
+                match s.change {
+                    Projected::Whole { meta, state } => {
+                        tx.clear_graph(graph)?;
+                        tx.extend(whole_session_quads(meta, state, s.ontology).iter());
+                    }
+                    Projected::Parts { steps, heading_offset_rad, belief, current, places, transitions } => {
+                        let mut old: Vec<Quad> = Vec::new();
+                        let of_subject = |tx: &Transaction<'_>, subject: &NamedNode, old: &mut Vec<Quad>| {
+                            for q in tx.quads_for_pattern(Some(subject.as_ref().into()), None, None, Some(graph)) {
+                                old.push(q?);
+                            }
+                            Ok::<(), oxigraph::store::StorageError>(())
+                        };
+                        for p in ["steps", "headingOffset", "currentPlace"] {
+                            let p = smm(p);
+                            for q in tx.quads_for_pattern(Some(g.as_ref().into()), Some(p.as_ref()), None, Some(graph))
+                            {
+                                old.push(q?);
+                            }
+                        }
+                        let belief_p = smm("belief");
+                        for q in tx.quads_for_pattern(None, Some(belief_p.as_ref()), None, Some(graph)) {
+                            old.push(q?);
+                        }
+                        let parts = [smm("observation"), smm("utterance")];
+                        for place in places {
+                            let node = rdf::place_iri(s.id, place.id);
+                            let first = old.len();
+                            of_subject(tx, &node, &mut old)?;
+                            // The place's observation and utterance nodes.
+                            let inner: Vec<NamedNode> = old[first..]
+                                .iter()
+                                .filter(|q| parts.contains(&q.predicate))
+                                .filter_map(|q| match &q.object {
+                                    Term::NamedNode(n) => Some(n.clone()),
+                                    _ => None,
+                                })
+                                .collect();
+                            for n in &inner {
+                                of_subject(tx, n, &mut old)?;
+                            }
+                        }
+                        for (from, to, _) in transitions {
+                            of_subject(tx, &rdf::transition_iri(s.id, *from, *to), &mut old)?;
+                        }
+                        let mut new = rdf::session_state_quads(s.id, *steps, belief, *current, *heading_offset_rad);
+                        for place in places {
+                            new.extend(rdf::place_quads(s.id, place, s.ontology));
+                        }
+                        for (from, to, t) in transitions {
+                            new.extend(rdf::transition_quads(s.id, *from, *to, t));
+                        }
+                        let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
+                        let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
+                        for q in old.iter().filter(|q| !new_set.contains(q)) {
+                            tx.remove(q);
+                        }
+                        for q in new.iter().filter(|q| !old_set.contains(q)) {
+                            tx.insert(q);
+                        }
+                    }
+                }
             }
             Ok(())
         })
+    }
+
+    /// The step count a session's stored graph says (its projection has
+    /// reached that step), or `None` if it has no graph.
+    pub fn stored_steps(&self, id: &str) -> Result<Option<u64>, StorageError> {
+        let g = rdf::session_iri(id);
+        let steps = smm("steps");
+        let found = self
+            .store
+            .quads_for_pattern(
+                Some(g.as_ref().into()),
+                Some(steps.as_ref()),
+                None,
+                Some(GraphNameRef::NamedNode(g.as_ref())),
+            )
+            .next()
+            .transpose()?;
+        Ok(found.and_then(|q| match q.object {
+            Term::Literal(l) => l.value().parse().ok(),
+            _ => None,
+        }))
+    }
+
+    /// Make every write so far durable (RocksDB's memtables flushed to
+    /// files); without it a write survives a crash of the process, not a
+    /// power loss. For the rare writes that are not in the step log
+    /// (ontology versions). A no-op in memory.
+    pub fn sync(&self) -> Result<(), StorageError> {
+        #[cfg(feature = "rocksdb")]
+        {
+            let result = self.store.flush();
+            if let Err(e) = &result {
+                self.fault.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert_with(|| e.to_string());
+            }
+            result?;
+        }
+        Ok(())
     }
 
     /// Remove a session's graph and registry entry.

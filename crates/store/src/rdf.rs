@@ -48,8 +48,9 @@ pub fn transition_iri(session: &str, from: PlaceId, to: PlaceId) -> NamedNode {
     NamedNode::new_unchecked(format!("urn:semmap:session:{session}:transition:{}-{}", from.0, to.0))
 }
 
-/// What is stored about a session besides its map.
-#[derive(Clone, Debug, PartialEq)]
+/// What is stored about a session besides its map (also in the step log's
+/// snapshot of the session, as JSON).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SessionMeta {
     /// Session id.
     pub id: String,

@@ -167,6 +167,28 @@ pub struct StepChanges {
     pub heading_offset_before: f64,
 }
 
+/// Take back a step that [`localize_recorded`] made (its outcome and
+/// changes): afterwards the state is the one the step started from, bit for
+/// bit, id counter included. This is how a step whose commit failed changes
+/// nothing without copying the whole state before every step.
+pub fn undo_step(state: &mut MapState, outcome: &StepOutcome, changes: StepChanges) {
+    if let Some((from, to)) = changes.transition {
+        state.map.restore_transition(from, to, changes.transition_before);
+    }
+    match changes.place_before {
+        Some(place) => state.map.restore_place(place),
+        None => {
+            // The step created the place: it had the counter's id.
+            state.map.remove_place(outcome.place);
+            state.map.set_next_id(outcome.place.0);
+        }
+    }
+    state.belief = changes.belief_before;
+    state.current = changes.current_before;
+    state.steps = changes.steps_before;
+    state.heading_offset_rad = changes.heading_offset_before;
+}
+
 /// The predicted prior: mass per existing place and for "not yet mapped".
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prediction {

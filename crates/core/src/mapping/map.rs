@@ -228,6 +228,43 @@ impl TopoMap {
         self.node_of.get(&id).map(|&n| &mut self.graph[n])
     }
 
+    /// Remove a place and its transitions (undoing the step that created
+    /// it); the id counter is the caller's business.
+    pub(crate) fn remove_place(&mut self, id: PlaceId) {
+        if let Some(n) = self.node_of.remove(&id) {
+            let at = self.graph[n].position_in_map;
+            self.spatial.remove(&GeomWithData::new([at.x, at.y], id));
+            self.graph.remove_node(n);
+        }
+    }
+
+    /// Put a place back as it was (undoing a step that changed its counts;
+    /// a step never moves a place, so the spatial index stays right).
+    pub(crate) fn restore_place(&mut self, place: Place) {
+        if let Some(p) = self.place_mut(place.id) {
+            debug_assert_eq!(p.position_in_map, place.position_in_map, "a step does not move a place");
+            *p = place;
+        }
+    }
+
+    /// Put a transition back as it was: `None` removes it (it did not
+    /// exist before the step).
+    pub(crate) fn restore_transition(&mut self, from: PlaceId, to: PlaceId, before: Option<Transition>) {
+        let (Some(&f), Some(&t)) = (self.node_of.get(&from), self.node_of.get(&to)) else {
+            return;
+        };
+        match (self.graph.find_edge(f, t), before) {
+            (Some(e), Some(tr)) => self.graph[e] = tr,
+            (Some(e), None) => {
+                self.graph.remove_edge(e);
+            }
+            (None, Some(tr)) => {
+                self.graph.add_edge(f, t, tr);
+            }
+            (None, None) => {}
+        }
+    }
+
     /// All places, by id.
     pub fn places(&self) -> impl Iterator<Item = &Place> {
         self.node_of.values().map(|&n| &self.graph[n])

@@ -16,7 +16,7 @@ mod record;
 pub use belief::Belief;
 pub use engine::{
     Hypothesis, LabelMatch, MapState, ObservedLabel, Prediction, StepChanges, StepError, StepInput, StepOutcome,
-    localize, localize_recorded, observation_likelihood, predict_dense, predict_sparse,
+    localize, localize_recorded, observation_likelihood, predict_dense, predict_sparse, undo_step,
 };
 pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap, Transition, check_position};
 pub use odometry::{Leg, MAX_HEADING_RAD, MAX_STEP_M, Odometry, OdometryError};

@@ -236,6 +236,39 @@ mod tests {
     }
 
     #[test]
+    fn an_undone_step_leaves_the_state_as_it_was_bit_for_bit() {
+        use crate::mapping::{localize_recorded, undo_step};
+        for params in [
+            EngineParams::default(),
+            EngineParams { heading_gain: 0.3, keep_belief_on_create: true, ..Default::default() },
+        ] {
+            let r = relations();
+            let mut state = MapState::new();
+            let (mut created, mut revisited) = (0, 0);
+            for input in walk() {
+                let before = json(&state);
+                let next_id = state.map.next_id();
+                let (outcome, changes) = localize_recorded(&params, &r, &mut state, &input).unwrap();
+                if outcome.created {
+                    created += 1
+                } else {
+                    revisited += 1
+                }
+                let after = json(&state);
+                assert_ne!(after, before);
+                undo_step(&mut state, &outcome, changes);
+                assert_eq!(json(&state), before, "undo after {outcome:?}");
+                assert_eq!(state.map.next_id(), next_id);
+                // The undone state steps on exactly as before.
+                let again = localize(&params, &r, &mut state, &input).unwrap();
+                assert_eq!(again.place, outcome.place);
+                assert_eq!(json(&state), after);
+            }
+            assert!(created > 0 && revisited > 0, "both kinds of step are undone");
+        }
+    }
+
+    #[test]
     fn a_replayed_log_is_the_state_bit_for_bit() {
         for params in [
             EngineParams::default(),

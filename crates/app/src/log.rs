@@ -1,0 +1,80 @@
+//! The hub's use of the step log ([`semmap_journal::StepLog`]): one stream
+//! per session, named by the session's key; its snapshot is the session's
+//! metadata and whole state, its records are the steps since, each a
+//! [`StepRecord`]; both JSON (doubles round-trip bit for bit). Restoring a
+//! session is its snapshot plus the replay of its records, each checked to
+//! decide what it decided when it was taken.
+
+use semmap_core::mapping::{MapState, StateSnapshot, StepRecord, localize};
+use semmap_journal::Recovered;
+use semmap_store::rdf::SessionMeta;
+use serde::{Deserialize, Serialize};
+
+use crate::{Hub, Session};
+
+/// A stream that is no session's (session keys have no `@`): its presence
+/// says the log holds every session, so a session graph in the store
+/// without a stream is one whose delete was interrupted. Before it exists
+/// (a store from before the step log) the sessions are read from their
+/// graphs once and written into the log.
+pub(crate) const ADOPTED_STREAM: &str = "@semmap-step-log";
+
+#[derive(Serialize, Deserialize)]
+struct SessionSnapshot {
+    meta: SessionMeta,
+    state: StateSnapshot,
+}
+
+/// A session's snapshot, as the log keeps it.
+pub(crate) fn snapshot_bytes(meta: &SessionMeta, state: &StateSnapshot) -> Vec<u8> {
+    #[derive(Serialize)]
+    struct Borrowed<'a> {
+        meta: &'a SessionMeta,
+        state: &'a StateSnapshot,
+    }
+    serde_json::to_vec(&Borrowed { meta, state }).expect("a snapshot serialises")
+}
+
+/// A step, as the log keeps it.
+pub(crate) fn step_bytes(record: &StepRecord) -> Vec<u8> {
+    serde_json::to_vec(record).expect("a step record serialises")
+}
+
+/// A session from its stream: the snapshot, then every record replayed.
+/// The error says why it cannot be restored (the session is quarantined).
+pub(crate) fn restore(hub: &Hub, r: &Recovered) -> Result<Session, String> {
+    let (upto, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
+    let snap: SessionSnapshot =
+        serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
+    if snap.meta.id != r.stream {
+        return Err(format!("its snapshot names session {:?}", snap.meta.id));
+    }
+    let ontology =
+        hub.ontology_version(&snap.meta.ontology_name, snap.meta.ontology_version).map_err(|e| e.to_string())?;
+    snap.meta.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
+    let mut state = MapState::try_from(snap.state).map_err(|e| format!("its snapshot is invalid: {e}"))?;
+    let mut lsn = *upto;
+    for (at, bytes) in &r.tail {
+        let record: StepRecord =
+            serde_json::from_slice(bytes).map_err(|e| format!("step log record {at} is unreadable: {e}"))?;
+        if record.step != state.steps + 1 {
+            return Err(format!("step log record {at} is step {}, after step {}", record.step, state.steps));
+        }
+        // Replayed in place (no copy per step): on any error the session
+        // is quarantined, not used.
+        let relations = ontology.ontology.relations();
+        let outcome = localize(&snap.meta.params, relations, &mut state, &record.input)
+            .map_err(|e| format!("replaying step {}: {e}", record.step))?;
+        if outcome.place != record.place || outcome.created != record.created {
+            return Err(format!(
+                "replaying step {} ended at place {} (created: {}), the log says {} (created: {})",
+                record.step, outcome.place, outcome.created, record.place, record.created
+            ));
+        }
+        lsn = *at;
+    }
+    let mut session = Session::new(snap.meta, ontology, state);
+    session.lsn = lsn;
+    session.tail = r.tail.len() as u64;
+    Ok(session)
+}
