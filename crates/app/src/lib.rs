@@ -195,6 +195,7 @@ impl Hub {
             storage: storage.clone(),
             log: log.clone(),
             snapshot_every: config.snapshot_every,
+            interval: config.projection_interval,
         };
         let thread = std::thread::Builder::new()
             .name("semmap-projection".into())
@@ -318,16 +319,14 @@ impl Hub {
     /// (at most [`HubConfig::projection_wait`]): what a read of the store
     /// does first, so that a caller reads its own writes.
     pub fn settle(&self) -> Result<(), HubError> {
-        self.projection.wait(self.config.projection_wait).map_err(|lag| match lag {
-            Lagging::Failed(why) => HubError::Unavailable(format!(
-                "storage failure: the maps' RDF projection cannot be written ({why}); steps are kept in the step \
-                 log and the projection catches up after a restart"
-            )),
-            Lagging::Timeout { behind, waited } => HubError::Unavailable(format!(
-                "the maps' RDF projection is {behind} steps behind after waiting {} ms (projection_wait); retry",
-                waited.as_millis()
-            )),
-        })
+        self.projection.wait(self.config.projection_wait).map_err(lagging)
+    }
+
+    /// Wait, before a step, while the projection is more than
+    /// [`HubConfig::max_unprojected_steps`] behind (at most
+    /// [`HubConfig::projection_wait`], then UNAVAILABLE).
+    pub(crate) fn admit_step(&self) -> Result<(), HubError> {
+        self.projection.admit(self.config.max_unprojected_steps, self.config.projection_wait).map_err(lagging)
     }
 
     /// The first failure of a write path (the store, the step log or the
@@ -365,6 +364,19 @@ impl Hub {
     /// are a projection: [`Hub::settle`] first to read the latest steps.
     pub fn storage(&self) -> &Storage {
         &self.storage
+    }
+}
+
+fn lagging(lag: Lagging) -> HubError {
+    match lag {
+        Lagging::Failed(why) => HubError::Unavailable(format!(
+            "storage failure: the maps' RDF projection cannot be written ({why}); steps are kept in the step \
+             log and the projection catches up after a restart"
+        )),
+        Lagging::Timeout { behind, waited } => HubError::Unavailable(format!(
+            "the maps' RDF projection is {behind} steps behind after waiting {} ms (projection_wait); retry",
+            waited.as_millis()
+        )),
     }
 }
 

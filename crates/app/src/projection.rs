@@ -22,32 +22,58 @@
 //! gate for its whole length, so a batch never writes a session's graph
 //! back after its delete.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-use semmap_core::mapping::{PlaceId, StateSnapshot};
+use semmap_core::mapping::{Place, PlaceId, StateSnapshot, StepChanges, Transition};
 use semmap_journal::StepLog;
-use semmap_store::{Projected, ProjectedSession, Storage};
+use semmap_store::{Projected, ProjectedSession, SessionState, Storage};
 
 use crate::{LoadedOntology, SessionSlot, lock, log};
 
-/// What changed in a session since the applier last wrote it.
+/// What changed in a session since the applier last wrote it, each part
+/// as the store has it (the value before the first step that changed it
+/// since): so a batch computes the triples to remove instead of reading
+/// them back.
 #[derive(Debug, Default)]
 pub(crate) struct Pending {
-    /// Write the whole graph again.
+    /// Write the whole graph again (the parts below are then moot).
     pub(crate) whole: bool,
-    /// Places to write again.
-    pub(crate) places: BTreeSet<PlaceId>,
-    /// Transitions to write again.
-    pub(crate) transitions: BTreeSet<(PlaceId, PlaceId)>,
-    /// The session node's changing triples are stale.
-    pub(crate) state: bool,
+    /// Places to write again, as stored (`None`: not stored yet).
+    pub(crate) places: BTreeMap<PlaceId, Option<Place>>,
+    /// Transitions to write again, as stored.
+    pub(crate) transitions: BTreeMap<(PlaceId, PlaceId), Option<Transition>>,
+    /// The session node's changing triples as stored, if they changed.
+    pub(crate) state: Option<SessionState>,
 }
 
 impl Pending {
     fn is_empty(&self) -> bool {
-        !self.whole && !self.state && self.places.is_empty() && self.transitions.is_empty()
+        !self.whole && self.state.is_none() && self.places.is_empty() && self.transitions.is_empty()
+    }
+
+    /// Note a step: each part it changed keeps its first (stored) value.
+    pub(crate) fn note(&mut self, place: PlaceId, changes: StepChanges) {
+        let StepChanges {
+            place_before,
+            transition_before,
+            transition,
+            belief_before,
+            current_before,
+            steps_before,
+            heading_offset_before,
+        } = changes;
+        self.state.get_or_insert(SessionState {
+            steps: steps_before,
+            heading_offset_rad: heading_offset_before,
+            belief: belief_before,
+            current: current_before,
+        });
+        self.places.entry(place).or_insert(place_before);
+        if let Some(t) = transition {
+            self.transitions.entry(t).or_insert(transition_before);
+        }
     }
 }
 
@@ -58,6 +84,10 @@ struct Queue {
     /// Queued sessions, by instance (a session deleted and made again under
     /// the same id is another instance).
     slots: BTreeMap<u64, (String, Arc<SessionSlot>)>,
+    /// When the oldest queued step was queued.
+    since: Option<Instant>,
+    /// A reader waits: write now, do not wait for the interval.
+    urgent: bool,
     stop: bool,
 }
 
@@ -82,8 +112,6 @@ pub(crate) struct Projection {
     advanced: Condvar,
     /// Held by a batch while it gathers and writes, and by a delete.
     pub(crate) gate: Mutex<()>,
-    /// When the oldest entry of the queue was queued.
-    oldest: Mutex<Option<Instant>>,
 }
 
 /// Why a reader could not get a projection that has its writes.
@@ -103,7 +131,6 @@ impl Projection {
             progress: Mutex::new(Progress::default()),
             advanced: Condvar::new(),
             gate: Mutex::new(()),
-            oldest: Mutex::new(None),
         })
     }
 
@@ -114,16 +141,39 @@ impl Projection {
         q.seq += 1;
         let seq = q.seq;
         q.slots.entry(slot.instance).or_insert_with(|| (key.to_string(), slot.clone()));
+        let first = q.since.is_none();
+        q.since.get_or_insert_with(Instant::now);
         drop(q);
-        lock(&self.oldest).get_or_insert_with(Instant::now);
-        self.work.notify_one();
+        if first {
+            self.work.notify_one();
+        }
         seq
     }
 
     /// Wait until every step queued before this call is in the store, at
     /// most `bound`.
     pub(crate) fn wait(&self, bound: Duration) -> Result<(), Lagging> {
-        let target = lock(&self.queue).seq;
+        self.wait_within(0, bound)
+    }
+
+    /// Backpressure for writers: wait until at most `slack` queued steps
+    /// are not in the store yet, at most `bound`. Steps are cheap and the
+    /// store's writes are not: without it a flood of steps would starve
+    /// the applier of CPU and the lag would grow without end.
+    pub(crate) fn admit(&self, slack: u64, bound: Duration) -> Result<(), Lagging> {
+        let behind = lock(&self.queue).seq.saturating_sub(lock(&self.progress).applied);
+        if behind <= slack { Ok(()) } else { self.wait_within(slack, bound) }
+    }
+
+    fn wait_within(&self, slack: u64, bound: Duration) -> Result<(), Lagging> {
+        let target = {
+            let mut q = lock(&self.queue);
+            if !q.slots.is_empty() {
+                q.urgent = true;
+                self.work.notify_one();
+            }
+            q.seq.saturating_sub(slack)
+        };
         let start = Instant::now();
         let mut p = lock(&self.progress);
         loop {
@@ -168,6 +218,9 @@ pub(crate) struct Applier {
     /// A session's tail in the log is snapshotted once it has this many
     /// records or as many as the session has places, whichever is more.
     pub(crate) snapshot_every: u64,
+    /// How long steps wait in the queue to be written together, unless a
+    /// reader waits for them.
+    pub(crate) interval: Duration,
 }
 
 impl Applier {
@@ -176,14 +229,24 @@ impl Applier {
         loop {
             let (seq, slots, since) = {
                 let mut q = lock(&self.projection.queue);
-                while q.slots.is_empty() && !q.stop {
-                    q = self.projection.work.wait(q).unwrap_or_else(|e| e.into_inner());
+                loop {
+                    let age = q.since.map(|t| t.elapsed());
+                    match age {
+                        None if q.stop => return,
+                        None => q = self.projection.work.wait(q).unwrap_or_else(|e| e.into_inner()),
+                        Some(age) if q.urgent || q.stop || age >= self.interval => break,
+                        Some(age) => {
+                            q = self
+                                .projection
+                                .work
+                                .wait_timeout(q, self.interval - age)
+                                .unwrap_or_else(|e| e.into_inner())
+                                .0
+                        }
+                    }
                 }
-                if q.slots.is_empty() {
-                    return;
-                }
-                let since = lock(&self.projection.oldest).take();
-                (q.seq, std::mem::take(&mut q.slots), since)
+                q.urgent = false;
+                (q.seq, std::mem::take(&mut q.slots), q.since.take())
             };
             let failed = self.batch(slots.into_values());
             let mut p = lock(&self.projection.progress);
@@ -208,6 +271,7 @@ impl Applier {
     /// Gather and write one batch; the store's error, if it failed.
     fn batch(&self, slots: impl Iterator<Item = (String, Arc<SessionSlot>)>) -> Option<String> {
         let _gate = lock(&self.projection.gate);
+        let started = Instant::now();
         let mut parts: Vec<(String, Arc<LoadedOntology>, Projected)> = Vec::new();
         let mut snapshots: Vec<(String, u64, Vec<u8>)> = Vec::new();
         for (key, slot) in slots {
@@ -220,21 +284,27 @@ impl Applier {
                 continue;
             }
             let state = &s.state;
-            let change = if pending.whole {
-                Projected::Whole { meta: Box::new(s.meta.clone()), state: Box::new(state.clone()) }
-            } else {
-                Projected::Parts {
-                    steps: state.steps,
-                    heading_offset_rad: state.heading_offset_rad,
-                    belief: state.belief.clone(),
-                    current: state.current,
-                    places: pending.places.iter().filter_map(|&p| state.map.place(p).cloned()).collect(),
+            let change = match pending.state {
+                Some(before) if !pending.whole => Projected::Parts {
+                    before,
+                    now: SessionState {
+                        steps: state.steps,
+                        heading_offset_rad: state.heading_offset_rad,
+                        belief: state.belief.clone(),
+                        current: state.current,
+                    },
+                    places: pending
+                        .places
+                        .into_iter()
+                        .filter_map(|(p, was)| state.map.place(p).map(|now| (was, now.clone())))
+                        .collect(),
                     transitions: pending
                         .transitions
-                        .iter()
-                        .filter_map(|&(f, t)| state.map.transition(f, t).map(|tr| (f, t, tr.clone())))
+                        .into_iter()
+                        .filter_map(|((f, t), was)| state.map.transition(f, t).map(|now| (f, t, was, now.clone())))
                         .collect(),
-                }
+                },
+                _ => Projected::Whole { meta: Box::new(s.meta.clone()), state: Box::new(state.clone()) },
             };
             if self.log.is_some() && s.tail >= self.snapshot_every.max(state.map.len() as u64) {
                 snapshots.push((key.clone(), s.lsn, log::snapshot_bytes(&s.meta, &StateSnapshot::from(state))));
@@ -242,10 +312,21 @@ impl Applier {
             }
             parts.push((key, s.ontology.clone(), change));
         }
+        let gathered = started.elapsed();
         let views: Vec<ProjectedSession<'_>> =
             parts.iter().map(|(key, o, change)| ProjectedSession { id: key, ontology: &o.ontology, change }).collect();
         if let Err(e) = self.storage.project(&views) {
             return Some(e.to_string());
+        }
+        let written = started.elapsed();
+        let slow = written > Duration::from_millis(200);
+        if slow {
+            tracing::warn!(
+                sessions = views.len(),
+                gather_ms = gathered.as_millis() as u64,
+                total_ms = written.as_millis() as u64,
+                "a slow projection batch"
+            );
         }
         if let Some(log) = &self.log {
             for (key, upto, bytes) in snapshots {

@@ -300,6 +300,8 @@ impl Hub {
             return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
         }
         let (key, slot) = self.session(caller, id)?;
+        // Never while holding the session: the applier needs it.
+        self.admit_step()?;
         if expected_instance.is_some_and(|i| i != slot.instance) {
             return Err(HubError::NotFound {
                 kind: "session",
@@ -412,11 +414,7 @@ impl Hub {
         if let Some(t) = trial {
             session.state = t;
         }
-        session.pending.state = true;
-        session.pending.places.insert(outcome.place);
-        if let Some(t) = changes.transition {
-            session.pending.transitions.insert(t);
-        }
+        session.pending.note(outcome.place, changes);
         Ok(outcome)
     }
 }

@@ -141,23 +141,34 @@ pub enum Projected {
         /// Its whole state.
         state: Box<MapState>,
     },
-    /// The session node's changing triples (step count, heading offset,
-    /// current place, belief), and the places and transitions that changed
-    /// since the last batch, as they are now.
+    /// The parts that changed since the last batch, each as the store
+    /// has it (`before`, from the last batch: nothing is read back) and as
+    /// it is now; only the difference is written.
     Parts {
-        /// Steps taken.
-        steps: u64,
-        /// The heading offset estimate.
-        heading_offset_rad: f64,
-        /// The belief.
-        belief: Belief,
-        /// The current place.
-        current: Option<PlaceId>,
-        /// The places that changed.
-        places: Vec<Place>,
-        /// The transitions that changed.
-        transitions: Vec<(PlaceId, PlaceId, Transition)>,
+        /// The session node's changing triples as stored.
+        before: SessionState,
+        /// ... and as they are now.
+        now: SessionState,
+        /// The places that changed: as stored (`None`: not stored yet) and
+        /// now.
+        places: Vec<(Option<Place>, Place)>,
+        /// The transitions that changed, as stored and now.
+        transitions: Vec<(PlaceId, PlaceId, Option<Transition>, Transition)>,
     },
+}
+
+/// A session node's changing triples: step count, heading offset, current
+/// place, belief.
+#[derive(Clone, Debug)]
+pub struct SessionState {
+    /// Steps taken.
+    pub steps: u64,
+    /// The heading offset estimate.
+    pub heading_offset_rad: f64,
+    /// The belief.
+    pub belief: Belief,
+    /// The current place.
+    pub current: Option<PlaceId>,
 }
 
 /// Every quad of a session: its registry entry and its whole graph.
@@ -397,15 +408,19 @@ impl Storage {
     /// Write a batch of the projection in one transaction: for each session
     /// either its whole graph again or the parts that changed since the
     /// last batch (see [`Projected`]). The old triples of a changed part are
-    /// read back inside the transaction, so a part is replaced whatever was
-    /// stored before, and only the difference is written (a triple that
-    /// stays costs no tombstone).
+    /// computed from what the last batch wrote, not read back, and only the
+    /// difference is written (a triple that stays costs no tombstone).
     pub fn project(&self, batch: &[ProjectedSession<'_>]) -> Result<(), StorageError> {
         if batch.is_empty() {
             return Ok(());
         }
-        self.transaction(|tx| {
-            for s in batch {
+        // One transaction per session: its graph is consistent on its own,
+        // and oxigraph's RocksDB transactions cost more per quad the larger
+        // they grow (measured: ≈ 50 µs per quad in a step-sized one, 160 µs
+        // in one of 10^5 places), so one per batch would slow a large batch
+        // further behind.
+        for s in batch {
+            self.transaction(|tx| {
                 let g = rdf::session_iri(s.id);
                 let graph = GraphNameRef::NamedNode(g.as_ref());
                 match s.change {
@@ -413,52 +428,22 @@ impl Storage {
                         tx.clear_graph(graph)?;
                         tx.extend(whole_session_quads(meta, state, s.ontology).iter());
                     }
-                    Projected::Parts { steps, heading_offset_rad, belief, current, places, transitions } => {
-                        let mut old: Vec<Quad> = Vec::new();
-                        let of_subject = |tx: &Transaction<'_>, subject: &NamedNode, old: &mut Vec<Quad>| {
-                            for q in tx.quads_for_pattern(Some(subject.as_ref().into()), None, None, Some(graph)) {
-                                old.push(q?);
-                            }
-                            Ok::<(), oxigraph::store::StorageError>(())
+                    Projected::Parts { before, now, places, transitions } => {
+                        let state = |v: &SessionState| {
+                            rdf::session_state_quads(s.id, v.steps, &v.belief, v.current, v.heading_offset_rad)
                         };
-                        for p in ["steps", "headingOffset", "currentPlace"] {
-                            let p = smm(p);
-                            for q in tx.quads_for_pattern(Some(g.as_ref().into()), Some(p.as_ref()), None, Some(graph))
-                            {
-                                old.push(q?);
+                        let (mut old, mut new) = (state(before), state(now));
+                        for (was, is) in places {
+                            if let Some(was) = was {
+                                old.extend(rdf::place_quads(s.id, was, s.ontology));
                             }
+                            new.extend(rdf::place_quads(s.id, is, s.ontology));
                         }
-                        let belief_p = smm("belief");
-                        for q in tx.quads_for_pattern(None, Some(belief_p.as_ref()), None, Some(graph)) {
-                            old.push(q?);
-                        }
-                        let parts = [smm("observation"), smm("utterance")];
-                        for place in places {
-                            let node = rdf::place_iri(s.id, place.id);
-                            let first = old.len();
-                            of_subject(tx, &node, &mut old)?;
-                            // The place's observation and utterance nodes.
-                            let inner: Vec<NamedNode> = old[first..]
-                                .iter()
-                                .filter(|q| parts.contains(&q.predicate))
-                                .filter_map(|q| match &q.object {
-                                    Term::NamedNode(n) => Some(n.clone()),
-                                    _ => None,
-                                })
-                                .collect();
-                            for n in &inner {
-                                of_subject(tx, n, &mut old)?;
+                        for (from, to, was, is) in transitions {
+                            if let Some(was) = was {
+                                old.extend(rdf::transition_quads(s.id, *from, *to, was));
                             }
-                        }
-                        for (from, to, _) in transitions {
-                            of_subject(tx, &rdf::transition_iri(s.id, *from, *to), &mut old)?;
-                        }
-                        let mut new = rdf::session_state_quads(s.id, *steps, belief, *current, *heading_offset_rad);
-                        for place in places {
-                            new.extend(rdf::place_quads(s.id, place, s.ontology));
-                        }
-                        for (from, to, t) in transitions {
-                            new.extend(rdf::transition_quads(s.id, *from, *to, t));
+                            new.extend(rdf::transition_quads(s.id, *from, *to, is));
                         }
                         let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
                         let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
@@ -470,9 +455,10 @@ impl Storage {
                         }
                     }
                 }
-            }
-            Ok(())
-        })
+                Ok(())
+            })?;
+        }
+        Ok(())
     }
 
     /// The step count a session's stored graph says (its projection has
