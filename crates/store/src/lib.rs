@@ -7,9 +7,13 @@
 //! * `urn:semmap:session:ID`: a session's node and its map (see [`rdf`]);
 //! * `urn:semmap:vocabulary`: `ontologies/semmap.ttl`.
 //!
-//! Every write is one transaction, so a crash leaves either all or none of a
-//! step. RocksDB transactions do not detect write-write conflicts: callers
-//! serialise writes per session (the hub holds the session's lock).
+//! With the hub's step log, the session graphs are a projection of it,
+//! written in batches ([`Storage::project`]); ontology versions and the
+//! registry are the store's own. Every write is one transaction per
+//! session, so a crash leaves a session's graph as of one batch or the
+//! next, never between. RocksDB transactions do not detect write-write
+//! conflicts: callers serialise writes per session (the hub's applier is
+//! the only writer of session graphs besides a delete, which excludes it).
 
 #![warn(missing_docs)]
 
