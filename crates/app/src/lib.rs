@@ -254,7 +254,9 @@ impl Hub {
     }
 
     fn restore_from_log(&self, log: &dyn StepLog) -> Result<(), HubError> {
+        let started = std::time::Instant::now();
         let streams = log.recover()?;
+        let read = started.elapsed();
         if !streams.iter().any(|r| r.stream == log::ADOPTED_STREAM) {
             // The store's graphs are the truth this once: into the log.
             self.restore_from_graphs()?;
@@ -304,6 +306,14 @@ impl Hub {
             }
             self.registry.write().expect("registry lock").sessions.insert(r.stream.clone(), new);
         }
+        let records: usize = streams.iter().map(|r| r.tail.len()).sum();
+        tracing::info!(
+            streams = streams.len(),
+            records,
+            read_ms = read.as_millis() as u64,
+            restored_ms = started.elapsed().as_millis() as u64,
+            "sessions restored from the step log (snapshot + replay)"
+        );
         // A graph without a stream is a session whose delete was
         // interrupted after the log dropped it.
         for id in self.storage.session_ids()? {
