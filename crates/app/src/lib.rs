@@ -125,13 +125,76 @@ pub struct Hub {
     loading: Mutex<()>,
     projection: Arc<Projection>,
     applier: Mutex<Option<std::thread::JoinHandle<()>>>,
+    reclaim: Arc<Reclaim>,
+    reclaimer: Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+/// Deletes since the last compaction, for the reclaimer thread.
+#[derive(Default)]
+struct Reclaim {
+    /// (deletes not yet compacted, stop)
+    state: Mutex<(u64, bool)>,
+    wake: std::sync::Condvar,
+}
+
+impl Reclaim {
+    fn deleted(&self) {
+        lock(&self.state).0 += 1;
+        self.wake.notify_one();
+    }
+
+    fn stop(&self) {
+        lock(&self.state).1 = true;
+        self.wake.notify_one();
+    }
+
+    /// The reclaimer: after deletes (and 2 s without another, so a burst is
+    /// one compaction), compact the store and the log.
+    fn run(&self, storage: Storage, log: Option<Arc<dyn StepLog>>) {
+        loop {
+            let mut s = lock(&self.state);
+            while s.0 == 0 && !s.1 {
+                s = self.wake.wait(s).unwrap_or_else(|e| e.into_inner());
+            }
+            if s.1 {
+                return;
+            }
+            loop {
+                let before = s.0;
+                s = self.wake.wait_timeout(s, std::time::Duration::from_secs(2)).unwrap_or_else(|e| e.into_inner()).0;
+                if s.1 {
+                    return;
+                }
+                if s.0 == before {
+                    break;
+                }
+            }
+            let deletes = std::mem::take(&mut s.0);
+            drop(s);
+            let started = std::time::Instant::now();
+            let stored = storage.compact();
+            let logged = log.as_ref().map_or(Ok(()), |l| l.reclaim());
+            match (stored, logged) {
+                (Ok(()), Ok(())) => tracing::info!(
+                    deletes,
+                    ms = started.elapsed().as_millis() as u64,
+                    "compacted the store and the step log after deletes"
+                ),
+                (s, l) => tracing::warn!(store = ?s.err(), log = ?l.err(), "compacting after deletes failed"),
+            }
+        }
+    }
 }
 
 impl Drop for Hub {
     /// The applier writes what is queued and stops.
     fn drop(&mut self) {
         self.projection.stop();
+        self.reclaim.stop();
         if let Some(t) = lock(&self.applier).take() {
+            let _ = t.join();
+        }
+        if let Some(t) = lock(&self.reclaimer).take() {
             let _ = t.join();
         }
     }
@@ -201,7 +264,17 @@ impl Hub {
             .name("semmap-projection".into())
             .spawn(move || applier.run())
             .map_err(|e| HubError::Internal(format!("starting the projection thread: {e}")))?;
+        let reclaim = Arc::new(Reclaim::default());
+        let reclaimer = {
+            let (reclaim, storage, log) = (reclaim.clone(), storage.clone(), log.clone());
+            std::thread::Builder::new()
+                .name("semmap-reclaim".into())
+                .spawn(move || reclaim.run(storage, log))
+                .map_err(|e| HubError::Internal(format!("starting the reclaim thread: {e}")))?
+        };
         let hub = Hub {
+            reclaim,
+            reclaimer: Mutex::new(Some(reclaimer)),
             storage,
             log,
             registry: RwLock::new(Registry::default()),

@@ -319,8 +319,7 @@ impl Applier {
             return Some(e.to_string());
         }
         let written = started.elapsed();
-        let slow = written > Duration::from_millis(200);
-        if slow {
+        if written > Duration::from_secs(1) {
             tracing::warn!(
                 sessions = views.len(),
                 gather_ms = gathered.as_millis() as u64,

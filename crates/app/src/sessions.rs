@@ -269,6 +269,8 @@ impl Hub {
         if reg.sessions.get(&key).is_some_and(|x| Arc::ptr_eq(x, &s_slot)) {
             reg.sessions.remove(&key);
         }
+        drop(reg);
+        self.reclaim.deleted();
         Ok(())
     }
 

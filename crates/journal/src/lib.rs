@@ -120,6 +120,11 @@ pub trait StepLog: Send + Sync {
     fn durable_lsn(&self) -> Lsn;
     /// Why the log accepts no more writes (a sync failed), if it does not.
     fn fault(&self) -> Option<String>;
+    /// Give back the space of dropped streams and snapshotted records
+    /// (best effort; blocking, off the step's path).
+    fn reclaim(&self) -> Result<(), JournalError> {
+        Ok(())
+    }
 }
 
 /// LSNs handed out, and the stream ids, behind one short lock.
@@ -422,6 +427,14 @@ impl StepLog for Journal {
 
     fn fault(&self) -> Option<String> {
         lock(&self.sync).failed.clone()
+    }
+
+    /// The memtables with the removals are written out, so that fjall's
+    /// compactions can drop what they shadow and its journal files can go.
+    fn reclaim(&self) -> Result<(), JournalError> {
+        self.records.rotate_memtable_and_wait()?;
+        self.snapshots.rotate_memtable_and_wait()?;
+        Ok(())
     }
 }
 

@@ -465,6 +465,15 @@ impl Storage {
         Ok(())
     }
 
+    /// Compact the store, so that the space of removed graphs (deleted
+    /// sessions) is given back (blocking; RocksDB compacts every index). A
+    /// no-op in memory.
+    pub fn compact(&self) -> Result<(), StorageError> {
+        #[cfg(feature = "rocksdb")]
+        self.store.optimize()?;
+        Ok(())
+    }
+
     /// The step count a session's stored graph says (its projection has
     /// reached that step), or `None` if it has no graph.
     pub fn stored_steps(&self, id: &str) -> Result<Option<u64>, StorageError> {
