@@ -79,7 +79,7 @@ fn main() {
             t.await.unwrap();
         }
         let mut c = SessionServiceClient::new(ch.clone());
-        // Let the projection catch up before measuring.
+        // Let the journal's background work settle before measuring.
         tokio::time::sleep(Duration::from_secs(1)).await;
         println!(
             "after {} steps in {sessions} sessions: disk {:.1} MiB, RSS {:.0} MiB",

@@ -1,7 +1,6 @@
 //! Restart to first answer on a large step log: S sessions with T steps
 //! each are written through the hub in process (step log with `os`
-//! durability; the projection held back, so none of it is in the RDF
-//! store, as after a crash right after the steps), then the real `semmap
+//! durability; no snapshot, so every record is replayed), then the real `semmap
 //! serve` is started on the directory and timed to "listening on" and to
 //! its first answered Localize (which needs every session replayed).
 //!
@@ -11,7 +10,7 @@
 //! change the sizes.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use semmap_app::{Caller, Durability, Hub, HubConfig, Journal};
 use semmap_core::mapping::{EngineParams, Leg, Odometry};
@@ -46,10 +45,10 @@ fn build(data: &std::path::Path, sessions: usize, steps: usize) -> ! {
     let storage = semmap_store::Storage::open(data).unwrap();
     let journal = Arc::new(Journal::open(&data.join("journal"), Durability::Os).unwrap());
     let config = HubConfig {
-        // The projection is held back: the restart finds every graph
-        // behind the log, the worst case.
-        projection_interval: Duration::from_secs(24 * 3600),
-        max_unprojected_steps: u64::MAX,
+        // No snapshot: the restart replays every record, the worst case
+        // (with the default `snapshot_every`, a tail of up to 999 records
+        // per session is as bad).
+        snapshot_every: u64::MAX,
         ..HubConfig::default()
     };
     let hub = Arc::new(Hub::open_with_log(storage, Some(journal), config).unwrap());

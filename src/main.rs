@@ -67,10 +67,6 @@ struct ServeArgs {
     /// the process keeps it, a power loss may not).
     #[arg(long, env = "SEMMAP_DURABILITY", default_value = "fsync")]
     durability: semmap_app::Durability,
-    /// A read of the RDF store (a query, an RDF export) waits at most this
-    /// long for the projection to have the steps answered before it.
-    #[arg(long, env = "SEMMAP_PROJECTION_WAIT_MS", default_value_t = hub_default().projection_wait.as_millis() as u64)]
-    projection_wait_ms: u64,
     /// Ontologies to load at start, as NAME=FILE (repeatable). The bundled
     /// `urban` and `indoor` are always available unless --no-bundled.
     #[arg(long = "preload", env = "SEMMAP_PRELOAD", value_delimiter = ',')]
@@ -313,7 +309,6 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         query_max_chain: args.query_max_chain,
         query_max_total: args.query_max_total,
         query_max_parse_work: args.query_max_parse_work,
-        projection_wait: std::time::Duration::from_millis(args.projection_wait_ms),
         ..semmap_app::HubConfig::default()
     };
     let journal_dir = args.data_dir.join("journal");

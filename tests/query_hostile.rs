@@ -50,7 +50,8 @@ fn limits(timeout: Duration) -> Limits {
 }
 
 fn run_with(text: &str, limits: Limits, cancel: CancellationToken) -> Result<QueryOutput, QueryError> {
-    query::run(store(), text, &[NamedNode::new(GRAPH).unwrap()], None, limits, cancel)
+    let graphs = [NamedNode::new(GRAPH).unwrap()];
+    query::run(semmap_store::graph::QueryDataset::new(store(), &graphs, &[]), text, None, limits, cancel)
 }
 
 fn run(text: &str) -> Result<QueryOutput, QueryError> {

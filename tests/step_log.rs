@@ -1,7 +1,7 @@
-//! The step log and the RDF projection, through the real `semmap serve`:
+//! The step log and the session graphs, through the real `semmap serve`:
 //! a caller reads its own steps from SPARQL and RDF exports under
-//! concurrent walks (the projection is written off the step's path), a
-//! restart replays the log, `--durability` is checked, and a record that
+//! concurrent walks (the graphs are made on demand, cached between steps),
+//! a restart replays the log, `--durability` is checked, and a record that
 //! does not replay as it was taken quarantines its session.
 
 use std::time::Duration;

@@ -161,7 +161,7 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
     create(&mut c).await;
     let mut answered = 0usize;
     let mut refusal = None;
-    for i in 0..5_000 {
+    for i in 0..50_000 {
         match c.localize(step(i)).await {
             Ok(_) => answered += 1,
             Err(e) => {
@@ -170,7 +170,7 @@ async fn a_full_disk_refuses_steps_with_unavailable_and_loses_nothing_answered()
             }
         }
     }
-    let e = refusal.expect("the disk fills up within 5,000 steps");
+    let e = refusal.expect("the disk fills up within 50,000 steps");
     println!("disk full after {answered} steps: {:?}: {}", e.code(), e.message());
     assert_storage_refusal(&e);
     assert!(answered > 0);

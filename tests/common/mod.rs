@@ -1,5 +1,5 @@
-//! A real server on 127.0.0.1:0 over a RocksDB directory, for integration
-//! tests.
+//! A real server on 127.0.0.1:0 over a data directory (RocksDB store and
+//! step log, as `semmap serve` opens it), for integration tests.
 #![allow(dead_code)]
 
 use std::net::SocketAddr;
@@ -27,7 +27,9 @@ impl Server {
 
     /// Given limits.
     pub async fn start_with(dir: &Path, config: HubConfig, service: ServiceConfig) -> Server {
-        let hub = Arc::new(Hub::open(Storage::open(dir).unwrap(), config).unwrap());
+        // As `semmap serve` opens it: the store, and the step log beside it.
+        let journal = semmap_app::Journal::open(&dir.join("journal"), semmap_app::Durability::Os).unwrap();
+        let hub = Arc::new(Hub::open_with_log(Storage::open(dir).unwrap(), Some(Arc::new(journal)), config).unwrap());
         semmap_grpc::preload_bundled(&hub).unwrap();
         let listener = semmap_grpc::bind("127.0.0.1:0".parse().unwrap()).await.unwrap();
         let addr = listener.local_addr().unwrap();

@@ -41,19 +41,6 @@ pub struct HubConfig {
     /// arguments twice, so nesting them is exponential); at most
     /// [`query::DEFAULT_MAX_PARSE_WORK`] (lowered to it).
     pub query_max_parse_work: usize,
-    /// How long a read of the store (a query, an RDF export) waits for the
-    /// projection to have every step acknowledged before it began; past it
-    /// the read is refused with UNAVAILABLE.
-    pub projection_wait: Duration,
-    /// How long the projection lets steps gather before it writes them in
-    /// one batch (a reader waiting for them cuts it short): longer means
-    /// fewer, larger transactions, each place and belief written once for
-    /// all the steps that changed it in the meantime.
-    pub projection_interval: Duration,
-    /// Steps answered but not yet in the store beyond which a new step
-    /// waits for the projection (backpressure, at most `projection_wait`,
-    /// then UNAVAILABLE): this bounds how long a read waits for its writes.
-    pub max_unprojected_steps: u64,
     /// A session's step log is snapshotted once it has this many records
     /// since the last snapshot, or as many as the session has places if
     /// that is more (so a snapshot costs at most one place's bytes per
@@ -75,9 +62,6 @@ impl Default for HubConfig {
             query_max_chain: query::DEFAULT_MAX_CHAIN,
             query_max_total: query::DEFAULT_MAX_TOTAL,
             query_max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
-            projection_wait: Duration::from_secs(5),
-            projection_interval: Duration::from_millis(100),
-            max_unprojected_steps: 1_024,
             snapshot_every: 1_000,
         }
     }

@@ -66,8 +66,7 @@ pub enum HubError {
     /// The step log failed: the step is not durable, and was not taken.
     #[error("storage failure: the step log: {0}")]
     Journal(#[from] semmap_journal::JournalError),
-    /// A write path failed earlier, or the projection is not there in time:
-    /// try again (after a restart, for a failure).
+    /// A write path failed earlier: try again after a restart.
     #[error("{0}")]
     Unavailable(String),
     /// A bug was caught (a panic); what it touched was restored or

@@ -4,13 +4,13 @@
 //!
 //! Durability: a hub opened with a step log ([`Hub::open_with_log`], what
 //! `semmap serve` does) answers a step once its record is durable in the
-//! log; the sessions' RDF graphs in the store are a projection, written in
-//! batches by a background applier ([`projection`]), and reads that go to
-//! the store (queries, RDF exports) first wait until the projection has
-//! every step acknowledged before they began. At start the sessions come
-//! from the log (snapshot + replay), and graphs that are behind are written
-//! again. A hub without a log ([`Hub::open`]: tests, fuzzing, in-memory
-//! stores) restores from the graphs and keeps nothing across a crash.
+//! log. The sessions' RDF graphs are not stored: a query or an RDF export
+//! makes the graph of each session it names from the session's state in
+//! memory, under the session's lock ([`semmap_store::graph`]), so it has
+//! every step acknowledged before it, and steps pay nothing for it. At
+//! start the sessions come from the log (snapshot + replay). A hub without
+//! a log ([`Hub::open`]: tests, fuzzing, in-memory stores) keeps its
+//! sessions in memory only.
 //!
 //! Concurrency: the registry is behind one `RwLock` held only to look things
 //! up or insert them; each session has its own `Mutex`, held for the whole
@@ -24,7 +24,6 @@ mod error;
 mod log;
 mod maps;
 mod ontologies;
-mod projection;
 mod queries;
 mod sessions;
 mod tenants;
@@ -39,24 +38,25 @@ pub use sessions::{SessionSpec, SessionSummary, StepReport};
 pub(crate) use tenants::tenant_of;
 pub use tenants::{Caller, DEFAULT_TENANT, public_id};
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::SystemTime;
 
 use semmap_core::mapping::{MapState, StateSnapshot};
-pub use semmap_journal::{Durability, Journal, JournalError, Recovered, StepLog};
+pub use semmap_journal::{Durability, Journal, JournalError, MemoryLog, Recovered, StepLog};
 use semmap_store::rdf::SessionMeta;
 use semmap_store::{Storage, StorageError};
 
-use projection::{Applier, Lagging, Pending, Projection};
+use semmap_store::graph::SessionGraph;
 
 struct Session {
     meta: SessionMeta,
     ontology: Arc<LoadedOntology>,
     state: MapState,
     deleted: bool,
-    /// What the projection has not written yet.
-    pending: Pending,
+    /// The session's RDF graph as of its last step, once a query or an
+    /// export made it; every step drops it.
+    graph: Option<Arc<SessionGraph>>,
     /// The LSN of the session's last record in the step log.
     lsn: u64,
     /// Records in the step log since its last snapshot.
@@ -65,7 +65,7 @@ struct Session {
 
 impl Session {
     fn new(meta: SessionMeta, ontology: Arc<LoadedOntology>, state: MapState) -> Session {
-        Session { meta, ontology, state, deleted: false, pending: Pending::default(), lsn: 0, tail: 0 }
+        Session { meta, ontology, state, deleted: false, graph: None, lsn: 0, tail: 0 }
     }
 }
 
@@ -123,81 +123,6 @@ pub struct Hub {
     /// Serialises ontology loads (each name's versions are numbered in
     /// order) without holding the registry while a large ontology is stored.
     loading: Mutex<()>,
-    projection: Arc<Projection>,
-    applier: Mutex<Option<std::thread::JoinHandle<()>>>,
-    reclaim: Arc<Reclaim>,
-    reclaimer: Mutex<Option<std::thread::JoinHandle<()>>>,
-}
-
-/// Deletes since the last compaction, for the reclaimer thread.
-#[derive(Default)]
-struct Reclaim {
-    /// (deletes not yet compacted, stop)
-    state: Mutex<(u64, bool)>,
-    wake: std::sync::Condvar,
-}
-
-impl Reclaim {
-    fn deleted(&self) {
-        lock(&self.state).0 += 1;
-        self.wake.notify_one();
-    }
-
-    fn stop(&self) {
-        lock(&self.state).1 = true;
-        self.wake.notify_one();
-    }
-
-    /// The reclaimer: after deletes (and 2 s without another, so a burst is
-    /// one compaction), compact the store and the log.
-    fn run(&self, storage: Storage, log: Option<Arc<dyn StepLog>>) {
-        loop {
-            let mut s = lock(&self.state);
-            while s.0 == 0 && !s.1 {
-                s = self.wake.wait(s).unwrap_or_else(|e| e.into_inner());
-            }
-            if s.1 {
-                return;
-            }
-            loop {
-                let before = s.0;
-                s = self.wake.wait_timeout(s, std::time::Duration::from_secs(2)).unwrap_or_else(|e| e.into_inner()).0;
-                if s.1 {
-                    return;
-                }
-                if s.0 == before {
-                    break;
-                }
-            }
-            let deletes = std::mem::take(&mut s.0);
-            drop(s);
-            let started = std::time::Instant::now();
-            let stored = storage.compact();
-            let logged = log.as_ref().map_or(Ok(()), |l| l.reclaim());
-            match (stored, logged) {
-                (Ok(()), Ok(())) => tracing::info!(
-                    deletes,
-                    ms = started.elapsed().as_millis() as u64,
-                    "compacted the store and the step log after deletes"
-                ),
-                (s, l) => tracing::warn!(store = ?s.err(), log = ?l.err(), "compacting after deletes failed"),
-            }
-        }
-    }
-}
-
-impl Drop for Hub {
-    /// The applier writes what is queued and stops.
-    fn drop(&mut self) {
-        self.projection.stop();
-        self.reclaim.stop();
-        if let Some(t) = lock(&self.applier).take() {
-            let _ = t.join();
-        }
-        if let Some(t) = lock(&self.reclaimer).take() {
-            let _ = t.join();
-        }
-    }
 }
 
 /// The text of a panic's payload, for logs and errors.
@@ -238,51 +163,21 @@ pub(crate) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl Hub {
-    /// Open a hub over a storage without a step log, restoring every
-    /// ontology and session from the store's graphs. Steps are acknowledged
-    /// before they are stored (tests, fuzzing, in-memory stores; see
-    /// [`Hub::open_with_log`] for durability).
+    /// Open a hub over a storage without a step log: ontologies from the
+    /// store, sessions in memory only (tests, fuzzing, in-memory stores;
+    /// see [`Hub::open_with_log`] for durability). Session graphs a store
+    /// from before the step log holds are read.
     pub fn open(storage: Storage, config: HubConfig) -> Result<Hub, HubError> {
         Self::open_with_log(storage, None, config)
     }
 
     /// Open a hub over a storage and a step log: ontologies from the store,
-    /// sessions from the log (snapshot + replay), graphs that are behind the
-    /// log written again in the background. A store whose sessions are not
-    /// in the log yet (made before the step log) has them written into it
-    /// first.
+    /// sessions from the log (snapshot + replay). A store whose sessions
+    /// are not in the log yet (made before the step log) has them written
+    /// into it first; session graphs left in the store by earlier versions
+    /// (which stored them) are removed once the log has every session.
     pub fn open_with_log(storage: Storage, log: Option<Arc<dyn StepLog>>, config: HubConfig) -> Result<Hub, HubError> {
-        let projection = Projection::new();
-        let applier = Applier {
-            projection: projection.clone(),
-            storage: storage.clone(),
-            log: log.clone(),
-            snapshot_every: config.snapshot_every,
-            interval: config.projection_interval,
-        };
-        let thread = std::thread::Builder::new()
-            .name("semmap-projection".into())
-            .spawn(move || applier.run())
-            .map_err(|e| HubError::Internal(format!("starting the projection thread: {e}")))?;
-        let reclaim = Arc::new(Reclaim::default());
-        let reclaimer = {
-            let (reclaim, storage, log) = (reclaim.clone(), storage.clone(), log.clone());
-            std::thread::Builder::new()
-                .name("semmap-reclaim".into())
-                .spawn(move || reclaim.run(storage, log))
-                .map_err(|e| HubError::Internal(format!("starting the reclaim thread: {e}")))?
-        };
-        let hub = Hub {
-            reclaim,
-            reclaimer: Mutex::new(Some(reclaimer)),
-            storage,
-            log,
-            registry: RwLock::new(Registry::default()),
-            config,
-            loading: Mutex::new(()),
-            projection,
-            applier: Mutex::new(Some(thread)),
-        };
+        let hub = Hub { storage, log, registry: RwLock::new(Registry::default()), config, loading: Mutex::new(()) };
         let records = hub.storage.ontology_records()?;
         {
             let mut reg = hub.registry.write().expect("registry lock");
@@ -346,14 +241,12 @@ impl Hub {
                 log.snapshot(&key, 0, &log::snapshot_bytes(&s.meta, &StateSnapshot::from(&s.state)))?;
             }
             log.snapshot(log::ADOPTED_STREAM, 0, b"every session is in this log")?;
-            return Ok(());
+            return self.remove_stored_session_graphs();
         }
-        let mut in_log = BTreeSet::new();
         for r in &streams {
             if r.stream == log::ADOPTED_STREAM {
                 continue;
             }
-            in_log.insert(r.stream.clone());
             let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(self, r)));
             let session = match restored {
                 Ok(Ok(session)) => session,
@@ -369,15 +262,7 @@ impl Hub {
                     continue;
                 }
             };
-            // The graph is a projection: if it is behind the log (a crash
-            // before a batch was written), it is written again.
-            let behind = self.storage.stored_steps(&r.stream)? != Some(session.state.steps);
-            let new = slot(session);
-            if behind {
-                lock(&new).pending.whole = true;
-                self.projection.enqueue(&r.stream, &new);
-            }
-            self.registry.write().expect("registry lock").sessions.insert(r.stream.clone(), new);
+            self.registry.write().expect("registry lock").sessions.insert(r.stream.clone(), slot(session));
         }
         let records: usize = streams.iter().map(|r| r.tail.len()).sum();
         tracing::info!(
@@ -387,46 +272,60 @@ impl Hub {
             restored_ms = started.elapsed().as_millis() as u64,
             "sessions restored from the step log (snapshot + replay)"
         );
-        // A graph without a stream is a session whose delete was
-        // interrupted after the log dropped it.
-        for id in self.storage.session_ids()? {
-            if !in_log.contains(&id) {
-                tracing::warn!(session = %id, "removing the graph of a deleted session");
-                self.storage.delete_session(&id)?;
-            }
+        self.remove_stored_session_graphs()
+    }
+
+    /// Session graphs in the store are from versions that stored them (a
+    /// projection of the log then): the log has every session, so they go.
+    fn remove_stored_session_graphs(&self) -> Result<(), HubError> {
+        let ids = self.storage.session_ids()?;
+        if ids.is_empty() {
+            return Ok(());
+        }
+        tracing::info!(graphs = ids.len(), "removing session graphs stored by an earlier version");
+        for id in ids {
+            self.storage.delete_session(&id)?;
+        }
+        if let Err(e) = self.storage.sync().and_then(|()| self.storage.compact()) {
+            tracing::warn!(error = %e, "compacting the store after removing old session graphs failed");
         }
         Ok(())
     }
 
-    /// Wait until the store has every step acknowledged before this call
-    /// (at most [`HubConfig::projection_wait`]): what a read of the store
-    /// does first, so that a caller reads its own writes.
-    pub fn settle(&self) -> Result<(), HubError> {
-        self.projection.wait(self.config.projection_wait).map_err(lagging)
-    }
-
-    /// Wait, before a step, while the projection is more than
-    /// [`HubConfig::max_unprojected_steps`] behind (at most
-    /// [`HubConfig::projection_wait`], then UNAVAILABLE).
-    pub(crate) fn admit_step(&self) -> Result<(), HubError> {
-        self.projection.admit(self.config.max_unprojected_steps, self.config.projection_wait).map_err(lagging)
-    }
-
-    /// The first failure of a write path (the store, the step log or the
-    /// projection), if any: from then on steps are refused until a restart,
-    /// and the service reports itself unhealthy.
+    /// The first failure of a write path (the store or the step log), if
+    /// any: from then on steps are refused until a restart, and the service
+    /// reports itself unhealthy.
     pub fn write_fault(&self) -> Option<String> {
-        self.storage
-            .write_fault()
-            .or_else(|| self.log.as_ref().and_then(|l| l.fault()))
-            .or_else(|| self.projection.fault())
+        self.storage.write_fault().or_else(|| self.log.as_ref().and_then(|l| l.fault()))
     }
 
-    /// The largest time a step waited from its acknowledgement until its
-    /// graph was written, since the last call, and the batches written so
-    /// far (for benches and logs).
-    pub fn projection_lag(&self) -> (std::time::Duration, u64) {
-        self.projection.take_lag()
+    /// Every quad the service shows, as sorted N-Quads lines: the store's
+    /// (vocabulary, registry, ontologies) and every session's graph (tests
+    /// and fuzzing compare these; not for big stores).
+    pub fn dump_rdf(&self) -> Result<Vec<String>, HubError> {
+        let mut quads = self.storage.dump()?;
+        let slots: Vec<Arc<SessionSlot>> =
+            self.registry.read().expect("registry lock").sessions.values().cloned().collect();
+        for slot in slots {
+            if !lock(&slot).deleted {
+                quads.extend(self.session_graph(&slot).dump());
+            }
+        }
+        quads.sort();
+        Ok(quads)
+    }
+
+    /// A session's RDF graph as of its last step: the one a query or an
+    /// export made since, or made now (with the session locked, so it is
+    /// one state of the session, with every step acknowledged before).
+    pub(crate) fn session_graph(&self, slot: &SessionSlot) -> Arc<SessionGraph> {
+        let mut s = lock(slot);
+        if let Some(g) = &s.graph {
+            return g.clone();
+        }
+        let g = Arc::new(SessionGraph::new(&s.meta, &s.state, &s.ontology.ontology));
+        s.graph = Some(g.clone());
+        g
     }
 
     /// Sessions that could not be restored at start-up, as (key, reason).
@@ -443,23 +342,10 @@ impl Hub {
         Ok(Session::new(meta, ontology, state))
     }
 
-    /// The storage (for the query layer and tests). Its session graphs
-    /// are a projection: [`Hub::settle`] first to read the latest steps.
+    /// The storage (for the query layer and tests): ontologies and the
+    /// vocabulary; session graphs are made on demand, not stored.
     pub fn storage(&self) -> &Storage {
         &self.storage
-    }
-}
-
-fn lagging(lag: Lagging) -> HubError {
-    match lag {
-        Lagging::Failed(why) => HubError::Unavailable(format!(
-            "storage failure: the maps' RDF projection cannot be written ({why}); steps are kept in the step \
-             log and the projection catches up after a restart"
-        )),
-        Lagging::Timeout { behind, waited } => HubError::Unavailable(format!(
-            "the maps' RDF projection is {behind} steps behind after waiting {} ms (projection_wait); retry",
-            waited.as_millis()
-        )),
     }
 }
 

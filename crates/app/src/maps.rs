@@ -47,16 +47,12 @@ impl Hub {
         id: &str,
         format: MapFormat,
     ) -> Result<(Vec<u8>, &'static str), HubError> {
-        let (key, s) = self.session(caller, id)?;
-        if format != MapFormat::GeoJson {
-            // The graph is the projection's: it has to have the caller's steps.
-            self.settle()?;
-        }
-        let s = lock(&s);
+        let (_, slot) = self.session(caller, id)?;
         Ok(match format {
-            MapFormat::Turtle => (self.storage.dump_session(&key, RdfFormat::Turtle)?, "text/turtle"),
-            MapFormat::JsonLd => (self.storage.dump_session(&key, json_ld())?, "application/ld+json"),
+            MapFormat::Turtle => (self.session_graph(&slot).serialize(RdfFormat::Turtle)?, "text/turtle"),
+            MapFormat::JsonLd => (self.session_graph(&slot).serialize(json_ld())?, "application/ld+json"),
             MapFormat::GeoJson => {
+                let s = lock(&slot);
                 (geojson(&s.meta, &s.state, &s.ontology.ontology).into_bytes(), "application/geo+json")
             }
         })

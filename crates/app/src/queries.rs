@@ -34,8 +34,8 @@ impl Hub {
         let (sessions, ontologies) = (unique("sessions", sessions)?, unique("ontologies", ontologies)?);
         let mut graphs = QueryGraphs::default();
         for id in &sessions {
-            let (key, _) = self.session(caller, id)?;
-            graphs.add_session(&key);
+            let (_, slot) = self.session(caller, id)?;
+            graphs.add_session(self.session_graph(&slot));
         }
         for name in &ontologies {
             let o = self.ontology(name)?;
@@ -73,8 +73,6 @@ impl Hub {
         limits: query::Limits,
         cancel: CancellationToken,
     ) -> Result<QueryOutput, HubError> {
-        // Read-your-writes: the graphs have every step acknowledged before.
-        self.settle()?;
         Ok(self.storage.query(text, graphs, format, limits, cancel)?)
     }
 }

@@ -168,9 +168,7 @@ impl Hub {
                 return Err(e.into());
             }
         }
-        // Its graph is written by the projection, like every step's.
-        guard.pending.whole = true;
-        self.projection.enqueue(&key, &new);
+        drop(guard);
         Ok(summary)
     }
 
@@ -237,30 +235,17 @@ impl Hub {
             return Ok(());
         }
         let (key, s_slot) = self.session(caller, id)?;
-        // The gate first (the lock order is gate, then session): no batch of
-        // the projection can write this session's graph back after it is
-        // removed.
-        let gate = lock(&self.projection.gate);
         let mut s = lock(&s_slot);
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
         // The log is the truth: once the stream is dropped the session is
-        // gone, also after a crash (its graph, if still there at the next
-        // start, is removed then).
+        // gone, also after a crash.
         if let Some(log) = &self.log {
             log.drop_stream(&key)?;
         }
         s.deleted = true;
-        s.pending = Default::default();
-        if let Err(e) = self.storage.delete_session(&key) {
-            if self.log.is_none() {
-                s.deleted = false;
-                return Err(e.into());
-            }
-            tracing::error!(session = %key, error = %e, "removing a deleted session's graph failed; it is removed at the next start");
-        }
-        drop(gate);
+        s.graph = None;
         // Never wait for the registry while holding a session (the lock
         // order is registry, then session). Only this slot is removed: a
         // session re-created under the same id since is another slot.
@@ -270,7 +255,6 @@ impl Hub {
             reg.sessions.remove(&key);
         }
         drop(reg);
-        self.reclaim.deleted();
         Ok(())
     }
 
@@ -302,8 +286,6 @@ impl Hub {
             return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
         }
         let (key, slot) = self.session(caller, id)?;
-        // Never while holding the session: the applier needs it.
-        self.admit_step()?;
         if expected_instance.is_some_and(|i| i != slot.instance) {
             return Err(HubError::NotFound {
                 kind: "session",
@@ -355,7 +337,6 @@ impl Hub {
                 return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
             }
         };
-        self.projection.enqueue(&key, &slot);
         Ok(StepReport {
             outcome,
             step: session.state.steps,
@@ -416,7 +397,26 @@ impl Hub {
         if let Some(t) = trial {
             session.state = t;
         }
-        session.pending.note(outcome.place, changes);
+        session.graph = None;
+        self.snapshot_if_due(key, session);
         Ok(outcome)
+    }
+
+    /// Snapshot a session's stream once its tail has
+    /// [`HubConfig::snapshot_every`] records or as many as the session has
+    /// places, whichever is more: so a restart replays a bounded tail, and a
+    /// snapshot (≈ 170 B per place) costs at most about one record's worth
+    /// per step. A failed snapshot loses nothing (the records stay); the
+    /// log refuses later writes itself if it is broken.
+    fn snapshot_if_due(&self, key: &str, session: &mut Session) {
+        let Some(log) = &self.log else { return };
+        if session.tail < self.config.snapshot_every.max(session.state.map.len() as u64) {
+            return;
+        }
+        let bytes = log::snapshot_bytes(&session.meta, &StateSnapshot::from(&session.state));
+        match log.snapshot(key, session.lsn, &bytes) {
+            Ok(()) => session.tail = 0,
+            Err(e) => tracing::error!(session = %key, error = %e, "snapshotting a session's step log failed"),
+        }
     }
 }

@@ -27,7 +27,7 @@ use super::pb;
 use super::pb::ontology_service_server::OntologyService;
 use super::pb::query_service_server::QueryService;
 use super::pb::session_service_server::SessionService;
-use semmap_app::{Caller, Hub, HubConfig};
+use semmap_app::{Caller, Hub, HubConfig, MemoryLog};
 use semmap_store::Storage;
 
 /// The RPCs by selector (`selector & 0x0f`, modulo their number).
@@ -70,6 +70,8 @@ fn runtime() -> &'static tokio::runtime::Runtime {
 
 struct Fixture {
     hub: Arc<Hub>,
+    /// The hub's step log, which a restart reopens.
+    log: Arc<MemoryLog>,
     ontology: OntologyApi,
     session: SessionApi,
     query: QueryApi,
@@ -77,7 +79,10 @@ struct Fixture {
 
 impl Fixture {
     async fn new() -> Fixture {
-        let hub = Arc::new(Hub::open(Storage::in_memory().expect("store"), fixture_config()).expect("hub"));
+        let log = Arc::new(MemoryLog::new());
+        let hub = Arc::new(
+            Hub::open_with_log(Storage::in_memory().expect("store"), Some(log.clone()), fixture_config()).expect("hub"),
+        );
         let admit = Arc::new(tokio::sync::Semaphore::new(4));
         let f = Fixture {
             ontology: OntologyApi { hub: hub.clone(), admit: admit.clone() },
@@ -89,6 +94,7 @@ impl Fixture {
             },
             query: QueryApi { hub: hub.clone(), admit },
             hub,
+            log,
         };
         let load = pb::LoadOntologyRequest {
             name: "tiny".into(),
@@ -115,9 +121,7 @@ impl Fixture {
 
     /// Every quad of the store, and the `walk` map as the service shows it.
     async fn snapshot(&self) -> (Vec<String>, Option<pb::GetMapResponse>) {
-        // The graphs are a projection, written off the step's path.
-        self.hub.settle().expect("the projection keeps up");
-        let quads = self.hub.storage().dump().expect("in-memory store");
+        let quads = self.hub.dump_rdf().expect("in-memory store");
         let map = self.session.get_map(Request::new(pb::GetMapRequest { session_id: "walk".into() })).await;
         (quads, map.ok().map(|m| m.into_inner()))
     }
@@ -235,7 +239,10 @@ pub fn request_conversion(data: &[u8]) {
 /// (nothing quarantined), and the `walk` map is what the old hub showed.
 async fn restart_oracle(f: &Fixture, rpc: &str, after: &(Vec<String>, Option<pb::GetMapResponse>)) {
     let storage = f.hub.storage().clone();
-    let reopened = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Hub::open(storage, fixture_config())));
+    let log: Arc<dyn semmap_app::StepLog> = f.log.clone();
+    let reopened = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        Hub::open_with_log(storage, Some(log), fixture_config())
+    }));
     let hub = match reopened {
         Ok(Ok(hub)) => Arc::new(hub),
         Ok(Err(e)) => panic!("after an accepted {rpc}, a restart fails: {e}"),

@@ -30,6 +30,9 @@
 
 #![warn(missing_docs)]
 
+mod memory;
+pub use memory::MemoryLog;
+
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -120,11 +123,6 @@ pub trait StepLog: Send + Sync {
     fn durable_lsn(&self) -> Lsn;
     /// Why the log accepts no more writes (a sync failed), if it does not.
     fn fault(&self) -> Option<String>;
-    /// Give back the space of dropped streams and snapshotted records
-    /// (best effort; blocking, off the step's path).
-    fn reclaim(&self) -> Result<(), JournalError> {
-        Ok(())
-    }
 }
 
 /// LSNs handed out, and the stream ids, behind one short lock.
@@ -427,14 +425,6 @@ impl StepLog for Journal {
 
     fn fault(&self) -> Option<String> {
         lock(&self.sync).failed.clone()
-    }
-
-    /// The memtables with the removals are written out, so that fjall's
-    /// compactions can drop what they shadow and its journal files can go.
-    fn reclaim(&self) -> Result<(), JournalError> {
-        self.records.rotate_memtable_and_wait()?;
-        self.snapshots.rotate_memtable_and_wait()?;
-        Ok(())
     }
 }
 

@@ -1,13 +1,9 @@
-//! What a stored map costs, per place, in each of oxigraph's stores: the
-//! figures the "does RocksDB stay?" decision needs (ARCHITECTURE.md). One
-//! session of N places made by the engine (a straight walk, every step a
-//! new place, two labels each) is written with `Storage::create_session`
-//! and read back with `stored_session(..).decode(..)`, on the in-memory
-//! store and on RocksDB; reported: write and read time per place, RSS
-//! growth per place (in-memory; the process's VmRSS, so the map's own
-//! memory is in it too: it is reported apart), and disk per place (RocksDB,
-//! after a flush), and the engine's own state as a JSON snapshot
-//! (`StateSnapshot`: bytes, encode and restore time per place).
+//! What a map costs, per place: the engine's `MapState` (RSS), its JSON
+//! snapshot as the step log keeps it (bytes, encode and restore time), and
+//! its RDF graph as a query or an export makes it on demand
+//! (`SessionGraph`: time to make, RSS while held, Turtle, a COUNT query
+//! over it). One session of N places made by the engine (a straight walk,
+//! every step a new place, two labels each); RSS is the process's VmRSS.
 //!
 //! `cargo bench --profile dev -p semmap-store --bench footprint` runs
 //! N = 10⁵ (`SEMMAP_FOOTPRINT_PLACES` overrides); without `--bench` it is a
@@ -16,9 +12,11 @@
 use std::path::Path;
 use std::time::Instant;
 
+use oxigraph::io::RdfFormat;
 use semmap_core::mapping::{EngineParams, Leg, MapState, ObservedLabel, Odometry, StateSnapshot, StepInput, localize};
 use semmap_ontology::Ontology;
 use semmap_store::Storage;
+use semmap_store::graph::SessionGraph;
 use semmap_store::rdf::SessionMeta;
 
 fn rss_bytes() -> f64 {
@@ -30,20 +28,6 @@ fn rss_bytes() -> f64 {
         .and_then(|kb| kb.parse::<f64>().ok())
         .unwrap_or(0.0)
         * 1024.0
-}
-
-fn dir_bytes(dir: &Path) -> u64 {
-    std::fs::read_dir(dir)
-        .map(|entries| {
-            entries
-                .filter_map(Result::ok)
-                .map(|e| {
-                    let p = e.path();
-                    if p.is_dir() { dir_bytes(&p) } else { e.metadata().map(|m| m.len()).unwrap_or(0) }
-                })
-                .sum()
-        })
-        .unwrap_or(0)
 }
 
 /// A map of `n` places made by the engine: every step 150 m on, so every
@@ -111,47 +95,42 @@ fn main() {
         decode * 1e6 / n as f64
     );
 
-    // In memory.
+    // The session's RDF graph, made on demand for a query or an export
+    // (nothing of it is stored): what making it costs, and its memory while
+    // a query holds it.
     let before = rss_bytes();
-    let storage = Storage::in_memory().expect("in-memory store");
     let t = Instant::now();
-    storage.create_session(&meta, &state, &ontology).expect("write");
-    let write = t.elapsed().as_secs_f64();
+    let graph = SessionGraph::new(&meta, &state, &ontology);
+    let make = t.elapsed().as_secs_f64();
     let grown = rss_bytes() - before;
     let t = Instant::now();
-    let back = storage.stored_session(&meta.id).expect("read").decode(&ontology).expect("decode");
-    let read = t.elapsed().as_secs_f64();
-    assert_eq!(back.1.map.len(), n);
-    let quads = storage.dump().expect("dump").len();
-    println!(
-        "in-memory: {quads} quads ({:.1} per place); write {:.1} µs/place, read {:.1} µs/place, RSS +{:.0} B/place",
-        quads as f64 / n as f64,
-        write * 1e6 / n as f64,
-        read * 1e6 / n as f64,
-        grown / n as f64
-    );
-    drop(storage);
-
-    // RocksDB, on the target directory's disk.
-    let base = std::env::var_os("CARGO_TARGET_TMPDIR").map(std::path::PathBuf::from).unwrap_or_else(std::env::temp_dir);
-    let dir = tempfile::tempdir_in(base).expect("temp dir");
+    let turtle = graph.serialize(RdfFormat::Turtle).expect("serialise");
+    let serialise = t.elapsed().as_secs_f64();
+    let storage = Storage::in_memory().expect("in-memory store");
+    let mut graphs = semmap_store::QueryGraphs::default();
+    let graph = std::sync::Arc::new(graph);
+    graphs.add_session(graph.clone());
     let t = Instant::now();
-    {
-        let storage = Storage::open(dir.path()).expect("open");
-        storage.create_session(&meta, &state, &ontology).expect("write");
-    }
-    let write = t.elapsed().as_secs_f64();
-    let disk = dir_bytes(dir.path());
-    let t = Instant::now();
-    let storage = Storage::open(dir.path()).expect("reopen");
-    let back = storage.stored_session(&meta.id).expect("read").decode(&ontology).expect("decode");
-    let reopen_read = t.elapsed().as_secs_f64();
-    assert_eq!(back.1.map.len(), n);
+    let out = storage
+        .query(
+            "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT (COUNT(?p) AS ?n) WHERE { ?p a smm:Place }",
+            &graphs,
+            Some(semmap_store::query::ResultFormat::Csv),
+            semmap_store::query::Limits::new(10, 1 << 20, std::time::Duration::from_secs(60)),
+            semmap_store::query::CancellationToken::new(),
+        )
+        .expect("query");
+    let count = t.elapsed().as_secs_f64();
+    assert!(String::from_utf8_lossy(&out.data).contains(&n.to_string()), "the query counts every place");
     println!(
-        "rocksdb: write (and close) {:.1} µs/place; reopen + read {:.1} µs/place ({:.2} s); disk {:.0} B/place",
-        write * 1e6 / n as f64,
-        reopen_read * 1e6 / n as f64,
-        reopen_read,
-        disk as f64 / n as f64
+        "session graph (made on demand): {} triples ({:.1} per place); make {:.1} µs/place, RSS +{:.0} B/place \
+         while held; Turtle {:.1} µs/place ({:.0} B/place); COUNT of places {:.1} ms",
+        graph.len(),
+        graph.len() as f64 / n as f64,
+        make * 1e6 / n as f64,
+        grown / n as f64,
+        serialise * 1e6 / n as f64,
+        turtle.len() as f64 / n as f64,
+        count * 1e3
     );
 }

@@ -1,24 +1,27 @@
 //! Durable state on one oxigraph store (RocksDB under `--data-dir`):
-//! ontologies, sessions and their maps, and read-only SPARQL over them.
+//! ontology versions and the registry; session maps as RDF made on demand
+//! ([`graph`]); and read-only SPARQL over both.
 //!
 //! Layout (named graphs):
-//! * `urn:semmap:registry`: one node per ontology version and per session;
+//! * `urn:semmap:registry`: one node per ontology version;
 //! * `urn:semmap:ontology:NAME:vN`: an ontology version, as loaded;
-//! * `urn:semmap:session:ID`: a session's node and its map (see [`rdf`]);
-//! * `urn:semmap:vocabulary`: `ontologies/semmap.ttl`.
+//! * `urn:semmap:vocabulary`: `ontologies/semmap.ttl`;
+//! * `urn:semmap:session:ID`: a session's node and its map (see [`rdf`]),
+//!   not stored: made from the session's state by [`graph::SessionGraph`]
+//!   and queried beside the store's graphs ([`graph::QueryDataset`]). A
+//!   store written by an earlier version holds such graphs (and registry
+//!   nodes for them): [`Storage::session_ids`] and
+//!   [`Storage::stored_session`] read them once, to adopt them into the
+//!   step log, and [`Storage::delete_session`] removes them.
 //!
-//! With the hub's step log, the session graphs are a projection of it,
-//! written in batches ([`Storage::project`]); ontology versions and the
-//! registry are the store's own. Every write is one transaction per
-//! session, so a crash leaves a session's graph as of one batch or the
-//! next, never between. RocksDB transactions do not detect write-write
-//! conflicts: callers serialise writes per session (the hub's applier is
-//! the only writer of session graphs besides a delete, which excludes it).
+//! Every write is one transaction. RocksDB transactions do not detect
+//! write-write conflicts: the hub serialises ontology writes.
 
 #![warn(missing_docs)]
 
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
+pub mod graph;
 pub mod query;
 pub mod rdf;
 
@@ -28,7 +31,7 @@ use oxigraph::model::{GraphNameRef, Literal, NamedNode, Quad, QuadRef, Term};
 use oxigraph::store::{Store, Transaction};
 
 use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
-use semmap_core::mapping::{Belief, MapState, Place, PlaceId, Transition};
+use semmap_core::mapping::MapState;
 use semmap_ontology::Ontology;
 
 /// The vocabulary, bundled.
@@ -101,85 +104,36 @@ impl StoredSession {
 }
 
 /// The named graphs a query may read: always the vocabulary, plus the
-/// sessions and ontology versions a caller was allowed to name.
+/// sessions and ontology versions a caller was allowed to name. The
+/// vocabulary and the ontologies are the store's; the session graphs are
+/// made from the sessions' state ([`graph::SessionGraph`]).
 #[derive(Clone, Debug)]
-pub struct QueryGraphs(Vec<NamedNode>);
+pub struct QueryGraphs {
+    stored: Vec<NamedNode>,
+    sessions: Vec<std::sync::Arc<graph::SessionGraph>>,
+}
 
 impl Default for QueryGraphs {
     fn default() -> Self {
-        QueryGraphs(vec![g(VOCABULARY_GRAPH)])
+        QueryGraphs { stored: vec![g(VOCABULARY_GRAPH)], sessions: Vec::new() }
     }
 }
 
 impl QueryGraphs {
-    /// Add a session's graph (by its key).
-    pub fn add_session(&mut self, key: &str) {
-        self.0.push(rdf::session_iri(key));
+    /// Add a session's graph.
+    pub fn add_session(&mut self, graph: std::sync::Arc<graph::SessionGraph>) {
+        self.sessions.push(graph);
     }
 
     /// Add an ontology version's graph.
     pub fn add_ontology(&mut self, name: &str, version: u32) {
-        self.0.push(rdf::ontology_iri(name, version));
+        self.stored.push(rdf::ontology_iri(name, version));
     }
 }
 
-/// One session's part of a projection batch ([`Storage::project`]).
-#[derive(Clone, Debug)]
-pub struct ProjectedSession<'a> {
-    /// The session's key.
-    pub id: &'a str,
-    /// Its ontology (class IRIs).
-    pub ontology: &'a Ontology,
-    /// What to write.
-    pub change: &'a Projected,
-}
-
-/// What a projection batch writes for one session.
-#[derive(Clone, Debug)]
-pub enum Projected {
-    /// The whole graph, replaced (a session restored from the step log
-    /// whose stored graph is behind, or one made anew).
-    Whole {
-        /// Its metadata.
-        meta: Box<SessionMeta>,
-        /// Its whole state.
-        state: Box<MapState>,
-    },
-    /// The parts that changed since the last batch, each as the store
-    /// has it (`before`, from the last batch: nothing is read back) and as
-    /// it is now; only the difference is written.
-    Parts {
-        /// The session node's changing triples as stored.
-        before: SessionState,
-        /// ... and as they are now.
-        now: SessionState,
-        /// The places that changed: as stored (`None`: not stored yet) and
-        /// now.
-        places: Vec<(Option<Place>, Place)>,
-        /// The transitions that changed, as stored and now.
-        transitions: Vec<(PlaceId, PlaceId, Option<Transition>, Transition)>,
-    },
-}
-
-/// A session node's changing triples: step count, heading offset, current
-/// place, belief.
-#[derive(Clone, Debug)]
-pub struct SessionState {
-    /// Steps taken.
-    pub steps: u64,
-    /// The heading offset estimate.
-    pub heading_offset_rad: f64,
-    /// The belief.
-    pub belief: Belief,
-    /// The current place.
-    pub current: Option<PlaceId>,
-}
-
-/// Every quad of a session: its registry entry and its whole graph.
-fn whole_session_quads(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> Vec<Quad> {
-    let node = rdf::session_iri(&meta.id);
-    let mut quads = vec![Quad::new(node, rdf_vocab::TYPE.into_owned(), smm("Session"), g(REGISTRY_GRAPH))];
-    quads.extend(rdf::session_fixed_quads(meta));
+/// Every quad of a session's graph (not its registry entry).
+pub(crate) fn session_graph_quads(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> Vec<Quad> {
+    let mut quads = rdf::session_fixed_quads(meta);
     quads.extend(rdf::session_state_quads(
         &meta.id,
         state.steps,
@@ -238,7 +192,8 @@ impl Storage {
         limits: query::Limits,
         cancel: query::CancellationToken,
     ) -> Result<query::QueryOutput, query::QueryError> {
-        query::run(&self.store, text, &graphs.0, format, limits, cancel)
+        let dataset = graph::QueryDataset::new(&self.store, &graphs.stored, &graphs.sessions);
+        query::run(dataset, text, format, limits, cancel)
     }
 
     fn write_vocabulary(&self) -> Result<(), StorageError> {
@@ -393,78 +348,6 @@ impl Storage {
         Ok(StoredSession { id: id.to_string(), ontology_name, ontology_version, subjects })
     }
 
-    /// Register a session and write its whole state (new, or imported).
-    pub fn create_session(
-        &self,
-        meta: &SessionMeta,
-        state: &MapState,
-        ontology: &Ontology,
-    ) -> Result<(), StorageError> {
-        let node = rdf::session_iri(&meta.id);
-        let quads = whole_session_quads(meta, state, ontology);
-        self.transaction(|tx| {
-            tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
-            tx.extend(quads.iter());
-            Ok(())
-        })
-    }
-
-    /// Write a batch of the projection in one transaction: for each session
-    /// either its whole graph again or the parts that changed since the
-    /// last batch (see [`Projected`]). The old triples of a changed part are
-    /// computed from what the last batch wrote, not read back, and only the
-    /// difference is written (a triple that stays costs no tombstone).
-    pub fn project(&self, batch: &[ProjectedSession<'_>]) -> Result<(), StorageError> {
-        if batch.is_empty() {
-            return Ok(());
-        }
-        // One transaction per session: its graph is consistent on its own,
-        // and oxigraph's RocksDB transactions cost more per quad the larger
-        // they grow (measured: ≈ 50 µs per quad in a step-sized one, 160 µs
-        // in one of 10^5 places), so one per batch would slow a large batch
-        // further behind.
-        for s in batch {
-            self.transaction(|tx| {
-                let g = rdf::session_iri(s.id);
-                let graph = GraphNameRef::NamedNode(g.as_ref());
-                match s.change {
-                    Projected::Whole { meta, state } => {
-                        tx.clear_graph(graph)?;
-                        tx.extend(whole_session_quads(meta, state, s.ontology).iter());
-                    }
-                    Projected::Parts { before, now, places, transitions } => {
-                        let state = |v: &SessionState| {
-                            rdf::session_state_quads(s.id, v.steps, &v.belief, v.current, v.heading_offset_rad)
-                        };
-                        let (mut old, mut new) = (state(before), state(now));
-                        for (was, is) in places {
-                            if let Some(was) = was {
-                                old.extend(rdf::place_quads(s.id, was, s.ontology));
-                            }
-                            new.extend(rdf::place_quads(s.id, is, s.ontology));
-                        }
-                        for (from, to, was, is) in transitions {
-                            if let Some(was) = was {
-                                old.extend(rdf::transition_quads(s.id, *from, *to, was));
-                            }
-                            new.extend(rdf::transition_quads(s.id, *from, *to, is));
-                        }
-                        let old_set: std::collections::HashSet<&Quad> = old.iter().collect();
-                        let new_set: std::collections::HashSet<&Quad> = new.iter().collect();
-                        for q in old.iter().filter(|q| !new_set.contains(q)) {
-                            tx.remove(q);
-                        }
-                        for q in new.iter().filter(|q| !old_set.contains(q)) {
-                            tx.insert(q);
-                        }
-                    }
-                }
-                Ok(())
-            })?;
-        }
-        Ok(())
-    }
-
     /// Compact the store, so that the space of removed graphs (deleted
     /// sessions) is given back (blocking; RocksDB compacts every index). A
     /// no-op in memory.
@@ -472,27 +355,6 @@ impl Storage {
         #[cfg(feature = "rocksdb")]
         self.store.optimize()?;
         Ok(())
-    }
-
-    /// The step count a session's stored graph says (its projection has
-    /// reached that step), or `None` if it has no graph.
-    pub fn stored_steps(&self, id: &str) -> Result<Option<u64>, StorageError> {
-        let g = rdf::session_iri(id);
-        let steps = smm("steps");
-        let found = self
-            .store
-            .quads_for_pattern(
-                Some(g.as_ref().into()),
-                Some(steps.as_ref()),
-                None,
-                Some(GraphNameRef::NamedNode(g.as_ref())),
-            )
-            .next()
-            .transpose()?;
-        Ok(found.and_then(|q| match q.object {
-            Term::Literal(l) => l.value().parse().ok(),
-            _ => None,
-        }))
     }
 
     /// Make every write so far durable (RocksDB's memtables flushed to
@@ -520,12 +382,5 @@ impl Storage {
             tx.remove(QuadRef::new(node.as_ref(), rdf_vocab::TYPE, smm("Session").as_ref(), reg.as_ref()));
             Ok(())
         })
-    }
-
-    /// A session's graph serialised (Turtle, JSON-LD, ...).
-    pub fn dump_session(&self, id: &str, format: RdfFormat) -> Result<Vec<u8>, StorageError> {
-        let mut out = Vec::new();
-        self.store.dump_graph_to_writer(rdf::session_iri(id).as_ref(), format, &mut out)?;
-        Ok(out)
     }
 }

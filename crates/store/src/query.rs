@@ -43,7 +43,6 @@ use oxigraph::model::{GraphName, Literal, NamedNode, NamedOrBlankNode, Term};
 pub use oxigraph::sparql::CancellationToken;
 use oxigraph::sparql::results::{QueryResultsFormat, QueryResultsSerializer};
 use oxigraph::sparql::{QueryEvaluationError, QueryResults, SparqlEvaluator};
-use oxigraph::store::Store;
 use spargebra::algebra::{AggregateExpression, Expression, Function, GraphPattern, OrderExpression};
 use spargebra::{Query, SparqlParser};
 
@@ -1273,17 +1272,18 @@ fn eval_err(e: QueryEvaluationError, timeout: Duration, deadline: &Deadline) -> 
 /// `BIND(CONCAT(?v, ?v) AS ?w)` can grow as far as it gets before the
 /// deadline (the last within one row, so not even to the deadline).
 pub fn run(
-    store: &Store,
+    dataset: crate::graph::QueryDataset<'_>,
     text: &str,
-    graphs: &[NamedNode],
     format: Option<ResultFormat>,
     limits: Limits,
     cancel: CancellationToken,
 ) -> Result<QueryOutput, QueryError> {
     let deadline = Deadline { at: Instant::now().checked_add(limits.timeout), token: cancel };
+    let graphs = dataset.graph_names();
     on_query_stack(|| {
-        let prepared = prepare_here(text, graphs, &limits, &deadline)?;
-        let results = prepared.on_store(store).execute().map_err(|e| eval_err(e, limits.timeout, &deadline))?;
+        let prepared = prepare_here(text, &graphs, &limits, &deadline)?;
+        let results =
+            prepared.on_queryable_dataset(dataset).execute().map_err(|e| eval_err(e, limits.timeout, &deadline))?;
         let out = serialise(results, format, limits, &deadline)?;
         // Past the deadline the VALUES filters drop every row, so a result
         // completed after it may be truncated: report the timeout instead.

@@ -1,7 +1,7 @@
-//! The projection against the step log, on random walks (proptest): the
-//! graphs the applier wrote step by step, in whatever batches the timing
-//! gave, are quad for quad the graphs written from scratch from the log
-//! (snapshots + replayed records) into an empty store; a step the log
+//! Session graphs against the step log, on random walks (proptest): the
+//! graphs a live hub shows, read (and cached) at random points between
+//! steps, are quad for quad the graphs of a hub restarted from the log
+//! (snapshots + replayed records) on an empty store; a step the log
 //! refuses changes nothing; a hub restarted on the log continues exactly.
 
 use std::sync::Arc;
@@ -23,10 +23,11 @@ fn load_urban(hub: &Hub) {
     hub.load_ontology(&Caller::local(), "urban", ttl.as_bytes(), RdfFormat::Turtle).unwrap();
 }
 
-/// The quads of the sessions' graphs and registry entries (the ontology's
-/// load time differs between two stores; nothing of the sessions may).
-fn session_quads(storage: &Storage) -> Vec<String> {
-    storage.dump().unwrap().into_iter().filter(|q| q.contains("urn:semmap:session:")).collect()
+/// The quads of the sessions' graphs as the hub shows them (the
+/// ontology's load time differs between two stores; nothing of the
+/// sessions may).
+fn session_quads(hub: &Hub) -> Vec<String> {
+    hub.dump_rdf().unwrap().into_iter().filter(|q| q.contains("urn:semmap:session:")).collect()
 }
 
 /// Session `k`'s whole state as data (petgraph's internal indices aside).
@@ -40,8 +41,8 @@ fn state_json(hub: &Hub, k: usize) -> String {
 enum Action {
     /// Session `k` steps by (dx, dy) seeing `WORDS[w]`.
     Step { k: usize, dx: f64, dy: f64, w: usize },
-    /// Wait for the projection (so batches fall anywhere).
-    Settle,
+    /// Read every session's graph (so cached graphs fall anywhere).
+    Read,
     /// Delete session `k` and make it again, empty.
     Renew { k: usize },
 }
@@ -49,7 +50,7 @@ enum Action {
 fn action() -> impl Strategy<Value = Action> {
     prop_oneof![
         8 => (0..3usize, -80.0..80.0f64, -80.0..80.0f64, 0..WORDS.len()).prop_map(|(k, dx, dy, w)| Action::Step { k, dx, dy, w }),
-        1 => Just(Action::Settle),
+        1 => Just(Action::Read),
         1 => (0..3usize).prop_map(|k| Action::Renew { k }),
     ]
 }
@@ -70,7 +71,9 @@ fn apply(hub: &Hub, a: &Action) {
             )
             .unwrap();
         }
-        Action::Settle => hub.settle().unwrap(),
+        Action::Read => {
+            session_quads(hub);
+        }
         Action::Renew { k } => {
             hub.delete_session(&Caller::local(), &format!("s{k}")).unwrap();
             create(hub, k);
@@ -82,7 +85,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
     #[test]
-    fn the_incremental_projection_is_the_one_rebuilt_from_the_log(
+    fn the_graphs_shown_live_are_the_ones_restored_from_the_log(
         actions in proptest::collection::vec(action(), 1..80),
         snapshot_every in 1..6u64,
     ) {
@@ -98,19 +101,17 @@ proptest! {
             for a in &actions {
                 apply(&hub, a);
             }
-            hub.settle().unwrap();
             let maps: Vec<String> = (0..3).map(|k| state_json(&hub, k)).collect();
-            (session_quads(&live), maps)
+            (session_quads(&hub), maps)
         };
         // From scratch: an empty store with the same ontology, the log.
         let fresh = Storage::in_memory().unwrap();
         load_urban(&Hub::open(fresh.clone(), config(snapshot_every)).unwrap());
         let hub = Hub::open_with_log(fresh.clone(), Some(journal.clone()), config(snapshot_every)).unwrap();
-        hub.settle().unwrap();
         prop_assert!(hub.quarantined().is_empty(), "{:?}", hub.quarantined());
         let maps: Vec<String> = (0..3).map(|k| state_json(&hub, k)).collect();
         prop_assert_eq!(&maps, &incremental.1);
-        let rebuilt = session_quads(&fresh);
+        let rebuilt = session_quads(&hub);
         prop_assert!(rebuilt.len() > 3 * 9);
         prop_assert_eq!(rebuilt, incremental.0);
     }
@@ -149,8 +150,8 @@ impl StepLog for Failing {
 }
 
 /// Each kind of step (one that creates a place, one that comes back to
-/// one) refused by the log leaves the session exactly as it was, in memory
-/// and in the store, and the walk goes on from there.
+/// one) refused by the log leaves the session exactly as it was, its state
+/// and its graph, and the walk goes on from there.
 #[test]
 fn a_step_the_log_refuses_changes_nothing() {
     for fail_at in 0..12 {
@@ -171,14 +172,12 @@ fn a_step_the_log_refuses_changes_nothing() {
             let (o, l) = walk(i);
             hub.localize(&Caller::local(), "s0", o, &l).unwrap();
         }
-        hub.settle().unwrap();
-        let before = (state_json(&hub, 0), session_quads(&storage));
+        let before = (state_json(&hub, 0), session_quads(&hub));
         let (o, l) = walk(fail_at);
         let e = hub.localize(&Caller::local(), "s0", o.clone(), &l).unwrap_err();
         assert!(matches!(e, HubError::Journal(_)), "{e:?}");
         assert!(e.to_string().contains("storage failure"), "{e}");
-        hub.settle().unwrap();
-        let after = (state_json(&hub, 0), session_quads(&storage));
+        let after = (state_json(&hub, 0), session_quads(&hub));
         assert_eq!(after, before, "refused at step {fail_at}");
         // The log works again: the same step is taken as if never refused.
         *log.left.lock().unwrap() = usize::MAX;
