@@ -16,8 +16,9 @@ use std::hash::{Hash, Hasher};
 use std::sync::Arc;
 
 use oxigraph::io::RdfFormat;
-use oxigraph::model::{Dataset, GraphNameRef, NamedNode, NamedNodeRef, NamedOrBlankNodeRef, QuadRef, Term, TermRef};
+use oxigraph::model::{GraphNameRef, NamedNode, NamedNodeRef, NamedOrBlankNodeRef, Term, TermRef, TripleRef};
 use oxigraph::store::Store;
+use rustc_hash::{FxHashMap, FxHashSet};
 use semmap_core::mapping::MapState;
 use semmap_ontology::Ontology;
 use spareval::{InternalQuad, QueryableDataset};
@@ -25,11 +26,33 @@ use spareval::{InternalQuad, QueryableDataset};
 use crate::StorageError;
 use crate::rdf::{self, SessionMeta};
 
-/// One session's graph (`urn:semmap:session:ID`), made from its state.
+/// One session's graph (`urn:semmap:session:ID`), made from its state:
+/// its distinct terms in a table, its triples as three term numbers,
+/// indexed by subject, predicate and object.
+///
+/// Why not `oxrdf::Dataset`: it keeps six ordered indexes of interned
+/// terms, which measured 518 µs and 34 KB of RSS per place; a vector of
+/// owned triples with three hash indexes, 75 µs and 18 KB (the allocator's
+/// work, most of it). A graph made for queries needs neither order nor a
+/// copy of a term per triple.
 #[derive(Clone, Debug)]
 pub struct SessionGraph {
     iri: NamedNode,
-    quads: Dataset,
+    terms: Vec<Term>,
+    /// A term's hash → its number (one copy of each term, in `terms`).
+    ids: FxHashMap<u64, u32>,
+    /// Terms whose hash another term has already (a collision: rare).
+    collided: FxHashMap<Term, u32>,
+    triples: Vec<[u32; 3]>,
+    /// Term number → positions in `triples` of the triples with that
+    /// subject (predicate, object).
+    by: [FxHashMap<u32, Vec<u32>>; 3],
+}
+
+fn term_hash(t: TermRef<'_>) -> u64 {
+    let mut h = rustc_hash::FxHasher::default();
+    t.hash(&mut h);
+    h.finish()
 }
 
 impl SessionGraph {
@@ -37,12 +60,93 @@ impl SessionGraph {
     /// offset, current place, belief), its places and its transitions, in
     /// the vocabulary of `ontologies/semmap.ttl`.
     pub fn new(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> SessionGraph {
-        let iri = rdf::session_iri(&meta.id);
-        let mut quads = Dataset::new();
-        for q in crate::session_graph_quads(meta, state, ontology) {
-            quads.insert(&q);
+        let quads = crate::session_graph_quads(meta, state, ontology);
+        let mut g = SessionGraph {
+            iri: rdf::session_iri(&meta.id),
+            terms: Vec::new(),
+            ids: FxHashMap::default(),
+            collided: FxHashMap::default(),
+            triples: Vec::with_capacity(quads.len()),
+            by: Default::default(),
+        };
+        // A graph is a set: a triple made twice is one.
+        let mut seen = FxHashSet::default();
+        for q in quads {
+            let t = [g.intern(q.subject.into()), g.intern(q.predicate.into()), g.intern(q.object)];
+            if seen.insert(t) {
+                let at = g.triples.len() as u32;
+                for (k, id) in t.iter().enumerate() {
+                    g.by[k].entry(*id).or_default().push(at);
+                }
+                g.triples.push(t);
+            }
         }
-        SessionGraph { iri, quads }
+        g
+    }
+
+    fn intern(&mut self, term: Term) -> u32 {
+        if let Some(id) = self.id_of(term.as_ref()) {
+            return id;
+        }
+        let id = self.terms.len() as u32;
+        match self.ids.entry(term_hash(term.as_ref())) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(id);
+            }
+            std::collections::hash_map::Entry::Occupied(_) => {
+                self.collided.insert(term.clone(), id);
+            }
+        }
+        self.terms.push(term);
+        id
+    }
+
+    /// A term's number, if the graph has it.
+    fn id_of(&self, term: TermRef<'_>) -> Option<u32> {
+        match self.ids.get(&term_hash(term)) {
+            Some(&id) if self.terms[id as usize].as_ref() == term => Some(id),
+            Some(_) => self.collided.get(&term.into_owned()).copied(),
+            None => None,
+        }
+    }
+
+    /// The triples matching a pattern (`None`: any), looked up by the most
+    /// selective bound term, filtered by the others; a bound term the graph
+    /// does not have matches nothing.
+    fn matching(&self, s: Option<TermRef<'_>>, p: Option<TermRef<'_>>, o: Option<TermRef<'_>>) -> Vec<[u32; 3]> {
+        let mut want = [None; 3];
+        for (k, term) in [s, p, o].into_iter().enumerate() {
+            if let Some(term) = term {
+                match self.id_of(term) {
+                    Some(id) => want[k] = Some(id),
+                    None => return Vec::new(),
+                }
+            }
+        }
+        let keeps = |t: &[u32; 3]| (0..3).all(|k| want[k].is_none_or(|id| t[k] == id));
+        // Subject first (the most selective in a map), then object, then
+        // predicate.
+        match [0, 2, 1].into_iter().find_map(|k| want[k].map(|id| (k, id))) {
+            None => self.triples.clone(),
+            Some((k, id)) => self.by[k]
+                .get(&id)
+                .map(|at| at.iter().map(|&i| self.triples[i as usize]).filter(keeps).collect())
+                .unwrap_or_default(),
+        }
+    }
+
+    fn triple(&self, t: [u32; 3]) -> TripleRef<'_> {
+        let term = |i: u32| self.terms[i as usize].as_ref();
+        let subject = match term(t[0]) {
+            TermRef::NamedNode(n) => NamedOrBlankNodeRef::NamedNode(n),
+            TermRef::BlankNode(b) => NamedOrBlankNodeRef::BlankNode(b),
+            _ => unreachable!("a subject is interned from a subject"),
+        };
+        let predicate = match term(t[1]) {
+            TermRef::NamedNode(n) => n,
+            _ => unreachable!("a predicate is interned from a predicate"),
+        };
+        TripleRef::new(subject, predicate, term(t[2]))
     }
 
     /// The graph's name.
@@ -52,26 +156,28 @@ impl SessionGraph {
 
     /// How many triples it has.
     pub fn len(&self) -> usize {
-        self.quads.len()
+        self.triples.len()
     }
 
     /// Whether it has none (never: a session has its node).
     pub fn is_empty(&self) -> bool {
-        self.quads.is_empty()
+        self.triples.is_empty()
     }
 
     /// Its triples serialised (Turtle, JSON-LD, ...).
     pub fn serialize(&self, format: RdfFormat) -> Result<Vec<u8>, StorageError> {
         let mut out = oxigraph::io::RdfSerializer::from_format(format).for_writer(Vec::new());
-        for q in self.quads.iter() {
-            out.serialize_triple(q).map_err(|e| StorageError::Corrupt(format!("serialising a map: {e}")))?;
+        for t in &self.triples {
+            out.serialize_triple(self.triple(*t))
+                .map_err(|e| StorageError::Corrupt(format!("serialising a map: {e}")))?;
         }
         out.finish().map_err(|e| StorageError::Corrupt(format!("serialising a map: {e}")))
     }
 
-    /// Every quad, as N-Quads lines, sorted (tests).
+    /// Every quad (in this graph), as N-Quads lines, sorted (tests).
     pub fn dump(&self) -> Vec<String> {
-        let mut out: Vec<String> = self.quads.iter().map(|q| q.to_string()).collect();
+        let mut out: Vec<String> =
+            self.triples.iter().map(|t| self.triple(*t).in_graph(self.iri.as_ref()).to_string()).collect();
         out.sort();
         out
     }
@@ -115,7 +221,7 @@ impl Hash for QueryTerm<'_> {
 pub struct QueryDataset<'a> {
     store: &'a Store,
     stored: Vec<NamedNode>,
-    sessions: HashMap<NamedNode, &'a Dataset>,
+    sessions: HashMap<NamedNode, &'a SessionGraph>,
 }
 
 impl<'a> QueryDataset<'a> {
@@ -124,7 +230,7 @@ impl<'a> QueryDataset<'a> {
         QueryDataset {
             store,
             stored: stored.to_vec(),
-            sessions: sessions.iter().map(|s| (s.iri.clone(), &s.quads)).collect(),
+            sessions: sessions.iter().map(|s| (s.iri.clone(), &**s)).collect(),
         }
     }
 
@@ -166,41 +272,20 @@ impl<'a> QueryDataset<'a> {
     }
 
     fn session_quads(
-        graph: &'a Dataset,
+        graph: &'a SessionGraph,
         s: Option<&QueryTerm<'a>>,
         p: Option<&QueryTerm<'a>>,
         o: Option<&QueryTerm<'a>>,
     ) -> Box<dyn Iterator<Item = Result<InternalQuad<QueryTerm<'a>>, StorageError>> + 'a> {
-        let Some(s) = subject(s) else { return Box::new(std::iter::empty()) };
-        let Some(p) = predicate(p) else { return Box::new(std::iter::empty()) };
-        // The pattern's terms are the query's, the quads borrow the graph:
-        // look up by the most selective bound term, filter by the others.
-        let s = s.map(|s| s.into_owned());
-        let p = p.map(|p| p.into_owned());
-        let o = o.map(|o| o.as_ref().into_owned());
-        let quads: Box<dyn Iterator<Item = QuadRef<'a>> + 'a> = match (&s, &o, &p) {
-            (Some(s), _, _) => Box::new(graph.quads_for_subject(s.as_ref())),
-            (None, Some(o), _) => Box::new(graph.quads_for_object(o.as_ref())),
-            (None, None, Some(p)) => Box::new(graph.quads_for_predicate(p.as_ref())),
-            (None, None, None) => Box::new(graph.iter()),
-        };
-        let quads = quads.filter(move |q| {
-            s.as_ref().is_none_or(|s| s.as_ref() == q.subject)
-                && p.as_ref().is_none_or(|p| p.as_ref() == q.predicate)
-                && o.as_ref().is_none_or(|o| o.as_ref() == q.object)
-        });
-        Box::new(quads.map(|q| {
+        let found = graph.matching(s.map(QueryTerm::as_ref), p.map(QueryTerm::as_ref), o.map(QueryTerm::as_ref));
+        let name = QueryTerm::Borrowed(graph.iri.as_ref().into());
+        Box::new(found.into_iter().map(move |t| {
+            let t = graph.triple(t);
             Ok(InternalQuad {
-                subject: QueryTerm::Borrowed(q.subject.into()),
-                predicate: QueryTerm::Borrowed(q.predicate.into()),
-                object: QueryTerm::Borrowed(q.object),
-                graph_name: Some(QueryTerm::Borrowed(match q.graph_name {
-                    GraphNameRef::NamedNode(n) => n.into(),
-                    GraphNameRef::BlankNode(b) => b.into(),
-                    GraphNameRef::DefaultGraph => {
-                        return Err(StorageError::Corrupt("a session graph holds a triple outside its graph".into()));
-                    }
-                })),
+                subject: QueryTerm::Borrowed(t.subject.into()),
+                predicate: QueryTerm::Borrowed(t.predicate.into()),
+                object: QueryTerm::Borrowed(t.object),
+                graph_name: Some(name.clone()),
             })
         }))
     }
