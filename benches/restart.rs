@@ -1,8 +1,9 @@
 //! Restart to first answer on a large step log: S sessions with T steps
 //! each are written through the hub in process (step log with `os`
 //! durability; no snapshot, so every record is replayed), then the real `semmap
-//! serve` is started on the directory and timed to "listening on" and to
-//! its first answered Localize (which needs every session replayed).
+//! serve` is started on the directory and timed to "listening on", to its
+//! first answered Localize (which replays that one session; the others are
+//! replayed in the background) and to every session described.
 //!
 //! `cargo bench --profile dev --bench restart` runs S = 1,000, T = 1,000
 //! (10^6 steps); without `--bench` (as `cargo test --all-targets` runs it)
@@ -127,10 +128,23 @@ fn main() {
             .expect("the first step after the restart")
             .into_inner();
         assert_eq!(r.step, steps as u64 + 1, "every step was replayed");
-        server.spawned().elapsed().as_secs_f64()
+        let first = server.spawned().elapsed().as_secs_f64();
+        // Every session described: each is replayed by then (by the
+        // restorer, or for this call).
+        for k in 0..sessions {
+            let s = c
+                .get_session(pb::GetSessionRequest { session_id: format!("r{k:04}") })
+                .await
+                .expect("every session restored")
+                .into_inner();
+            assert!(s.session.is_some_and(|s| s.steps >= steps as u64), "r{k:04} has every step");
+        }
+        (first, server.spawned().elapsed().as_secs_f64())
     });
+    let (first, all) = first;
     println!(
-        "restart on {} steps in {sessions} sessions: listening after {listen:.2} s, first answer after {first:.2} s",
+        "restart on {} steps in {sessions} sessions: listening after {listen:.2} s, first answer after {first:.2} s, \
+         every session answered after {all:.2} s",
         sessions * steps
     );
 }

@@ -289,8 +289,7 @@ async fn imported_numbers_are_validated_and_the_store_restarts() {
 /// not replay as it was taken, written behind the server's back) is
 /// quarantined: the server starts, health reports it, the session answers
 /// FAILED_PRECONDITION with the reason, other sessions work, and
-/// DeleteSession removes it. (The session graphs in the RDF store are a
-/// projection of the log, so the log is what a restart trusts.)
+/// DeleteSession removes it. (The step log is what a restart trusts.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_session_that_cannot_be_restored_is_quarantined() {
     use semmap_app::StepLog;
@@ -319,7 +318,17 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     let mut server = start_server(&data, &[]);
     let mut c = server.clients().await;
     c.assert_serving().await;
-    assert_eq!(c.health(semmap_grpc::QUARANTINE_HEALTH).await, ServingStatus::NotServing);
+    // Sessions are replayed in the background after the server listens; the
+    // health watcher polls every 500 ms.
+    let mut status = ServingStatus::Serving;
+    for _ in 0..40 {
+        status = c.health(semmap_grpc::QUARANTINE_HEALTH).await;
+        if status == ServingStatus::NotServing {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(status, ServingStatus::NotServing, "health does not report the quarantined session");
     expect_err(
         c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
         Code::FailedPrecondition,

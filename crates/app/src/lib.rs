@@ -78,6 +78,11 @@ struct SessionSlot {
     /// Unique among the slots this process made: a session deleted and
     /// re-created under the same id is another instance.
     instance: u64,
+    /// The session's stream as start-up read it, until it is replayed
+    /// (by the restorer thread, or by the first call that needs the
+    /// session, whichever comes first); the cell holds a placeholder until
+    /// then.
+    unrestored: Mutex<Option<Recovered>>,
     cell: Mutex<Session>,
 }
 
@@ -91,7 +96,41 @@ impl std::ops::Deref for SessionSlot {
 pub(crate) fn slot(session: Session) -> Arc<SessionSlot> {
     static NEXT_INSTANCE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
     let instance = NEXT_INSTANCE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    Arc::new(SessionSlot { ontology_name: session.meta.ontology_name.clone(), instance, cell: Mutex::new(session) })
+    Arc::new(SessionSlot {
+        ontology_name: session.meta.ontology_name.clone(),
+        instance,
+        unrestored: Mutex::new(None),
+        cell: Mutex::new(session),
+    })
+}
+
+/// Replay a session registered at start-up, if it is not yet: its stream
+/// replaces the placeholder. One that cannot be restored is quarantined
+/// (removed from the sessions, its reason kept), and the reason returned.
+/// Lock order: the slot's `unrestored`, then the registry, then the session.
+fn restore_slot(registry: &RwLock<Registry>, key: &str, slot: &Arc<SessionSlot>) -> Result<(), String> {
+    let mut unrestored = lock(&slot.unrestored);
+    let Some(r) = unrestored.take() else {
+        return Ok(());
+    };
+    let ontology = lock(slot).ontology.clone();
+    let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(ontology, &r)));
+    let why = match restored {
+        Ok(Ok(session)) => {
+            *lock(slot) = session;
+            return Ok(());
+        }
+        Ok(Err(why)) => why,
+        Err(payload) => format!("restoring it panicked: {}", panic_text(payload.as_ref())),
+    };
+    tracing::error!(session = %key, reason = %why, "session quarantined: it could not be restored");
+    lock(slot).deleted = true;
+    let mut reg = registry.write().expect("registry lock");
+    if reg.sessions.get(key).is_some_and(|s| Arc::ptr_eq(s, slot)) {
+        reg.sessions.remove(key);
+    }
+    reg.quarantined.insert(key.to_string(), why.clone());
+    Err(why)
 }
 
 #[derive(Default)]
@@ -118,11 +157,31 @@ pub struct Hub {
     storage: Storage,
     /// Where steps are made durable; `None`: nowhere (in-memory hubs).
     log: Option<Arc<dyn StepLog>>,
-    registry: RwLock<Registry>,
+    registry: Arc<RwLock<Registry>>,
     config: HubConfig,
     /// Serialises ontology loads (each name's versions are numbered in
     /// order) without holding the registry while a large ontology is stored.
     loading: Mutex<()>,
+    /// The thread that replays the sessions registered at start-up.
+    restorer: Mutex<Option<std::thread::JoinHandle<()>>>,
+    stop_restoring: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Drop for Hub {
+    /// The restorer stops (between two sessions) and is joined.
+    fn drop(&mut self) {
+        self.stop_restoring.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = lock(&self.restorer).take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The error for a call on a quarantined session.
+pub(crate) fn quarantined_error(id: &str, why: &str) -> HubError {
+    HubError::FailedPrecondition(format!(
+        "session {id:?} is quarantined: it could not be restored at start-up ({why}); DeleteSession removes it"
+    ))
 }
 
 /// The text of a panic's payload, for logs and errors.
@@ -177,7 +236,15 @@ impl Hub {
     /// into it first; session graphs left in the store by earlier versions
     /// (which stored them) are removed once the log has every session.
     pub fn open_with_log(storage: Storage, log: Option<Arc<dyn StepLog>>, config: HubConfig) -> Result<Hub, HubError> {
-        let hub = Hub { storage, log, registry: RwLock::new(Registry::default()), config, loading: Mutex::new(()) };
+        let hub = Hub {
+            storage,
+            log,
+            registry: Arc::new(RwLock::new(Registry::default())),
+            config,
+            loading: Mutex::new(()),
+            restorer: Mutex::new(None),
+            stop_restoring: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+        };
         let records = hub.storage.ontology_records()?;
         {
             let mut reg = hub.registry.write().expect("registry lock");
@@ -243,35 +310,62 @@ impl Hub {
             log.snapshot(log::ADOPTED_STREAM, 0, b"every session is in this log")?;
             return self.remove_stored_session_graphs();
         }
-        for r in &streams {
+        // Each session is registered now, from its snapshot's metadata, and
+        // replayed later: by the restorer thread, or at once by the first
+        // call that needs it. So the server answers before every session
+        // is replayed (a replay costs ≈ 3 µs per record).
+        let records: usize = streams.iter().map(|r| r.tail.len()).sum();
+        let mut waiting = Vec::new();
+        for r in streams {
             if r.stream == log::ADOPTED_STREAM {
                 continue;
             }
-            let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(self, r)));
-            let session = match restored {
-                Ok(Ok(session)) => session,
-                Ok(Err(why)) => {
-                    self.quarantine_at_start(r.stream.clone(), why);
-                    continue;
+            let placeholder = log::snapshot_meta(&r).and_then(|meta| {
+                let ontology =
+                    self.ontology_version(&meta.ontology_name, meta.ontology_version).map_err(|e| e.to_string())?;
+                Ok(Session::new(meta, ontology, MapState::new()))
+            });
+            match placeholder {
+                Ok(session) => {
+                    let key = r.stream.clone();
+                    let new = slot(session);
+                    *lock(&new.unrestored) = Some(r);
+                    self.registry.write().expect("registry lock").sessions.insert(key.clone(), new.clone());
+                    waiting.push((key, new));
                 }
-                Err(payload) => {
-                    self.quarantine_at_start(
-                        r.stream.clone(),
-                        format!("restoring it panicked: {}", panic_text(payload.as_ref())),
-                    );
-                    continue;
-                }
-            };
-            self.registry.write().expect("registry lock").sessions.insert(r.stream.clone(), slot(session));
+                Err(why) => self.quarantine_at_start(r.stream.clone(), why),
+            }
         }
-        let records: usize = streams.iter().map(|r| r.tail.len()).sum();
         tracing::info!(
-            streams = streams.len(),
+            sessions = waiting.len(),
             records,
             read_ms = read.as_millis() as u64,
-            restored_ms = started.elapsed().as_millis() as u64,
-            "sessions restored from the step log (snapshot + replay)"
+            "sessions registered from the step log; replaying them in the background"
         );
+        let (registry, stop) = (self.registry.clone(), self.stop_restoring.clone());
+        let thread = std::thread::Builder::new()
+            .name("semmap-restore".into())
+            .spawn(move || {
+                let started = std::time::Instant::now();
+                let (mut restored, mut quarantined) = (0usize, 0usize);
+                for (key, slot) in waiting {
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        return;
+                    }
+                    match restore_slot(&registry, &key, &slot) {
+                        Ok(()) => restored += 1,
+                        Err(_) => quarantined += 1,
+                    }
+                }
+                tracing::info!(
+                    restored,
+                    quarantined,
+                    replay_ms = started.elapsed().as_millis() as u64,
+                    "sessions replayed from the step log"
+                );
+            })
+            .map_err(|e| HubError::Internal(format!("starting the restore thread: {e}")))?;
+        *lock(&self.restorer) = Some(thread);
         self.remove_stored_session_graphs()
     }
 
@@ -292,6 +386,24 @@ impl Hub {
         Ok(())
     }
 
+    /// Replay a session registered at start-up if it is not yet (see
+    /// [`restore_slot`]); a session that cannot be is quarantined, and the
+    /// call gets FAILED_PRECONDITION.
+    pub(crate) fn ready(&self, key: &str, slot: &Arc<SessionSlot>) -> Result<(), HubError> {
+        restore_slot(&self.registry, key, slot).map_err(|why| quarantined_error(public_id(key), &why))
+    }
+
+    /// Replay, on this thread, every session registered at start-up that
+    /// is not yet (tests, and what a caller does before it trusts
+    /// [`Hub::quarantined`] to be complete).
+    pub fn restore_all(&self) {
+        let slots: Vec<(String, Arc<SessionSlot>)> =
+            self.registry.read().expect("registry lock").sessions.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        for (key, slot) in slots {
+            let _ = restore_slot(&self.registry, &key, &slot);
+        }
+    }
+
     /// The first failure of a write path (the store or the step log), if
     /// any: from then on steps are refused until a restart, and the service
     /// reports itself unhealthy.
@@ -304,6 +416,7 @@ impl Hub {
     /// and fuzzing compare these; not for big stores).
     pub fn dump_rdf(&self) -> Result<Vec<String>, HubError> {
         let mut quads = self.storage.dump()?;
+        self.restore_all();
         let slots: Vec<Arc<SessionSlot>> =
             self.registry.read().expect("registry lock").sessions.values().cloned().collect();
         for slot in slots {
@@ -328,7 +441,9 @@ impl Hub {
         g
     }
 
-    /// Sessions that could not be restored at start-up, as (key, reason).
+    /// Sessions that could not be restored at start-up, as (key, reason):
+    /// those found so far, while the restorer replays in the background
+    /// (see [`Hub::restore_all`]).
     pub fn quarantined(&self) -> Vec<(String, String)> {
         let reg = self.registry.read().expect("registry lock");
         reg.quarantined.iter().map(|(k, v)| (k.clone(), v.clone())).collect()

@@ -10,7 +10,9 @@ use semmap_journal::Recovered;
 use semmap_store::rdf::SessionMeta;
 use serde::{Deserialize, Serialize};
 
-use crate::{Hub, Session};
+use std::sync::Arc;
+
+use crate::{LoadedOntology, Session};
 
 /// A stream that is no session's (session keys have no `@`): its presence
 /// says the log holds every session, so a session graph in the store
@@ -40,17 +42,33 @@ pub(crate) fn step_bytes(record: &StepRecord) -> Vec<u8> {
     serde_json::to_vec(record).expect("a step record serialises")
 }
 
-/// A session from its stream: the snapshot, then every record replayed.
-/// The error says why it cannot be restored (the session is quarantined).
-pub(crate) fn restore(hub: &Hub, r: &Recovered) -> Result<Session, String> {
+/// A session's metadata from its stream's snapshot, without its state
+/// (what start-up needs to register the session before it is replayed).
+pub(crate) fn snapshot_meta(r: &Recovered) -> Result<SessionMeta, String> {
+    #[derive(Deserialize)]
+    struct MetaOnly {
+        meta: SessionMeta,
+    }
+    let (_, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
+    let snap: MetaOnly =
+        serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
+    if snap.meta.id != r.stream {
+        return Err(format!("its snapshot names session {:?}", snap.meta.id));
+    }
+    snap.meta.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
+    Ok(snap.meta)
+}
+
+/// A session from its stream, on `ontology` (the version its snapshot
+/// names): the snapshot, then every record replayed. The error says why it
+/// cannot be restored (the session is quarantined).
+pub(crate) fn restore(ontology: Arc<LoadedOntology>, r: &Recovered) -> Result<Session, String> {
     let (upto, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
     let snap: SessionSnapshot =
         serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
     if snap.meta.id != r.stream {
         return Err(format!("its snapshot names session {:?}", snap.meta.id));
     }
-    let ontology =
-        hub.ontology_version(&snap.meta.ontology_name, snap.meta.ontology_version).map_err(|e| e.to_string())?;
     snap.meta.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
     let mut state = MapState::try_from(snap.state).map_err(|e| format!("its snapshot is invalid: {e}"))?;
     let mut lsn = *upto;

@@ -73,15 +73,15 @@ impl Hub {
         let key = caller.session_key(id)?;
         let reg = self.registry.read().expect("registry lock");
         if let Some(why) = reg.quarantined.get(&key) {
-            return Err(HubError::FailedPrecondition(format!(
-                "session {id:?} is quarantined: it could not be restored at start-up ({why}); DeleteSession removes it"
-            )));
+            return Err(crate::quarantined_error(id, why));
         }
         let s = reg
             .sessions
             .get(&key)
             .cloned()
             .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?;
+        drop(reg);
+        self.ready(&key, &s)?;
         Ok((key, s))
     }
 
@@ -211,14 +211,14 @@ impl Hub {
                 .collect()
         };
         let more = page.len() > page_size;
-        let items: Vec<SessionSummary> = page
-            .iter()
-            .take(page_size)
-            .map(|(_, s)| {
-                let s = lock(s);
-                SessionSummary::of(&s.meta, &s.state)
-            })
-            .collect();
+        let mut items: Vec<SessionSummary> = Vec::with_capacity(page.len().min(page_size));
+        for (key, slot) in page.iter().take(page_size) {
+            // A session that turns out quarantined is left out of the page.
+            if self.ready(key, slot).is_ok() {
+                let s = lock(slot);
+                items.push(SessionSummary::of(&s.meta, &s.state));
+            }
+        }
         let next = if more { items.last().map(|s| public_id(&s.meta.id).to_string()) } else { None };
         Ok((items, next))
     }
@@ -226,6 +226,12 @@ impl Hub {
     /// Delete a session and its map (a quarantined one too).
     pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
         let key = caller.session_key(id)?;
+        // Not yet replayed since start-up: replayed now, so that one that
+        // cannot be is deleted as a quarantined one.
+        let waiting = self.registry.read().expect("registry lock").sessions.get(&key).cloned();
+        if let Some(slot) = waiting {
+            let _ = self.ready(&key, &slot);
+        }
         if self.registry.read().expect("registry lock").quarantined.contains_key(&key) {
             if let Some(log) = &self.log {
                 log.drop_stream(&key)?;

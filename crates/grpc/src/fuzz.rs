@@ -248,6 +248,7 @@ async fn restart_oracle(f: &Fixture, rpc: &str, after: &(Vec<String>, Option<pb:
         Ok(Err(e)) => panic!("after an accepted {rpc}, a restart fails: {e}"),
         Err(_) => panic!("after an accepted {rpc}, a restart panics"),
     };
+    hub.restore_all();
     let quarantined = hub.quarantined();
     assert!(quarantined.is_empty(), "after an accepted {rpc}, a restart quarantines {quarantined:?}");
     let session = SessionApi {

@@ -272,7 +272,15 @@ pub async fn serve(
         .expose_headers([header("grpc-status"), header("grpc-message"), header("grpc-status-details-bin")])
         .max_age(Duration::from_secs(3600));
 
-    let incoming = tokio_stream::wrappers::TcpListenerStream::new(listener);
+    // No Nagle: a response leaves as several small writes (headers, data,
+    // trailers), and with Nagle on the later ones waited for the client's
+    // delayed ACK, 40 ms on Linux (tonic sets TCP_NODELAY only on the
+    // listeners it makes itself, not on one handed in).
+    let incoming = tokio_stream::StreamExt::map(tokio_stream::wrappers::TcpListenerStream::new(listener), |conn| {
+        let conn = conn?;
+        conn.set_nodelay(true)?;
+        Ok::<_, std::io::Error>(conn)
+    });
     let stop2 = stop.clone();
     let mut builder = Server::builder();
     if let Some((cert, key)) = &config.tls {
