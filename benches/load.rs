@@ -227,6 +227,17 @@ fn soak(secs: u64) {
         for t in tasks {
             t.await.unwrap();
         }
+        let mut places = 0u64;
+        for s in 0..k {
+            let info = c.get_session(pb::GetSessionRequest { session_id: format!("soak-{s}") }).await.unwrap();
+            places += u64::from(info.into_inner().session.unwrap().place_count);
+        }
+        let (rss, disk) = (server.rss_mib(), dir_bytes(dir.path()) as f64 / (1 << 20) as f64);
+        println!(
+            "end: {places} places; RSS {rss:.0} MiB ({:.0} B/place), store {disk:.1} MiB ({:.0} B/place)",
+            rss * (1 << 20) as f64 / places.max(1) as f64,
+            disk * (1 << 20) as f64 / places.max(1) as f64
+        );
     });
 }
 

@@ -179,10 +179,19 @@ fn u64_at(bytes: &[u8], at: usize, what: &str) -> Result<u64, JournalError> {
         .ok_or_else(|| JournalError::Corrupt(format!("{what}: {} bytes", bytes.len())))
 }
 
+/// The most fjall's own write-ahead journal may hold before its memtables
+/// are written out as tables (fjall's minimum).
+const JOURNALING_BYTES: u64 = 64 << 20;
+
 impl Journal {
     /// Open (or create) the journal in `dir`.
     pub fn open(dir: &Path, durability: Durability) -> Result<Journal, JournalError> {
-        let db = Database::builder(dir).open()?;
+        // fjall's journal (its write-ahead log) may grow to 512 MiB by
+        // default before it makes the memtables it covers into tables: under
+        // a steady walk that held ~1 GiB of RSS and disk, and a crash left
+        // all of it to replay at the next start. 64 MiB, fjall's minimum,
+        // bounds all three.
+        let db = Database::builder(dir).max_journaling_size(JOURNALING_BYTES).open()?;
         // Manual journal persistence: a write only fills fjall's journal
         // buffer, and the group commit below is what flushes (and syncs) it,
         // once for many writes.
