@@ -69,6 +69,20 @@ impl Clients {
         ServingStatus::try_from(r.status).unwrap()
     }
 
+    /// The status of `service` once it is `want`, or after 4 s of polling
+    /// (the health watcher polls every 500 ms).
+    async fn health_becomes(&mut self, service: &str, want: ServingStatus) -> ServingStatus {
+        let mut status = self.health(service).await;
+        for _ in 0..40 {
+            if status == want {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+            status = self.health(service).await;
+        }
+        status
+    }
+
     /// The server is SERVING and answers a real call.
     async fn assert_serving(&mut self) {
         assert_eq!(self.health("").await, ServingStatus::Serving);
@@ -318,16 +332,8 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
     let mut server = start_server(&data, &[]);
     let mut c = server.clients().await;
     c.assert_serving().await;
-    // Sessions are replayed in the background after the server listens; the
-    // health watcher polls every 500 ms.
-    let mut status = ServingStatus::Serving;
-    for _ in 0..40 {
-        status = c.health(semmap_grpc::QUARANTINE_HEALTH).await;
-        if status == ServingStatus::NotServing {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    // Sessions are replayed in the background after the server listens.
+    let status = c.health_becomes(semmap_grpc::QUARANTINE_HEALTH, ServingStatus::NotServing).await;
     assert_eq!(status, ServingStatus::NotServing, "health does not report the quarantined session");
     expect_err(
         c.session.get_session(pb::GetSessionRequest { session_id: "bad".into() }).await,
@@ -354,15 +360,7 @@ async fn a_session_that_cannot_be_restored_is_quarantined() {
         Code::NotFound,
         &["bad"],
     );
-    // The health watcher polls every 500 ms.
-    let mut status = ServingStatus::NotServing;
-    for _ in 0..40 {
-        status = c.health(semmap_grpc::QUARANTINE_HEALTH).await;
-        if status == ServingStatus::Serving {
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    let status = c.health_becomes(semmap_grpc::QUARANTINE_HEALTH, ServingStatus::Serving).await;
     assert_eq!(status, ServingStatus::Serving, "health still reports a quarantined session after its delete");
     assert!(server.alive());
     server.stop();

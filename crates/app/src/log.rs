@@ -42,6 +42,23 @@ pub(crate) fn step_bytes(record: &StepRecord) -> Vec<u8> {
     serde_json::to_vec(record).expect("a step record serialises")
 }
 
+/// A stream's snapshot read as `T` (the whole snapshot, or its metadata
+/// only), checked to name the stream's session and valid parameters.
+fn parse_snapshot<T: serde::de::DeserializeOwned>(
+    r: &Recovered,
+    meta: impl Fn(&T) -> &SessionMeta,
+) -> Result<(u64, T), String> {
+    let (upto, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
+    let snap: T =
+        serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
+    let m = meta(&snap);
+    if m.id != r.stream {
+        return Err(format!("its snapshot names session {:?}", m.id));
+    }
+    m.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
+    Ok((*upto, snap))
+}
+
 /// A session's metadata from its stream's snapshot, without its state
 /// (what start-up needs to register the session before it is replayed).
 pub(crate) fn snapshot_meta(r: &Recovered) -> Result<SessionMeta, String> {
@@ -49,29 +66,16 @@ pub(crate) fn snapshot_meta(r: &Recovered) -> Result<SessionMeta, String> {
     struct MetaOnly {
         meta: SessionMeta,
     }
-    let (_, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
-    let snap: MetaOnly =
-        serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
-    if snap.meta.id != r.stream {
-        return Err(format!("its snapshot names session {:?}", snap.meta.id));
-    }
-    snap.meta.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
-    Ok(snap.meta)
+    Ok(parse_snapshot(r, |m: &MetaOnly| &m.meta)?.1.meta)
 }
 
 /// A session from its stream, on `ontology` (the version its snapshot
 /// names): the snapshot, then every record replayed. The error says why it
 /// cannot be restored (the session is quarantined).
 pub(crate) fn restore(ontology: Arc<LoadedOntology>, r: &Recovered) -> Result<Session, String> {
-    let (upto, bytes) = r.snapshot.as_ref().ok_or("its step log has records but no snapshot")?;
-    let snap: SessionSnapshot =
-        serde_json::from_slice(bytes).map_err(|e| format!("its snapshot in the step log is unreadable: {e}"))?;
-    if snap.meta.id != r.stream {
-        return Err(format!("its snapshot names session {:?}", snap.meta.id));
-    }
-    snap.meta.params.validate().map_err(|e| format!("stored engine parameters are invalid: {e}"))?;
+    let (upto, snap) = parse_snapshot(r, |s: &SessionSnapshot| &s.meta)?;
     let mut state = MapState::try_from(snap.state).map_err(|e| format!("its snapshot is invalid: {e}"))?;
-    let mut lsn = *upto;
+    let mut lsn = upto;
     for (at, bytes) in &r.tail {
         let record: StepRecord =
             serde_json::from_slice(bytes).map_err(|e| format!("step log record {at} is unreadable: {e}"))?;
