@@ -7,7 +7,7 @@
 //! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each,
 //! once with `--durability fsync` (the default) and once with `os`; beside
 //! the walkers, a probe session steps and queries its own step at once,
-//! whose query latency is what the projection's lag costs a caller;
+//! whose query latency is what reading one's own writes costs a caller;
 //! `cargo bench --profile dev --bench load -- --soak` drives 64 sessions for
 //! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
 //! throughput and store size every 30 s; without `--bench` (as `cargo test
