@@ -10,16 +10,18 @@
 //! (the cluster) would be a second implementation. The records are bytes:
 //! what a step holds is the caller's business.
 //!
-//! **Group commit.** An append writes its record into fjall (a memtable
-//! insert and a buffered journal write, microseconds) under a short lock
-//! that hands out log sequence numbers ([`Lsn`]) in order, then waits until
-//! the journal is durable up to its LSN. The first waiter becomes the
-//! leader: it reads the highest LSN written so far, calls
-//! `Database::persist` once (`fdatasync` with [`Durability::Fsync`]; a
-//! flush to the OS with [`Durability::Os`]) and wakes every waiter whose
-//! record it covered. Appends that arrive during that sync wait for the
-//! next leader, so under load one sync serves many records, and with one
-//! writer the cost is one sync per record, as it must be.
+//! **Group commit.** An append queues its record under a short lock that
+//! hands out log sequence numbers ([`Lsn`]) in order, then waits until the
+//! journal is durable up to it. One committer thread takes everything
+//! queued, writes it into fjall as one batch (memtable inserts and one
+//! buffered journal write), calls `Database::persist` once (`fdatasync`
+//! with [`Durability::Fsync`]; a flush to the OS with [`Durability::Os`])
+//! and wakes the waiters it covered. Appends that arrive during that sync
+//! make the next batch, so under load one sync serves many records, and
+//! with one writer the cost is one sync per record, as it must be. Only the
+//! committer writes to fjall: fjall holds its journal lock for the whole
+//! `fdatasync`, and callers writing themselves queued on that lock (a
+//! context switch per step; the load bench measured it).
 //!
 //! **Failure.** If a sync fails, fjall poisons the database and so does the
 //! journal: that append and every later one fail with
@@ -36,7 +38,7 @@ pub use memory::MemoryLog;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use fjall::{Database, Keyspace, KeyspaceCreateOptions, PersistMode};
 
@@ -125,24 +127,43 @@ pub trait StepLog: Send + Sync {
     fn fault(&self) -> Option<String>;
 }
 
-/// LSNs handed out, and the stream ids, behind one short lock.
+/// One write for the committer, in the order the callers made them.
+enum Op {
+    /// A new stream's name → id.
+    Stream { name: String, id: u64 },
+    /// A record.
+    Record { id: u64, lsn: Lsn, bytes: Vec<u8> },
+    /// A stream's new snapshot (value: the LSN it covers, then the state);
+    /// the records it covers go with it.
+    Snapshot { id: u64, upto: Lsn, value: Vec<u8> },
+    /// A stream, its records and its snapshot removed.
+    Drop { id: u64, name: String },
+}
+
+/// What callers hand the committer, behind one short lock: LSNs and tickets
+/// are given out in the order the writes are queued.
 struct Order {
     next_lsn: Lsn,
-    /// Every LSN up to this one has been written into fjall.
-    written: Lsn,
+    /// Every queued write has a ticket, 1, 2, …; a caller waits until the
+    /// committer has made its ticket durable.
+    next_ticket: u64,
+    queue: Vec<Op>,
+    /// The committer is waiting for work (so a caller must wake it).
+    idle: bool,
+    shutdown: bool,
     ids: HashMap<String, u64>,
     next_stream: u64,
 }
 
-/// Who is syncing, and up to where the journal is durable.
+/// Up to where the committer has made the journal durable.
 struct SyncState {
     durable: Lsn,
-    syncing: bool,
+    durable_ticket: u64,
     failed: Option<String>,
 }
 
-/// The embedded step log on fjall (see the crate docs).
-pub struct Journal {
+/// What the callers and the committer thread share.
+struct Shared {
     db: Database,
     /// (stream id, LSN) → record.
     records: Keyspace,
@@ -152,12 +173,21 @@ pub struct Journal {
     streams: Keyspace,
     durability: Durability,
     order: Mutex<Order>,
+    /// Signalled when the queue gains work while the committer is idle.
+    work: Condvar,
     sync: Mutex<SyncState>,
+    /// Signalled when `sync` moves on.
     synced: Condvar,
     syncs: AtomicU64,
-    /// Test hook: extra time each sync takes (a slow disk).
+    /// Test hook: extra time each sync takes (a slow disk), in µs.
     #[cfg(test)]
-    sync_delay: std::time::Duration,
+    sync_delay_us: AtomicU64,
+}
+
+/// The embedded step log on fjall (see the crate docs).
+pub struct Journal {
+    shared: Arc<Shared>,
+    committer: Option<std::thread::JoinHandle<()>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -193,8 +223,8 @@ impl Journal {
         // bounds all three.
         let db = Database::builder(dir).max_journaling_size(JOURNALING_BYTES).open()?;
         // Manual journal persistence: a write only fills fjall's journal
-        // buffer, and the group commit below is what flushes (and syncs) it,
-        // once for many writes.
+        // buffer, and the committer's persist is what flushes (and syncs)
+        // it, once for many writes.
         let options = || KeyspaceCreateOptions::default().manual_journal_persist(true);
         let records = db.keyspace("records", options)?;
         let snapshots = db.keyspace("snapshots", options)?;
@@ -221,30 +251,53 @@ impl Journal {
         for kv in snapshots.iter() {
             last = last.max(u64_at(&kv.value()?, 0, "snapshot")?);
         }
-        Ok(Journal {
+        let shared = Arc::new(Shared {
             db,
             records,
             snapshots,
             streams,
             durability,
-            order: Mutex::new(Order { next_lsn: last + 1, written: last, ids, next_stream }),
-            sync: Mutex::new(SyncState { durable: last, syncing: false, failed: None }),
+            order: Mutex::new(Order {
+                next_lsn: last + 1,
+                next_ticket: 1,
+                queue: Vec::new(),
+                idle: false,
+                shutdown: false,
+                ids,
+                next_stream,
+            }),
+            work: Condvar::new(),
+            sync: Mutex::new(SyncState { durable: last, durable_ticket: 0, failed: None }),
             synced: Condvar::new(),
             syncs: AtomicU64::new(0),
             #[cfg(test)]
-            sync_delay: std::time::Duration::ZERO,
-        })
+            sync_delay_us: AtomicU64::new(0),
+        });
+        let committer = {
+            let shared = shared.clone();
+            std::thread::Builder::new()
+                .name("semmap-journal".into())
+                .spawn(move || shared.commit_loop())
+                .map_err(|e| JournalError::Store(fjall::Error::Io(e)))?
+        };
+        Ok(Journal { shared, committer: Some(committer) })
     }
 
     /// How many syncs (`persist` calls) this journal has made: with group
     /// commit, fewer than its appends under concurrency.
     pub fn sync_count(&self) -> u64 {
-        self.syncs.load(Ordering::Relaxed)
+        self.shared.syncs.load(Ordering::Relaxed)
     }
 
     /// Bytes on disk (fjall's accounting: tables, blobs, journals).
     pub fn disk_space(&self) -> Result<u64, JournalError> {
-        Ok(self.db.disk_space()?)
+        Ok(self.shared.db.disk_space()?)
+    }
+
+    /// Test hook: make every sync take `delay` longer (a slow disk).
+    #[cfg(test)]
+    fn set_sync_delay(&self, delay: std::time::Duration) {
+        self.shared.sync_delay_us.store(delay.as_micros() as u64, Ordering::Relaxed);
     }
 
     fn check_name(stream: &str) -> Result<(), JournalError> {
@@ -252,171 +305,215 @@ impl Journal {
     }
 
     fn poisoned(&self) -> Result<(), JournalError> {
-        match &lock(&self.sync).failed {
+        match &lock(&self.shared.sync).failed {
             Some(why) => Err(JournalError::Poisoned(why.clone())),
             None => Ok(()),
         }
     }
 
-    /// Wait until everything up to `lsn` is durable, leading a sync if no
-    /// one is (group commit: see the crate docs).
-    fn make_durable(&self, lsn: Lsn) -> Result<(), JournalError> {
-        let mut s = lock(&self.sync);
+    /// Queue `op` (made under the order lock, with the stream ids and LSNs
+    /// as they stand) and wait until the committer has made it durable.
+    fn submit<T>(&self, make: impl FnOnce(&mut Order) -> (Option<Op>, T)) -> Result<T, JournalError> {
+        self.poisoned()?;
+        let s = &self.shared;
+        let (ticket, out) = {
+            let mut o = lock(&s.order);
+            let (op, out) = make(&mut o);
+            let Some(op) = op else { return Ok(out) };
+            o.queue.push(op);
+            let ticket = o.next_ticket;
+            o.next_ticket += 1;
+            if o.idle {
+                o.idle = false;
+                s.work.notify_one();
+            }
+            (ticket, out)
+        };
+        let mut sync = lock(&s.sync);
         loop {
-            if let Some(why) = &s.failed {
+            if sync.durable_ticket >= ticket {
+                return Ok(out);
+            }
+            if let Some(why) = &sync.failed {
                 return Err(JournalError::Poisoned(why.clone()));
             }
-            if s.durable >= lsn {
-                return Ok(());
-            }
-            if s.syncing {
-                s = self.synced.wait(s).unwrap_or_else(|p| p.into_inner());
+            sync = s.synced.wait(sync).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+
+    /// The stream's id, queuing its creation if `create` and it is new.
+    fn stream_id(order: &mut Order, stream: &str, create: bool) -> Option<u64> {
+        if let Some(&id) = order.ids.get(stream) {
+            return Some(id);
+        }
+        if !create {
+            return None;
+        }
+        let id = order.next_stream;
+        order.next_stream += 1;
+        order.ids.insert(stream.to_string(), id);
+        order.queue.push(Op::Stream { name: stream.to_string(), id });
+        order.next_ticket += 1;
+        Some(id)
+    }
+}
+
+impl Shared {
+    /// The committer: take everything queued, write it into fjall as one
+    /// batch, make it durable with one persist, tell the waiters; repeat.
+    /// Writes that are queued while a persist runs make the next batch, so
+    /// under load one sync serves many records — and no caller ever holds
+    /// fjall's journal lock, which fjall keeps for the whole `fdatasync`.
+    fn commit_loop(&self) {
+        loop {
+            let (ops, ticket, lsn) = {
+                let mut o = lock(&self.order);
+                while o.queue.is_empty() {
+                    if o.shutdown {
+                        return;
+                    }
+                    o.idle = true;
+                    o = self.work.wait(o).unwrap_or_else(|p| p.into_inner());
+                }
+                (std::mem::take(&mut o.queue), o.next_ticket - 1, o.next_lsn - 1)
+            };
+            if lock(&self.sync).failed.is_some() {
+                // Nothing more is written after a failure; the waiters
+                // already know.
                 continue;
             }
-            s.syncing = true;
-            drop(s);
-            // Everything written up to here is in fjall's journal buffer;
-            // one persist makes all of it durable.
-            let target = lock(&self.order).written;
-            #[cfg(test)]
-            std::thread::sleep(self.sync_delay);
-            let result = self.db.persist(self.durability.mode());
-            self.syncs.fetch_add(1, Ordering::Relaxed);
-            s = lock(&self.sync);
-            s.syncing = false;
+            let result = self.write(ops).and_then(|()| {
+                #[cfg(test)]
+                std::thread::sleep(std::time::Duration::from_micros(self.sync_delay_us.load(Ordering::Relaxed)));
+                self.syncs.fetch_add(1, Ordering::Relaxed);
+                self.db.persist(self.durability.mode()).map_err(JournalError::from)
+            });
+            let mut s = lock(&self.sync);
             match result {
-                Ok(()) => s.durable = s.durable.max(target),
+                Ok(()) => {
+                    s.durable = s.durable.max(lsn);
+                    s.durable_ticket = ticket;
+                }
                 Err(e) => s.failed = Some(e.to_string()),
             }
             self.synced.notify_all();
         }
     }
 
-    fn stream_id(&self, order: &mut Order, stream: &str, create: bool) -> Result<Option<u64>, JournalError> {
-        if let Some(&id) = order.ids.get(stream) {
-            return Ok(Some(id));
+    /// Write `ops` into fjall in order: consecutive records and stream names
+    /// as one batch; a snapshot or a drop, which reads the records it
+    /// covers, after everything before it is in.
+    fn write(&self, ops: Vec<Op>) -> Result<(), JournalError> {
+        let mut batch = self.db.batch();
+        let mut pending = 0usize;
+        for op in ops {
+            match op {
+                Op::Stream { name, id } => {
+                    batch.insert(&self.streams, name.into_bytes(), id.to_be_bytes());
+                    pending += 1;
+                }
+                Op::Record { id, lsn, bytes } => {
+                    batch.insert(&self.records, record_key(id, lsn), bytes);
+                    pending += 1;
+                }
+                Op::Snapshot { id, upto, value } => {
+                    if pending > 0 {
+                        std::mem::replace(&mut batch, self.db.batch()).commit()?;
+                        pending = 0;
+                    }
+                    // One atomic batch: the new snapshot and the removal of
+                    // the records it covers, so recovery never sees one
+                    // without the other.
+                    let mut b = self.db.batch();
+                    b.insert(&self.snapshots, id.to_be_bytes(), value);
+                    for kv in self.records.range(record_key(id, 0)..=record_key(id, upto)) {
+                        b.remove(&self.records, kv.key()?);
+                    }
+                    b.commit()?;
+                }
+                Op::Drop { id, name } => {
+                    if pending > 0 {
+                        std::mem::replace(&mut batch, self.db.batch()).commit()?;
+                        pending = 0;
+                    }
+                    let mut b = self.db.batch();
+                    for kv in self.records.prefix(id.to_be_bytes()) {
+                        b.remove(&self.records, kv.key()?);
+                    }
+                    b.remove(&self.snapshots, id.to_be_bytes());
+                    b.remove(&self.streams, name.into_bytes());
+                    b.commit()?;
+                }
+            }
         }
-        if !create {
-            return Ok(None);
+        if pending > 0 {
+            batch.commit()?;
         }
-        let id = order.next_stream;
-        self.streams.insert(stream.as_bytes(), id.to_be_bytes())?;
-        order.next_stream += 1;
-        order.ids.insert(stream.to_string(), id);
-        Ok(Some(id))
+        Ok(())
     }
+}
 
-    /// Make a batch just committed durable: wait for any sync in progress
-    /// (it may have started before the batch), then lead one.
-    fn sync_after_batch(&self) -> Result<(), JournalError> {
-        let mut s = lock(&self.sync);
-        while s.syncing {
-            s = self.synced.wait(s).unwrap_or_else(|p| p.into_inner());
+impl Drop for Journal {
+    fn drop(&mut self) {
+        // The committer finishes what is queued (every caller of a queued
+        // write is still waiting for it) and stops.
+        lock(&self.shared.order).shutdown = true;
+        self.shared.work.notify_one();
+        if let Some(t) = self.committer.take() {
+            let _ = t.join();
         }
-        if let Some(why) = &s.failed {
-            return Err(JournalError::Poisoned(why.clone()));
-        }
-        s.syncing = true;
-        drop(s);
-        let target = lock(&self.order).written;
-        let result = self.db.persist(self.durability.mode());
-        self.syncs.fetch_add(1, Ordering::Relaxed);
-        let mut s = lock(&self.sync);
-        s.syncing = false;
-        let out = match result {
-            Ok(()) => {
-                s.durable = s.durable.max(target);
-                Ok(())
-            }
-            Err(e) => {
-                s.failed = Some(e.to_string());
-                Err(JournalError::Poisoned(e.to_string()))
-            }
-        };
-        self.synced.notify_all();
-        out
     }
 }
 
 impl StepLog for Journal {
     fn append(&self, stream: &str, record: &[u8]) -> Result<Lsn, JournalError> {
         Self::check_name(stream)?;
-        self.poisoned()?;
-        let lsn = {
-            let mut o = lock(&self.order);
-            let id = self.stream_id(&mut o, stream, true)?.expect("created");
+        self.submit(|o| {
+            let id = Self::stream_id(o, stream, true).expect("created");
             let lsn = o.next_lsn;
-            if let Err(e) = self.records.insert(record_key(id, lsn), record) {
-                // A write that fails (a full disk) may have left part of a
-                // batch in the journal file: accept nothing more, as after a
-                // failed sync.
-                lock(&self.sync).failed.get_or_insert_with(|| e.to_string());
-                return Err(e.into());
-            }
             o.next_lsn += 1;
-            o.written = lsn;
-            lsn
-        };
-        self.make_durable(lsn)?;
-        Ok(lsn)
+            (Some(Op::Record { id, lsn, bytes: record.to_vec() }), lsn)
+        })
     }
 
     fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError> {
         Self::check_name(stream)?;
-        self.poisoned()?;
-        {
-            let mut o = lock(&self.order);
-            let id = self.stream_id(&mut o, stream, true)?.expect("created");
+        self.submit(|o| {
+            let id = Self::stream_id(o, stream, true).expect("created");
             let mut value = Vec::with_capacity(8 + state.len());
             value.extend_from_slice(&upto.to_be_bytes());
             value.extend_from_slice(state);
-            // One atomic batch: the new snapshot and the removal of the
-            // records it covers, so recovery never sees one without the other.
-            let mut batch = self.db.batch();
-            batch.insert(&self.snapshots, id.to_be_bytes(), value);
-            for kv in self.records.range(record_key(id, 0)..=record_key(id, upto)) {
-                batch.remove(&self.records, kv.key()?);
-            }
-            batch.commit()?;
-        }
-        self.sync_after_batch()
+            (Some(Op::Snapshot { id, upto, value }), ())
+        })
     }
 
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError> {
         Self::check_name(stream)?;
-        self.poisoned()?;
-        {
-            let mut o = lock(&self.order);
-            let Some(id) = self.stream_id(&mut o, stream, false)? else { return Ok(()) };
-            let mut batch = self.db.batch();
-            for kv in self.records.prefix(id.to_be_bytes()) {
-                batch.remove(&self.records, kv.key()?);
-            }
-            batch.remove(&self.snapshots, id.to_be_bytes());
-            batch.remove(&self.streams, stream.as_bytes());
-            batch.commit()?;
+        self.submit(|o| {
+            let Some(id) = Self::stream_id(o, stream, false) else { return (None, ()) };
             // A stream made again under the same name is a new stream.
             o.ids.remove(stream);
-        }
-        self.sync_after_batch()
+            (Some(Op::Drop { id, name: stream.to_string() }), ())
+        })
     }
 
     fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
+        let s = &self.shared;
         let ids: Vec<(String, u64)> = {
-            let o = lock(&self.order);
+            let o = lock(&s.order);
             let mut v: Vec<(String, u64)> = o.ids.iter().map(|(n, &i)| (n.clone(), i)).collect();
             v.sort();
             v
         };
         let mut out = Vec::with_capacity(ids.len());
         for (stream, id) in ids {
-            let snapshot = match self.snapshots.get(id.to_be_bytes())? {
+            let snapshot = match s.snapshots.get(id.to_be_bytes())? {
                 Some(v) => Some((u64_at(&v, 0, "snapshot")?, v[8..].to_vec())),
                 None => None,
             };
             let after = snapshot.as_ref().map_or(0, |(l, _)| *l);
             let mut tail = Vec::new();
-            for kv in self.records.prefix(id.to_be_bytes()) {
+            for kv in s.records.prefix(id.to_be_bytes()) {
                 let (k, v) = kv.into_inner()?;
                 let lsn = u64_at(&k, 8, "record key")?;
                 if lsn > after {
@@ -429,17 +526,17 @@ impl StepLog for Journal {
     }
 
     fn durable_lsn(&self) -> Lsn {
-        lock(&self.sync).durable
+        lock(&self.shared.sync).durable
     }
 
     fn fault(&self) -> Option<String> {
-        lock(&self.sync).failed.clone()
+        lock(&self.shared.sync).failed.clone()
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use std::sync::{Arc, Barrier};
+    use std::sync::Barrier;
     use std::time::Duration;
 
     use super::*;
@@ -517,10 +614,10 @@ mod tests {
     #[test]
     fn concurrent_appends_share_syncs() {
         let dir = tempfile::tempdir().unwrap();
-        let mut j = open(dir.path());
+        let j = open(dir.path());
         // A slow disk: each sync takes 20 ms, so appends that arrive during
         // one wait for the next and are covered by it.
-        j.sync_delay = Duration::from_millis(20);
+        j.set_sync_delay(Duration::from_millis(20));
         let j = Arc::new(j);
         let threads = 16;
         let barrier = Arc::new(Barrier::new(threads));

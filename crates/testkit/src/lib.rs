@@ -7,7 +7,10 @@
 //! failing test leaves nothing running. Nothing here knows gRPC: callers
 //! connect their own clients to [`Server::url`].
 //!
-//! ```no_run
+//! In an integration test or bench of the root package (the macro names
+//! that package's `CARGO_BIN_EXE_semmap`, which a doctest does not have):
+//!
+//! ```ignore
 //! let dir = std::env::temp_dir().join("semmap-doc");
 //! let server = semmap_testkit::serve!(&dir).arg("--max-sessions").arg("10").start().unwrap();
 //! println!("{}", server.url());
