@@ -108,13 +108,27 @@ pub(crate) fn slot(session: Session) -> Arc<SessionSlot> {
 /// replaces the placeholder. One that cannot be restored is quarantined
 /// (removed from the sessions, its reason kept), and the reason returned.
 /// Lock order: the slot's `unrestored`, then the registry, then the session.
-fn restore_slot(registry: &RwLock<Registry>, key: &str, slot: &Arc<SessionSlot>) -> Result<(), String> {
+fn restore_slot(
+    registry: &RwLock<Registry>,
+    log: Option<&dyn StepLog>,
+    key: &str,
+    slot: &Arc<SessionSlot>,
+) -> Result<(), String> {
     let mut unrestored = lock(&slot.unrestored);
-    let Some(r) = unrestored.take() else {
+    let Some(mut r) = unrestored.take() else {
         return Ok(());
     };
     let ontology = lock(slot).ontology.clone();
-    let restored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(ontology, &r)));
+    // The tail is read now, not at start: reading every stream's records
+    // before serving was most of a restart's time (1.3 s for 10^6 records).
+    let after = r.snapshot.as_ref().map_or(0, |(l, _)| *l);
+    let restored = match log.map_or(Ok(Vec::new()), |log| log.tail(&r.stream, after)) {
+        Err(e) => Ok(Err(format!("reading its step log failed: {e}"))),
+        Ok(tail) => {
+            r.tail = tail;
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| log::restore(ontology, &r)))
+        }
+    };
     let why = match restored {
         Ok(Ok(session)) => {
             *lock(slot) = session;
@@ -290,7 +304,9 @@ impl Hub {
 
     fn restore_from_log(&self, log: &dyn StepLog) -> Result<(), HubError> {
         let started = std::time::Instant::now();
-        let streams = log.recover()?;
+        // Heads only (names and snapshots): each stream's records are read
+        // when it is replayed (`restore_slot`).
+        let streams = log.heads()?;
         let read = started.elapsed();
         if !streams.iter().any(|r| r.stream == log::ADOPTED_STREAM) {
             // The store's graphs are the truth this once: into the log.
@@ -314,7 +330,6 @@ impl Hub {
         // replayed later: by the restorer thread, or at once by the first
         // call that needs it. So the server answers before every session
         // is replayed (a replay costs ≈ 3 µs per record).
-        let records: usize = streams.iter().map(|r| r.tail.len()).sum();
         let mut waiting = Vec::new();
         for r in streams {
             if r.stream == log::ADOPTED_STREAM {
@@ -338,11 +353,10 @@ impl Hub {
         }
         tracing::info!(
             sessions = waiting.len(),
-            records,
             read_ms = read.as_millis() as u64,
             "sessions registered from the step log; replaying them in the background"
         );
-        let (registry, stop) = (self.registry.clone(), self.stop_restoring.clone());
+        let (registry, stop, log) = (self.registry.clone(), self.stop_restoring.clone(), self.log.clone());
         let thread = std::thread::Builder::new()
             .name("semmap-restore".into())
             .spawn(move || {
@@ -352,7 +366,7 @@ impl Hub {
                     if stop.load(std::sync::atomic::Ordering::Relaxed) {
                         return;
                     }
-                    match restore_slot(&registry, &key, &slot) {
+                    match restore_slot(&registry, log.as_deref(), &key, &slot) {
                         Ok(()) => restored += 1,
                         Err(_) => quarantined += 1,
                     }
@@ -390,7 +404,7 @@ impl Hub {
     /// [`restore_slot`]); a session that cannot be is quarantined, and the
     /// call gets FAILED_PRECONDITION.
     pub(crate) fn ready(&self, key: &str, slot: &Arc<SessionSlot>) -> Result<(), HubError> {
-        restore_slot(&self.registry, key, slot).map_err(|why| quarantined_error(public_id(key), &why))
+        restore_slot(&self.registry, self.log.as_deref(), key, slot).map_err(|why| quarantined_error(public_id(key), &why))
     }
 
     /// Replay, on this thread, every session registered at start-up that
@@ -400,7 +414,7 @@ impl Hub {
         let slots: Vec<(String, Arc<SessionSlot>)> =
             self.registry.read().expect("registry lock").sessions.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
         for (key, slot) in slots {
-            let _ = restore_slot(&self.registry, &key, &slot);
+            let _ = restore_slot(&self.registry, self.log.as_deref(), &key, &slot);
         }
     }
 

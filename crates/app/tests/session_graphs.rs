@@ -138,8 +138,11 @@ impl StepLog for Failing {
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError> {
         self.inner.drop_stream(stream)
     }
-    fn recover(&self) -> Result<Vec<semmap_app::Recovered>, JournalError> {
-        self.inner.recover()
+    fn heads(&self) -> Result<Vec<semmap_app::Recovered>, JournalError> {
+        self.inner.heads()
+    }
+    fn tail(&self, stream: &str, after: u64) -> Result<Vec<(u64, Vec<u8>)>, JournalError> {
+        self.inner.tail(stream, after)
     }
     fn durable_lsn(&self) -> u64 {
         self.inner.durable_lsn()

@@ -119,8 +119,23 @@ pub trait StepLog: Send + Sync {
     fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError>;
     /// Remove a stream, its records and its snapshot. Durable on return.
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError>;
+    /// Every stream with its snapshot, by name, its `tail` left empty:
+    /// what a start needs before it serves (the records, the bulk of the
+    /// log, are read per stream with [`StepLog::tail`] when the stream is
+    /// replayed).
+    fn heads(&self) -> Result<Vec<Recovered>, JournalError>;
+    /// The records of `stream` after LSN `after`, oldest first (none for a
+    /// stream that does not exist).
+    fn tail(&self, stream: &str, after: Lsn) -> Result<Vec<(Lsn, Vec<u8>)>, JournalError>;
     /// Every stream with its snapshot and tail, by name.
-    fn recover(&self) -> Result<Vec<Recovered>, JournalError>;
+    fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
+        let mut streams = self.heads()?;
+        for r in &mut streams {
+            let after = r.snapshot.as_ref().map_or(0, |(l, _)| *l);
+            r.tail = self.tail(&r.stream, after)?;
+        }
+        Ok(streams)
+    }
     /// The highest LSN that is durable.
     fn durable_lsn(&self) -> Lsn;
     /// Why the log accepts no more writes (a sync failed), if it does not.
@@ -497,7 +512,7 @@ impl StepLog for Journal {
         })
     }
 
-    fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
+    fn heads(&self) -> Result<Vec<Recovered>, JournalError> {
         let s = &self.shared;
         let ids: Vec<(String, u64)> = {
             let o = lock(&s.order);
@@ -511,18 +526,21 @@ impl StepLog for Journal {
                 Some(v) => Some((u64_at(&v, 0, "snapshot")?, v[8..].to_vec())),
                 None => None,
             };
-            let after = snapshot.as_ref().map_or(0, |(l, _)| *l);
-            let mut tail = Vec::new();
-            for kv in s.records.prefix(id.to_be_bytes()) {
-                let (k, v) = kv.into_inner()?;
-                let lsn = u64_at(&k, 8, "record key")?;
-                if lsn > after {
-                    tail.push((lsn, v.to_vec()));
-                }
-            }
-            out.push(Recovered { stream, snapshot, tail });
+            out.push(Recovered { stream, snapshot, tail: Vec::new() });
         }
         Ok(out)
+    }
+
+    fn tail(&self, stream: &str, after: Lsn) -> Result<Vec<(Lsn, Vec<u8>)>, JournalError> {
+        let s = &self.shared;
+        let Some(id) = lock(&s.order).ids.get(stream).copied() else { return Ok(Vec::new()) };
+        // Keys are (stream, LSN) big-endian: the tail is one range.
+        let mut tail = Vec::new();
+        for kv in s.records.range(record_key(id, after.saturating_add(1))..=record_key(id, Lsn::MAX)) {
+            let (k, v) = kv.into_inner()?;
+            tail.push((u64_at(&k, 8, "record key")?, v.to_vec()));
+        }
+        Ok(tail)
     }
 
     fn durable_lsn(&self) -> Lsn {
@@ -588,6 +606,28 @@ mod tests {
         let j = open(dir.path());
         assert_eq!(j.recover().unwrap()[0].tail, vec![]);
         assert_eq!(j.append("s", b"x").unwrap(), 6);
+    }
+
+    #[test]
+    fn heads_carry_snapshots_and_tails_are_read_per_stream() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = open(dir.path());
+        for i in 1..=4u8 {
+            j.append("s", &[i]).unwrap();
+        }
+        j.append("t", b"t").unwrap();
+        j.snapshot("s", 2, b"state@2").unwrap();
+        let heads = j.heads().unwrap();
+        assert_eq!(heads.iter().map(|h| (h.stream.as_str(), h.tail.len())).collect::<Vec<_>>(), vec![("s", 0), ("t", 0)]);
+        assert_eq!(heads[0].snapshot, Some((2, b"state@2".to_vec())));
+        assert_eq!(j.tail("s", 2).unwrap(), vec![(3, vec![3]), (4, vec![4])]);
+        assert_eq!(j.tail("s", 3).unwrap(), vec![(4, vec![4])]);
+        assert_eq!(j.tail("t", 0).unwrap(), vec![(5, b"t".to_vec())]);
+        assert_eq!(j.tail("nobody", 0).unwrap(), vec![]);
+        // recover() is heads with their tails.
+        let all = j.recover().unwrap();
+        assert_eq!(all[0].tail, j.tail("s", 2).unwrap());
+        assert_eq!(all[1].tail, j.tail("t", 0).unwrap());
     }
 
     #[test]

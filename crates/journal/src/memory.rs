@@ -55,16 +55,19 @@ impl StepLog for MemoryLog {
         Ok(())
     }
 
-    fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
+    fn heads(&self) -> Result<Vec<Recovered>, JournalError> {
         let s = lock(&self.inner);
         Ok(s.streams
             .iter()
-            .map(|(name, (snapshot, records))| Recovered {
-                stream: name.clone(),
-                snapshot: snapshot.clone(),
-                tail: records.iter().map(|(l, r)| (*l, r.clone())).collect(),
-            })
+            .map(|(name, (snapshot, _))| Recovered { stream: name.clone(), snapshot: snapshot.clone(), tail: Vec::new() })
             .collect())
+    }
+
+    fn tail(&self, stream: &str, after: Lsn) -> Result<Vec<(Lsn, Vec<u8>)>, JournalError> {
+        let s = lock(&self.inner);
+        Ok(s.streams.get(stream).map_or_else(Vec::new, |(_, records)| {
+            records.range(after.saturating_add(1)..).map(|(l, r)| (*l, r.clone())).collect()
+        }))
     }
 
     fn durable_lsn(&self) -> Lsn {
