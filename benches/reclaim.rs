@@ -17,18 +17,33 @@ use tonic::transport::Channel;
 const WORDS: [&str; 8] = ["bakery", "church", "pharmacy", "pizzeria", "bus stop", "fountain", "school", "cinema"];
 
 /// Allocated bytes under `p` (st_blocks, so preallocated or sparse files
-/// count what they hold on disk).
-fn disk_bytes(p: &std::path::Path) -> u64 {
+/// count what they hold on disk): in fjall's write-ahead journal files
+/// (`*.jnl`), and in everything else.
+fn disk_bytes(p: &std::path::Path) -> (u64, u64) {
     std::fs::read_dir(p)
         .map(|rd| {
-            rd.filter_map(Result::ok)
-                .map(|e| {
-                    let m = e.metadata().unwrap();
-                    if m.is_dir() { disk_bytes(&e.path()) } else { m.blocks() * 512 }
-                })
-                .sum()
+            rd.filter_map(Result::ok).fold((0, 0), |(wal, rest), e| {
+                // The live server deletes files as we walk (old manifests,
+                // compacted tables): what is gone counts nothing.
+                let Ok(m) = e.metadata() else { return (wal, rest) };
+                if m.is_dir() {
+                    let (w, r) = disk_bytes(&e.path());
+                    (wal + w, rest + r)
+                } else if e.path().extension().is_some_and(|x| x == "jnl") {
+                    (wal + m.blocks() * 512, rest)
+                } else {
+                    (wal, rest + m.blocks() * 512)
+                }
+            })
         })
-        .unwrap_or(0)
+        .unwrap_or((0, 0))
+}
+
+/// "disk X MiB (tables and store Y, write-ahead journal Z)".
+fn disk(p: &std::path::Path) -> String {
+    let (wal, rest) = disk_bytes(p);
+    let mib = |b: u64| b as f64 / (1 << 20) as f64;
+    format!("disk {:.1} MiB (tables and store {:.1}, write-ahead journal {:.1})", mib(wal + rest), mib(rest), mib(wal))
 }
 
 fn step(id: &str, k: usize, i: usize) -> pb::LocalizeRequest {
@@ -51,8 +66,7 @@ fn main() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let server = semmap_testkit::serve!(&data).log_level("warn").start().expect("semmap serve starts");
-    let mib = |b: u64| b as f64 / (1 << 20) as f64;
-    println!("start: disk {:.1} MiB, RSS {:.0} MiB", mib(disk_bytes(&data)), server.rss_mib());
+    println!("start: {}, RSS {:.0} MiB", disk(&data), server.rss_mib());
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     rt.block_on(async {
         // Several connections: one carries at most the server's
@@ -82,9 +96,9 @@ fn main() {
         // Let the journal's background work settle before measuring.
         tokio::time::sleep(Duration::from_secs(1)).await;
         println!(
-            "after {} steps in {sessions} sessions: disk {:.1} MiB, RSS {:.0} MiB",
+            "after {} steps in {sessions} sessions: {}, RSS {:.0} MiB",
             sessions * steps,
-            mib(disk_bytes(&data)),
+            disk(&data),
             server.rss_mib()
         );
         for k in 0..sessions {
@@ -94,11 +108,7 @@ fn main() {
         for w in waits {
             tokio::time::sleep(Duration::from_secs(w - waited)).await;
             waited = w;
-            println!(
-                "{w:>3} s after deleting every session: disk {:.1} MiB, RSS {:.0} MiB",
-                mib(disk_bytes(&data)),
-                server.rss_mib()
-            );
+            println!("{w:>3} s after deleting every session: {}, RSS {:.0} MiB", disk(&data), server.rss_mib());
         }
     });
 }

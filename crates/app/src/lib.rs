@@ -404,7 +404,8 @@ impl Hub {
     /// [`restore_slot`]); a session that cannot be is quarantined, and the
     /// call gets FAILED_PRECONDITION.
     pub(crate) fn ready(&self, key: &str, slot: &Arc<SessionSlot>) -> Result<(), HubError> {
-        restore_slot(&self.registry, self.log.as_deref(), key, slot).map_err(|why| quarantined_error(public_id(key), &why))
+        restore_slot(&self.registry, self.log.as_deref(), key, slot)
+            .map_err(|why| quarantined_error(public_id(key), &why))
     }
 
     /// Replay, on this thread, every session registered at start-up that

@@ -186,6 +186,8 @@ struct Shared {
     snapshots: Keyspace,
     /// stream name → stream id.
     streams: Keyspace,
+    /// The journal's own bookkeeping (see [`Shared::reclaim_now`]).
+    meta: Keyspace,
     durability: Durability,
     order: Mutex<Order>,
     /// Signalled when the queue gains work while the committer is idle.
@@ -194,6 +196,13 @@ struct Shared {
     /// Signalled when `sync` moves on.
     synced: Condvar,
     syncs: AtomicU64,
+    /// Records removed by drops since the last reclaim.
+    dropped: AtomicU64,
+    /// A reclaim is wanted (or, with `None`, the reclaimer is to stop).
+    reclaim: Mutex<Option<bool>>,
+    /// Signalled when `reclaim` changes.
+    reclaim_wanted: Condvar,
+    reclaims: AtomicU64,
     /// Test hook: extra time each sync takes (a slow disk), in µs.
     #[cfg(test)]
     sync_delay_us: AtomicU64,
@@ -203,7 +212,12 @@ struct Shared {
 pub struct Journal {
     shared: Arc<Shared>,
     committer: Option<std::thread::JoinHandle<()>>,
+    reclaimer: Option<std::thread::JoinHandle<()>>,
 }
+
+/// A drop of at least this many records, and of at least a quarter of the
+/// records' keyspace (values and tombstones), sets off a reclaim.
+const RECLAIM_MIN_RECORDS: u64 = 1_000;
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
@@ -244,6 +258,7 @@ impl Journal {
         let records = db.keyspace("records", options)?;
         let snapshots = db.keyspace("snapshots", options)?;
         let streams = db.keyspace("streams", options)?;
+        let meta = db.keyspace("meta", options)?;
         let mut ids = HashMap::new();
         let mut next_stream = 1;
         for kv in streams.iter() {
@@ -271,6 +286,7 @@ impl Journal {
             records,
             snapshots,
             streams,
+            meta,
             durability,
             order: Mutex::new(Order {
                 next_lsn: last + 1,
@@ -285,6 +301,10 @@ impl Journal {
             sync: Mutex::new(SyncState { durable: last, durable_ticket: 0, failed: None }),
             synced: Condvar::new(),
             syncs: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            reclaim: Mutex::new(Some(false)),
+            reclaim_wanted: Condvar::new(),
+            reclaims: AtomicU64::new(0),
             #[cfg(test)]
             sync_delay_us: AtomicU64::new(0),
         });
@@ -295,7 +315,26 @@ impl Journal {
                 .spawn(move || shared.commit_loop())
                 .map_err(|e| JournalError::Store(fjall::Error::Io(e)))?
         };
-        Ok(Journal { shared, committer: Some(committer) })
+        let reclaimer = {
+            let shared = shared.clone();
+            std::thread::Builder::new()
+                .name("semmap-journal-reclaim".into())
+                .spawn(move || shared.reclaim_loop())
+                .map_err(|e| JournalError::Store(fjall::Error::Io(e)))?
+        };
+        Ok(Journal { shared, committer: Some(committer), reclaimer: Some(reclaimer) })
+    }
+
+    /// Give the space of dropped streams back now, on this thread (the
+    /// journal does it by itself after large drops; see
+    /// [`Journal::reclaim_count`]).
+    pub fn reclaim(&self) -> Result<(), JournalError> {
+        self.shared.reclaim_now()
+    }
+
+    /// How many reclaims have run (after large drops, or asked for).
+    pub fn reclaim_count(&self) -> u64 {
+        self.shared.reclaims.load(Ordering::Relaxed)
     }
 
     /// How many syncs (`persist` calls) this journal has made: with group
@@ -403,16 +442,84 @@ impl Shared {
                 self.syncs.fetch_add(1, Ordering::Relaxed);
                 self.db.persist(self.durability.mode()).map_err(JournalError::from)
             });
-            let mut s = lock(&self.sync);
-            match result {
-                Ok(()) => {
-                    s.durable = s.durable.max(lsn);
-                    s.durable_ticket = ticket;
+            let ok = result.is_ok();
+            {
+                let mut s = lock(&self.sync);
+                match result {
+                    Ok(()) => {
+                        s.durable = s.durable.max(lsn);
+                        s.durable_ticket = ticket;
+                    }
+                    Err(e) => s.failed = Some(e.to_string()),
                 }
-                Err(e) => s.failed = Some(e.to_string()),
+                self.synced.notify_all();
             }
-            self.synced.notify_all();
+            let dropped = self.dropped.load(Ordering::Relaxed);
+            if ok && dropped >= RECLAIM_MIN_RECORDS && dropped * 4 >= self.records.approximate_len() as u64 {
+                let mut r = lock(&self.reclaim);
+                if *r == Some(false) {
+                    *r = Some(true);
+                    self.reclaim_wanted.notify_one();
+                }
+            }
         }
+    }
+
+    /// The reclaimer: after large drops, give their space back (see
+    /// [`Shared::reclaim_now`]), off the committer's thread, so steps go on
+    /// meanwhile.
+    fn reclaim_loop(&self) {
+        loop {
+            {
+                let mut r = lock(&self.reclaim);
+                loop {
+                    match *r {
+                        None => return,
+                        Some(true) => break,
+                        Some(false) => r = self.reclaim_wanted.wait(r).unwrap_or_else(|p| p.into_inner()),
+                    }
+                }
+                *r = Some(false);
+            }
+            if let Err(e) = self.reclaim_now() {
+                // Nothing is lost: the space stays used until the next try.
+                tracing::warn!(error = %e, "reclaiming the step log's dropped streams failed");
+            }
+        }
+    }
+
+    /// A dropped stream's records are tombstoned, and fjall frees their
+    /// bytes only when a compaction meets both: its write-ahead journal
+    /// (up to 64 MiB) holds them until the memtables it covers are written
+    /// out, and a table keeps them until it is compacted with the
+    /// tombstones' level. A small log never reaches fjall's own compaction
+    /// thresholds, so the space would stay taken indefinitely. Here: write
+    /// every memtable out (so the journal files go), then compact each
+    /// keyspace into its last level, where tombstones and what they cover
+    /// vanish. (`rotate_memtable_and_wait` and `major_compact` are fjall
+    /// 3.1's hidden API; Cargo.lock pins the version.) Costs one rewrite of
+    /// the live records, so it runs only after drops of at least a quarter
+    /// of them.
+    fn reclaim_now(&self) -> Result<(), JournalError> {
+        self.dropped.store(0, Ordering::Relaxed);
+        for k in [&self.records, &self.snapshots, &self.streams] {
+            k.rotate_memtable_and_wait()?;
+        }
+        for k in [&self.records, &self.snapshots, &self.streams] {
+            k.major_compact()?;
+        }
+        // The tables compacted away are deleted when fjall next collects
+        // old versions of its manifests, which it does when a memtable is
+        // written out, up to the oldest read it saw still open the time
+        // before: write one out twice (the count of reclaims, kept for
+        // nothing else).
+        let n = self.reclaims.load(Ordering::Relaxed) + 1;
+        for _ in 0..2 {
+            self.meta.insert("reclaims", n.to_be_bytes())?;
+            self.meta.rotate_memtable_and_wait()?;
+        }
+        self.reclaims.store(n, Ordering::Relaxed);
+        Ok(())
     }
 
     /// Write `ops` into fjall in order: consecutive records and stream names
@@ -452,9 +559,12 @@ impl Shared {
                         pending = 0;
                     }
                     let mut b = self.db.batch();
+                    let mut removed = 0;
                     for kv in self.records.prefix(id.to_be_bytes()) {
                         b.remove(&self.records, kv.key()?);
+                        removed += 1;
                     }
+                    self.dropped.fetch_add(removed, Ordering::Relaxed);
                     b.remove(&self.snapshots, id.to_be_bytes());
                     b.remove(&self.streams, name.into_bytes());
                     b.commit()?;
@@ -475,6 +585,11 @@ impl Drop for Journal {
         lock(&self.shared.order).shutdown = true;
         self.shared.work.notify_one();
         if let Some(t) = self.committer.take() {
+            let _ = t.join();
+        }
+        *lock(&self.shared.reclaim) = None;
+        self.shared.reclaim_wanted.notify_one();
+        if let Some(t) = self.reclaimer.take() {
             let _ = t.join();
         }
     }
@@ -618,7 +733,10 @@ mod tests {
         j.append("t", b"t").unwrap();
         j.snapshot("s", 2, b"state@2").unwrap();
         let heads = j.heads().unwrap();
-        assert_eq!(heads.iter().map(|h| (h.stream.as_str(), h.tail.len())).collect::<Vec<_>>(), vec![("s", 0), ("t", 0)]);
+        assert_eq!(
+            heads.iter().map(|h| (h.stream.as_str(), h.tail.len())).collect::<Vec<_>>(),
+            vec![("s", 0), ("t", 0)]
+        );
         assert_eq!(heads[0].snapshot, Some((2, b"state@2".to_vec())));
         assert_eq!(j.tail("s", 2).unwrap(), vec![(3, vec![3]), (4, vec![4])]);
         assert_eq!(j.tail("s", 3).unwrap(), vec![(4, vec![4])]);
@@ -649,6 +767,65 @@ mod tests {
         let r = j.recover().unwrap();
         let gone = r.iter().find(|s| s.stream == "gone").unwrap();
         assert_eq!((gone.snapshot.clone(), gone.tail.len()), (None, 1));
+    }
+
+    #[test]
+    fn dropping_most_of_the_log_gives_its_space_back() {
+        let dir = tempfile::tempdir().unwrap();
+        // Allocated blocks of the tables: fjall's write-ahead journal
+        // (`*.jnl`, preallocated) keeps its bytes until it has 64 MB and is
+        // rotated, whatever is dropped; that is its bound, not reclaimed here.
+        fn disk(p: &Path) -> u64 {
+            use std::os::unix::fs::MetadataExt;
+            std::fs::read_dir(p)
+                .unwrap()
+                .map(|e| {
+                    let e = e.unwrap();
+                    let m = e.metadata().unwrap();
+                    if m.is_dir() {
+                        disk(&e.path())
+                    } else if e.path().extension().is_some_and(|x| x == "jnl") {
+                        0
+                    } else {
+                        m.blocks() * 512
+                    }
+                })
+                .sum()
+        }
+        let j = open(dir.path());
+        let empty = disk(dir.path());
+        let record = [7u8; 400];
+        for i in 0..5_000 {
+            j.append(if i % 10 == 0 { "kept" } else { "gone" }, &record).unwrap();
+        }
+        // Written out as tables (as 64 MiB of journal, or fjall's memtable
+        // limit, would do by themselves).
+        for k in [&j.shared.records, &j.shared.streams] {
+            k.rotate_memtable_and_wait().unwrap();
+        }
+        let full = disk(dir.path());
+        assert!(full > empty + 100_000, "5,000 records of 400 B take {full} B in tables (empty: {empty} B)");
+        j.drop_stream("gone").unwrap();
+        // The drop (4,500 of 5,000 records) sets off a reclaim by itself.
+        let t = std::time::Instant::now();
+        while j.reclaim_count() == 0 {
+            assert!(t.elapsed() < Duration::from_secs(30), "no reclaim after a drop of 90% of the log");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let after = disk(dir.path());
+        assert!(
+            after < empty + (full - empty) / 4,
+            "after the drop and reclaim: {after} B (full: {full}, empty: {empty})"
+        );
+        // What was kept is intact, and writing goes on.
+        assert_eq!(j.tail("kept", 0).unwrap().len(), 500);
+        j.append("kept", b"more").unwrap();
+        drop(j);
+        let j = open(dir.path());
+        assert_eq!(
+            j.recover().unwrap().iter().map(|r| (r.stream.clone(), r.tail.len())).collect::<Vec<_>>(),
+            vec![("kept".to_string(), 501)]
+        );
     }
 
     #[test]

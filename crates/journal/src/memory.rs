@@ -59,7 +59,11 @@ impl StepLog for MemoryLog {
         let s = lock(&self.inner);
         Ok(s.streams
             .iter()
-            .map(|(name, (snapshot, _))| Recovered { stream: name.clone(), snapshot: snapshot.clone(), tail: Vec::new() })
+            .map(|(name, (snapshot, _))| Recovered {
+                stream: name.clone(),
+                snapshot: snapshot.clone(),
+                tail: Vec::new(),
+            })
             .collect())
     }
 
