@@ -496,14 +496,16 @@ impl Shared {
     /// thresholds, so the space would stay taken indefinitely. Here: write
     /// every memtable out (so the journal files go), then compact each
     /// keyspace into its last level, where tombstones and what they cover
-    /// vanish. (`rotate_memtable_and_wait` and `major_compact` are fjall
-    /// 3.1's hidden API; Cargo.lock pins the version.) Costs one rewrite of
-    /// the live records, so it runs only after drops of at least a quarter
-    /// of them.
+    /// vanish. (`rotate_memtable` and `major_compact` are fjall 3.1's
+    /// hidden API; Cargo.lock pins the version.) Costs one rewrite of the
+    /// live records, so it runs only after drops of at least a quarter of
+    /// them.
     fn reclaim_now(&self) -> Result<(), JournalError> {
         self.dropped.store(0, Ordering::Relaxed);
         for k in [&self.records, &self.snapshots, &self.streams] {
-            k.rotate_memtable_and_wait()?;
+            if !self.write_out(k)? {
+                return Ok(());
+            }
         }
         for k in [&self.records, &self.snapshots, &self.streams] {
             k.major_compact()?;
@@ -516,10 +518,30 @@ impl Shared {
         let n = self.reclaims.load(Ordering::Relaxed) + 1;
         for _ in 0..2 {
             self.meta.insert("reclaims", n.to_be_bytes())?;
-            self.meta.rotate_memtable_and_wait()?;
+            if !self.write_out(&self.meta)? {
+                return Ok(());
+            }
         }
         self.reclaims.store(n, Ordering::Relaxed);
         Ok(())
+    }
+
+    /// Write a keyspace's memtable out as a table and wait (bounded) for
+    /// fjall's flush worker to finish it; `false` if the journal is closing
+    /// or the flush did not finish in 30 s (a failing disk: the reclaim is
+    /// given up). fjall's own `rotate_memtable_and_wait` waits without
+    /// bound, and once hung a hub's shutdown here.
+    fn write_out(&self, k: &Keyspace) -> Result<bool, JournalError> {
+        k.rotate_memtable()?;
+        let started = std::time::Instant::now();
+        while k.sealed_memtable_count() > 0 {
+            if lock(&self.reclaim).is_none() || started.elapsed() > std::time::Duration::from_secs(30) {
+                tracing::warn!("reclaiming the step log's dropped streams was given up: a flush did not finish");
+                return Ok(false);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        Ok(true)
     }
 
     /// Write `ops` into fjall in order: consecutive records and stream names
@@ -801,7 +823,7 @@ mod tests {
         // Written out as tables (as 64 MiB of journal, or fjall's memtable
         // limit, would do by themselves).
         for k in [&j.shared.records, &j.shared.streams] {
-            k.rotate_memtable_and_wait().unwrap();
+            assert!(j.shared.write_out(k).unwrap());
         }
         let full = disk(dir.path());
         assert!(full > empty + 100_000, "5,000 records of 400 B take {full} B in tables (empty: {empty} B)");
