@@ -34,12 +34,12 @@ pub(crate) use error::invalid;
 pub use maps::{MapFormat, MapSnapshot};
 pub use ontologies::{BestMatch, LoadedOntology, ObservationFactor, OntologySummary, Relatedness};
 pub use semmap_core::shown;
-pub use sessions::{SessionSpec, SessionSummary, StepReport};
+pub use sessions::{SessionSpec, SessionSummary, Step, StepDone, StepReport};
 pub(crate) use tenants::tenant_of;
 pub use tenants::{Caller, DEFAULT_TENANT, public_id};
 
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, RwLock, Weak};
 use std::time::SystemTime;
 
 use semmap_core::mapping::{MapState, StateSnapshot};
@@ -57,6 +57,10 @@ struct Session {
     /// The session's RDF graph as of its last step, once a query or an
     /// export made it; every step drops it.
     graph: Option<Arc<SessionGraph>>,
+    /// A step of this session is waiting for the step log to make it
+    /// durable: nobody else may see or step the session until it is, or
+    /// is undone (see [`SessionSlot::lock`]).
+    stepping: bool,
     /// The LSN of the session's last record in the step log.
     lsn: u64,
     /// Records in the step log since its last snapshot.
@@ -65,7 +69,7 @@ struct Session {
 
 impl Session {
     fn new(meta: SessionMeta, ontology: Arc<LoadedOntology>, state: MapState) -> Session {
-        Session { meta, ontology, state, deleted: false, graph: None, lsn: 0, tail: 0 }
+        Session { meta, ontology, state, deleted: false, graph: None, stepping: false, lsn: 0, tail: 0 }
     }
 }
 
@@ -84,12 +88,32 @@ struct SessionSlot {
     /// then.
     unrestored: Mutex<Option<Recovered>>,
     cell: Mutex<Session>,
+    /// Signalled when a step stops `stepping`.
+    idle: Condvar,
 }
 
-impl std::ops::Deref for SessionSlot {
-    type Target = Mutex<Session>;
-    fn deref(&self) -> &Mutex<Session> {
-        &self.cell
+impl SessionSlot {
+    /// The session, once no step of it waits for the step log: what every
+    /// reader and writer takes, so nothing ever sees a step that is not
+    /// durable yet (and may still be undone).
+    fn lock(&self) -> MutexGuard<'_, Session> {
+        let mut s = lock(&self.cell);
+        while s.stepping {
+            s = self.idle.wait(s).unwrap_or_else(|p| p.into_inner());
+        }
+        s
+    }
+
+    /// The session, if nobody holds it and no step of it waits for the step
+    /// log (`None` otherwise): for callers that must not wait, even for a
+    /// query making the session's graph under its lock.
+    fn try_lock_idle(&self) -> Option<MutexGuard<'_, Session>> {
+        let s = match self.cell.try_lock() {
+            Ok(s) => s,
+            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(std::sync::TryLockError::WouldBlock) => return None,
+        };
+        (!s.stepping).then_some(s)
     }
 }
 
@@ -101,6 +125,7 @@ pub(crate) fn slot(session: Session) -> Arc<SessionSlot> {
         instance,
         unrestored: Mutex::new(None),
         cell: Mutex::new(session),
+        idle: Condvar::new(),
     })
 }
 
@@ -118,7 +143,7 @@ fn restore_slot(
     let Some(mut r) = unrestored.take() else {
         return Ok(());
     };
-    let ontology = lock(slot).ontology.clone();
+    let ontology = slot.lock().ontology.clone();
     // The tail is read now, not at start: reading every stream's records
     // before serving was most of a restart's time (1.3 s for 10^6 records).
     let after = r.snapshot.as_ref().map_or(0, |(l, _)| *l);
@@ -131,14 +156,14 @@ fn restore_slot(
     };
     let why = match restored {
         Ok(Ok(session)) => {
-            *lock(slot) = session;
+            *slot.lock() = session;
             return Ok(());
         }
         Ok(Err(why)) => why,
         Err(payload) => format!("restoring it panicked: {}", panic_text(payload.as_ref())),
     };
     tracing::error!(session = %key, reason = %why, "session quarantined: it could not be restored");
-    lock(slot).deleted = true;
+    slot.lock().deleted = true;
     let mut reg = registry.write().expect("registry lock");
     if reg.sessions.get(key).is_some_and(|s| Arc::ptr_eq(s, slot)) {
         reg.sessions.remove(key);
@@ -179,6 +204,41 @@ pub struct Hub {
     /// The thread that replays the sessions registered at start-up.
     restorer: Mutex<Option<std::thread::JoinHandle<()>>>,
     stop_restoring: Arc<std::sync::atomic::AtomicBool>,
+    /// Sessions whose snapshot is due, for the snapshotter thread.
+    snapshots: Arc<SnapshotQueue>,
+    snapshotter: Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+/// A session whose snapshot is due: its key and its slot (if it still is).
+type DueSnapshot = (String, Weak<SessionSlot>);
+
+/// Sessions whose snapshot is due (see [`sessions::snapshot_if_due`]): taken
+/// off the step's path, which may be the step log's own thread.
+#[derive(Default)]
+pub(crate) struct SnapshotQueue {
+    /// (key, slot); `None` once the hub is closing.
+    due: Mutex<Option<std::collections::VecDeque<DueSnapshot>>>,
+    wanted: Condvar,
+}
+
+impl SnapshotQueue {
+    pub(crate) fn push(&self, key: String, slot: &Arc<SessionSlot>) {
+        if let Some(q) = lock(&self.due).as_mut() {
+            q.push_back((key, Arc::downgrade(slot)));
+            self.wanted.notify_one();
+        }
+    }
+
+    /// The next due session; `None` once closing.
+    fn next(&self) -> Option<DueSnapshot> {
+        let mut due = lock(&self.due);
+        loop {
+            match due.as_mut()?.pop_front() {
+                Some(x) => return Some(x),
+                None => due = self.wanted.wait(due).unwrap_or_else(|p| p.into_inner()),
+            }
+        }
+    }
 }
 
 impl Drop for Hub {
@@ -186,6 +246,13 @@ impl Drop for Hub {
     fn drop(&mut self) {
         self.stop_restoring.store(true, std::sync::atomic::Ordering::Relaxed);
         if let Some(t) = lock(&self.restorer).take() {
+            let _ = t.join();
+        }
+        // Snapshots not yet taken are left: the records they would cover
+        // stay in the log, and a restart replays them.
+        *lock(&self.snapshots.due) = None;
+        self.snapshots.wanted.notify_all();
+        if let Some(t) = lock(&self.snapshotter).take() {
             let _ = t.join();
         }
     }
@@ -258,7 +325,23 @@ impl Hub {
             loading: Mutex::new(()),
             restorer: Mutex::new(None),
             stop_restoring: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+            snapshots: Arc::new(SnapshotQueue { due: Mutex::new(Some(Default::default())), wanted: Condvar::new() }),
+            snapshotter: Mutex::new(None),
         };
+        if let Some(log) = hub.log.clone() {
+            let (queue, every) = (hub.snapshots.clone(), hub.config.snapshot_every);
+            let thread = std::thread::Builder::new()
+                .name("semmap-snapshot".into())
+                .spawn(move || {
+                    while let Some((key, slot)) = queue.next() {
+                        if let Some(slot) = slot.upgrade() {
+                            sessions::snapshot_if_due(log.as_ref(), every, &key, &mut slot.lock());
+                        }
+                    }
+                })
+                .map_err(|e| HubError::Internal(format!("starting the snapshot thread: {e}")))?;
+            *lock(&hub.snapshotter) = Some(thread);
+        }
         let records = hub.storage.ontology_records()?;
         {
             let mut reg = hub.registry.write().expect("registry lock");
@@ -320,7 +403,7 @@ impl Hub {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect();
             for (key, slot) in sessions {
-                let s = lock(&slot);
+                let s = slot.lock();
                 log.snapshot(&key, 0, &log::snapshot_bytes(&s.meta, &StateSnapshot::from(&s.state)))?;
             }
             log.snapshot(log::ADOPTED_STREAM, 0, b"every session is in this log")?;
@@ -435,7 +518,7 @@ impl Hub {
         let slots: Vec<Arc<SessionSlot>> =
             self.registry.read().expect("registry lock").sessions.values().cloned().collect();
         for slot in slots {
-            if !lock(&slot).deleted {
+            if !slot.lock().deleted {
                 quads.extend(self.session_graph(&slot).dump());
             }
         }
@@ -447,7 +530,7 @@ impl Hub {
     /// export made since, or made now (with the session locked, so it is
     /// one state of the session, with every step acknowledged before).
     pub(crate) fn session_graph(&self, slot: &SessionSlot) -> Arc<SessionGraph> {
-        let mut s = lock(slot);
+        let mut s = slot.lock();
         if let Some(g) = &s.graph {
             return g.clone();
         }

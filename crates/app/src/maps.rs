@@ -6,9 +6,7 @@ use semmap_core::mapping::{Belief, MapState, PlaceId};
 use semmap_ontology::{Ontology, RdfFormat, json_ld};
 use semmap_store::rdf::{self, SessionMeta};
 
-use crate::{
-    Caller, Hub, HubError, LoadedOntology, SessionSpec, SessionSummary, check_label, invalid, lock, public_id,
-};
+use crate::{Caller, Hub, HubError, LoadedOntology, SessionSpec, SessionSummary, check_label, invalid, public_id};
 
 /// A session's map, copied out.
 #[derive(Clone, Debug)]
@@ -36,7 +34,7 @@ impl Hub {
     /// A copy of a session's map and belief.
     pub fn get_map(&self, caller: &Caller, id: &str) -> Result<MapSnapshot, HubError> {
         let (_, s) = self.session(caller, id)?;
-        let s = lock(&s);
+        let s = s.lock();
         Ok(MapSnapshot { state: s.state.clone(), ontology: s.ontology.clone(), language: s.meta.language.clone() })
     }
 
@@ -52,7 +50,7 @@ impl Hub {
             MapFormat::Turtle => (self.session_graph(&slot).serialize(RdfFormat::Turtle)?, "text/turtle"),
             MapFormat::JsonLd => (self.session_graph(&slot).serialize(json_ld())?, "application/ld+json"),
             MapFormat::GeoJson => {
-                let s = lock(&slot);
+                let s = slot.lock();
                 (geojson(&s.meta, &s.state, &s.ontology.ontology).into_bytes(), "application/geo+json")
             }
         })

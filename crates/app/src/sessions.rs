@@ -4,8 +4,8 @@
 use std::sync::Arc;
 
 use semmap_core::mapping::{
-    EngineParams, MapState, ObservedLabel, Odometry, StateSnapshot, StepError, StepInput, StepOutcome, StepRecord,
-    undo_step,
+    EngineParams, MapState, ObservedLabel, Odometry, StateSnapshot, StepChanges, StepError, StepInput, StepOutcome,
+    StepRecord, undo_step,
 };
 use semmap_store::rdf::{self, SessionMeta};
 
@@ -85,6 +85,24 @@ impl Hub {
         Ok((key, s))
     }
 
+    /// [`Hub::session`], or `None` if the session is not yet replayed since
+    /// start-up (replaying it is waiting: the caller decides where).
+    fn session_if_ready(&self, caller: &Caller, id: &str) -> Result<Option<(String, Arc<SessionSlot>)>, HubError> {
+        let key = caller.session_key(id)?;
+        let slot = {
+            let reg = self.registry.read().expect("registry lock");
+            if let Some(why) = reg.quarantined.get(&key) {
+                return Err(crate::quarantined_error(id, why));
+            }
+            reg.sessions
+                .get(&key)
+                .cloned()
+                .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?
+        };
+        let ready = slot.unrestored.try_lock().is_ok_and(|u| u.is_none());
+        Ok(ready.then_some((key, slot)))
+    }
+
     pub(crate) fn new_session_meta(
         &self,
         caller: &Caller,
@@ -153,7 +171,7 @@ impl Hub {
         let key = meta.id.clone();
         let summary = SessionSummary::of(&meta, &state);
         let new = slot(Session::new(meta, ontology, state));
-        let mut guard = lock(&new);
+        let mut guard = new.lock();
         reg.sessions.insert(key.clone(), new.clone());
         drop(reg);
         if let Some(log) = &self.log {
@@ -188,7 +206,7 @@ impl Hub {
     /// Describe a session.
     pub fn get_session(&self, caller: &Caller, id: &str) -> Result<SessionSummary, HubError> {
         let (_, s) = self.session(caller, id)?;
-        let s = lock(&s);
+        let s = s.lock();
         Ok(SessionSummary::of(&s.meta, &s.state))
     }
 
@@ -215,7 +233,7 @@ impl Hub {
         for (key, slot) in page.iter().take(page_size) {
             // A session that turns out quarantined is left out of the page.
             if self.ready(key, slot).is_ok() {
-                let s = lock(slot);
+                let s = slot.lock();
                 items.push(SessionSummary::of(&s.meta, &s.state));
             }
         }
@@ -241,7 +259,7 @@ impl Hub {
             return Ok(());
         }
         let (key, s_slot) = self.session(caller, id)?;
-        let mut s = lock(&s_slot);
+        let mut s = s_slot.lock();
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
@@ -288,17 +306,69 @@ impl Hub {
         odometry: Odometry,
         labels: &[String],
     ) -> Result<StepReport, HubError> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let done: StepDone = Box::new(move |r| {
+            let _ = tx.send(r);
+        });
+        let step = Step { caller, id, expected_instance, odometry, labels };
+        if let Err(done) = self.step_then(step, true, done) {
+            done(Err(HubError::Internal("a step that may wait was refused for waiting".into())));
+        }
+        rx.recv().unwrap_or_else(|_| Err(HubError::Internal("the step log dropped a step unanswered".into())))
+    }
+
+    /// A step that never waits for the step log on this thread: `done` is
+    /// called with its result once it is durable (on the log's thread) or
+    /// refused. If the step would have to wait here first — its session is
+    /// not yet replayed since start-up, or another step of it is waiting
+    /// for the log — nothing is done and `done` is handed back, for the
+    /// caller to take the waiting way ([`Hub::localize_instance`] on a
+    /// thread that may block). What this thread does is the step's own
+    /// work: validation, the engine, one record queued.
+    pub fn try_localize_then(&self, step: Step<'_>, done: StepDone) -> Result<(), StepDone> {
+        self.step_then(step, false, done)
+    }
+
+    fn step_then(&self, step: Step<'_>, may_wait: bool, done: StepDone) -> Result<(), StepDone> {
+        match self.begin_step(&step, may_wait) {
+            Err(e) => done(Err(e)),
+            Ok(Begun::Busy) => return Err(done),
+            Ok(Begun::Done(report)) => done(Ok(report)),
+            Ok(Begun::Logging { key, record, finish }) => {
+                let log = self.log.as_ref().expect("logging without a log");
+                log.append_then(&key, record, Box::new(move |r| done(finish.finish(r))));
+            }
+        }
+        Ok(())
+    }
+
+    fn begin_step(&self, step: &Step<'_>, may_wait: bool) -> Result<Begun, HubError> {
+        let Step { caller, id, expected_instance, odometry, labels } = step;
         if labels.len() > MAX_LABELS_PER_STEP {
             return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
         }
-        let (key, slot) = self.session(caller, id)?;
+        let (key, slot) = if may_wait {
+            self.session(caller, id)?
+        } else {
+            match self.session_if_ready(caller, id)? {
+                Some(found) => found,
+                None => return Ok(Begun::Busy),
+            }
+        };
         if expected_instance.is_some_and(|i| i != slot.instance) {
             return Err(HubError::NotFound {
                 kind: "session",
                 name: format!("{id} (deleted since this stream's first step; the new one needs a new stream)"),
             });
         }
-        let mut s = lock(&slot);
+        let mut s = if may_wait {
+            slot.lock()
+        } else {
+            match slot.try_lock_idle() {
+                Some(s) => s,
+                None => return Ok(Begun::Busy),
+            }
+        };
         if s.deleted {
             return Err(HubError::NotFound { kind: "session", name: id.to_string() });
         }
@@ -316,14 +386,13 @@ impl Hub {
                 .map_err(|source| HubError::Ontology { field: format!("labels[{i}]"), source })?;
             observed.push(ObservedLabel { class, word: word.trim().to_string() });
         }
-        let input = StepInput { odometry, labels: observed };
+        let input = StepInput { odometry: odometry.clone(), labels: observed };
         let session = &mut *s;
         // The engine checks everything before it changes the state, so it
         // should never panic; if it does anyway (a bug), the state may be
         // half-changed: it is put back as stored, and the call fails.
-        let stepped =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.step_locked(&key, id, session, &input)));
-        let outcome = match stepped {
+        let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.step_locked(id, session, &input)));
+        let taken = match stepped {
             Ok(result) => result?,
             Err(payload) => {
                 // Memory cannot be trusted: the session is quarantined until
@@ -343,24 +412,41 @@ impl Hub {
                 return Err(HubError::Internal(format!("the step failed ({why}); the session is quarantined")));
             }
         };
-        Ok(StepReport {
-            outcome,
-            step: session.state.steps,
+        let report = StepReport {
+            outcome: taken.outcome.clone(),
+            step: taken.steps,
             ontology: session.ontology.clone(),
             language: lang,
             instance: slot.instance,
-        })
+        };
+        session.graph = None;
+        let Some(record) = taken.record else {
+            // No log: the step is taken as it is.
+            if let Some(t) = taken.trial {
+                session.state = t;
+            }
+            return Ok(Begun::Done(report));
+        };
+        // Until the log has it (or refuses it), nobody sees the session.
+        session.stepping = true;
+        drop(s);
+        let finish = Box::new(Finish {
+            key: key.clone(),
+            slot,
+            outcome: taken.outcome,
+            changes: Some(taken.changes),
+            trial: taken.trial,
+            report: Some(report),
+            snapshot_every: self.config.snapshot_every,
+            snapshots: self.snapshots.clone(),
+        });
+        Ok(Begun::Logging { key, record, finish })
     }
 
-    /// The step and its append to the step log, with the session locked. On
-    /// any error the in-memory state is as before the step.
-    pub(crate) fn step_locked(
-        &self,
-        key: &str,
-        id: &str,
-        session: &mut Session,
-        input: &StepInput,
-    ) -> Result<StepOutcome, HubError> {
+    /// The step on the locked session: the engine on the state (or, at the
+    /// place limit, on a copy), and the record for the log. On any error
+    /// the state is as before the step.
+    fn step_locked(&self, id: &str, session: &mut Session, input: &StepInput) -> Result<Taken, HubError> {
         if let Some(fault) = self.write_fault() {
             return Err(HubError::Unavailable(format!(
                 "storage failure: {fault}; steps are refused until the server is restarted"
@@ -383,46 +469,136 @@ impl Hub {
                 "session {id:?} has {places_before} places, its limit (max_places_per_session): this step would add one"
             )));
         }
-        if let Some(log) = &self.log {
-            let record = log::step_bytes(&StepRecord::new(target.steps, input.clone(), &outcome));
-            match log.append(key, &record) {
+        let steps = target.steps;
+        let record =
+            self.log.as_ref().map(|_| log::step_bytes(&StepRecord::new(target.steps, input.clone(), &outcome)));
+        Ok(Taken { outcome, changes, trial, steps, record })
+    }
+}
+
+/// A step's request, as [`Hub::try_localize_then`] takes it.
+pub struct Step<'a> {
+    /// Who asks.
+    pub caller: &'a Caller,
+    /// The session's id.
+    pub id: &'a str,
+    /// The session instance a Walk stream is on (see
+    /// [`Hub::localize_instance`]).
+    pub expected_instance: Option<u64>,
+    /// The motion since the last step.
+    pub odometry: Odometry,
+    /// What was seen.
+    pub labels: &'a [String],
+}
+
+/// Told, once, how a step ended.
+pub type StepDone = Box<dyn FnOnce(Result<StepReport, HubError>) + Send>;
+
+/// What the engine did, before the log has it.
+struct Taken {
+    outcome: StepOutcome,
+    changes: StepChanges,
+    /// At the place limit: the stepped copy, which becomes the state once
+    /// the log has the step.
+    trial: Option<MapState>,
+    steps: u64,
+    /// The step log's record; `None` without a log.
+    record: Option<Vec<u8>>,
+}
+
+enum Begun {
+    /// The step would have to wait for its session first.
+    Busy,
+    /// Taken (a hub without a log).
+    Done(StepReport),
+    /// Waiting for the log to make `record` durable; then `finish`.
+    Logging { key: String, record: Vec<u8>, finish: Box<Finish> },
+}
+
+/// A step waiting for the log, and what to do when it has answered. Its
+/// session is `stepping` until then: nobody else sees or steps it.
+struct Finish {
+    key: String,
+    slot: Arc<SessionSlot>,
+    outcome: StepOutcome,
+    changes: Option<StepChanges>,
+    trial: Option<MapState>,
+    report: Option<StepReport>,
+    snapshot_every: u64,
+    snapshots: Arc<crate::SnapshotQueue>,
+}
+
+impl Finish {
+    /// Take the step if the log made it durable, undo it if not; either way
+    /// the session is released. Runs on the log's thread: quick, and any
+    /// snapshot the step makes due is left to the snapshotter.
+    fn finish(mut self: Box<Self>, logged: Result<u64, semmap_journal::JournalError>) -> Result<StepReport, HubError> {
+        self.settle(logged)
+    }
+
+    fn settle(&mut self, logged: Result<u64, semmap_journal::JournalError>) -> Result<StepReport, HubError> {
+        let Some(report) = self.report.take() else {
+            return Err(HubError::Internal("a step settled twice".into()));
+        };
+        let result = {
+            let mut s = lock(&self.slot.cell);
+            let result = match logged {
                 Ok(lsn) => {
-                    session.lsn = lsn;
-                    session.tail += 1;
+                    s.lsn = lsn;
+                    s.tail += 1;
+                    if let Some(t) = self.trial.take() {
+                        s.state = t;
+                    }
+                    if s.tail >= self.snapshot_every.max(s.state.map.len() as u64) {
+                        self.snapshots.push(self.key.clone(), &self.slot);
+                    }
+                    Ok(report)
                 }
                 Err(e) => {
                     // Not durable, so not taken: the state goes back (a
                     // trial copy is simply dropped).
-                    if trial.is_none() {
-                        undo_step(&mut session.state, &outcome, changes);
+                    if self.trial.is_none()
+                        && let Some(changes) = self.changes.take()
+                    {
+                        undo_step(&mut s.state, &self.outcome, changes);
                     }
-                    return Err(e.into());
+                    Err(e.into())
                 }
-            }
-        }
-        if let Some(t) = trial {
-            session.state = t;
-        }
-        session.graph = None;
-        self.snapshot_if_due(key, session);
-        Ok(outcome)
+            };
+            s.stepping = false;
+            result
+        };
+        self.slot.idle.notify_all();
+        result
     }
+}
 
-    /// Snapshot a session's stream once its tail has
-    /// [`HubConfig::snapshot_every`] records or as many as the session has
-    /// places, whichever is more: so a restart replays a bounded tail, and a
-    /// snapshot (≈ 170 B per place) costs at most about one record's worth
-    /// per step. A failed snapshot loses nothing (the records stay); the
-    /// log refuses later writes itself if it is broken.
-    fn snapshot_if_due(&self, key: &str, session: &mut Session) {
-        let Some(log) = &self.log else { return };
-        if session.tail < self.config.snapshot_every.max(session.state.map.len() as u64) {
-            return;
+impl Drop for Finish {
+    /// A log that drops a step without answering it (it should not) must
+    /// not leave the session hidden for ever: the step is undone.
+    fn drop(&mut self) {
+        if self.report.is_some() {
+            let _ = self.settle(Err(semmap_journal::JournalError::Poisoned(
+                "the step log dropped the step without answering".into(),
+            )));
         }
-        let bytes = log::snapshot_bytes(&session.meta, &StateSnapshot::from(&session.state));
-        match log.snapshot(key, session.lsn, &bytes) {
-            Ok(()) => session.tail = 0,
-            Err(e) => tracing::error!(session = %key, error = %e, "snapshotting a session's step log failed"),
-        }
+    }
+}
+
+/// Snapshot a session's stream once its tail has
+/// [`crate::HubConfig::snapshot_every`] records or as many as the session
+/// has places, whichever is more: so a restart replays a bounded tail, and
+/// a snapshot (≈ 170 B per place) costs at most about one record's worth
+/// per step. A failed snapshot loses nothing (the records stay); the log
+/// refuses later writes itself if it is broken. The snapshotter thread
+/// calls it, with the session locked.
+pub(crate) fn snapshot_if_due(log: &dyn semmap_journal::StepLog, every: u64, key: &str, session: &mut Session) {
+    if session.deleted || session.tail < every.max(session.state.map.len() as u64) {
+        return;
+    }
+    let bytes = log::snapshot_bytes(&session.meta, &StateSnapshot::from(&session.state));
+    match log.snapshot(key, session.lsn, &bytes) {
+        Ok(()) => session.tail = 0,
+        Err(e) => tracing::error!(session = %key, error = %e, "snapshotting a session's step log failed"),
     }
 }

@@ -11,7 +11,7 @@ use tonic::{Request, Response, Status, Streaming};
 use super::convert::{self, class};
 use super::pb;
 use super::status::{invalid, to_status};
-use semmap_app::{Caller, Hub, HubError, SessionSpec};
+use semmap_app::{Caller, Hub, HubError, SessionSpec, Step, StepDone};
 use semmap_core::mapping::PlaceId;
 
 /// The caller the auth interceptor attached (local use: [`Caller::local`]).
@@ -223,8 +223,28 @@ impl pb::session_service_server::SessionService for SessionApi {
         let who = caller(&req);
         let r = req.into_inner();
         let odometry = convert::odometry(r.odometry)?;
-        let report =
-            blocking(&self.hub, &self.admit, move |h| h.localize(&who, &r.session_id, odometry, &r.labels)).await?;
+        let _permit = admit(&self.admit)?;
+        // The step's own work runs here; its wait for the step log is this
+        // future's, not a thread's (a thread hop and a parked thread per
+        // step cost more CPU than the step).
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        let done: StepDone = Box::new(move |result| {
+            let _ = tx.send(result);
+        });
+        let step = Step {
+            caller: &who,
+            id: &r.session_id,
+            expected_instance: None,
+            odometry: odometry.clone(),
+            labels: &r.labels,
+        };
+        if let Err(done) = self.hub.try_localize_then(step, done) {
+            // The session must be replayed first, or another step of it is
+            // waiting for the log: the waiting way, off the async threads.
+            let hub = self.hub.clone();
+            tokio::task::spawn_blocking(move || done(hub.localize(&who, &r.session_id, odometry, &r.labels)));
+        }
+        let report = rx.await.map_err(|_| Status::internal("the step was dropped unanswered"))?.map_err(to_status)?;
         Ok(Response::new((&report).into()))
     }
 

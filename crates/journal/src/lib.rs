@@ -107,12 +107,24 @@ pub struct Recovered {
     pub tail: Vec<(Lsn, Vec<u8>)>,
 }
 
+/// What is told, once, how a queued append ended: its LSN once it is
+/// durable, or why it cannot be.
+pub type Done = Box<dyn FnOnce(Result<Lsn, JournalError>) + Send>;
+
 /// The step log's interface: what the rest of the service may know about
 /// where steps are kept.
 pub trait StepLog: Send + Sync {
     /// Append a record to `stream` (created on first use); returns once the
     /// record is durable as configured, with its LSN.
     fn append(&self, stream: &str, record: &[u8]) -> Result<Lsn, JournalError>;
+    /// Append a record without waiting: `done` is called once it is durable
+    /// (or cannot be), on the log's own thread, or on this one before the
+    /// call returns (this default, for logs without a thread of their own).
+    /// So `done` must not need a lock the caller holds, and must be quick:
+    /// a log's thread runs every `done` of a sync before the next sync.
+    fn append_then(&self, stream: &str, record: Vec<u8>, done: Done) {
+        done(self.append(stream, &record));
+    }
     /// Replace `stream`'s snapshot with `state`, which covers every record
     /// of the stream up to `upto`; those records are dropped. Durable on
     /// return.
@@ -163,6 +175,8 @@ struct Order {
     /// committer has made its ticket durable.
     next_ticket: u64,
     queue: Vec<Op>,
+    /// Who is told when the queued records are durable: (LSN, whom).
+    told: Vec<(Lsn, Done)>,
     /// The committer is waiting for work (so a caller must wake it).
     idle: bool,
     shutdown: bool,
@@ -292,6 +306,7 @@ impl Journal {
                 next_lsn: last + 1,
                 next_ticket: 1,
                 queue: Vec::new(),
+                told: Vec::new(),
                 idle: false,
                 shutdown: false,
                 ids,
@@ -374,14 +389,7 @@ impl Journal {
             let mut o = lock(&s.order);
             let (op, out) = make(&mut o);
             let Some(op) = op else { return Ok(out) };
-            o.queue.push(op);
-            let ticket = o.next_ticket;
-            o.next_ticket += 1;
-            if o.idle {
-                o.idle = false;
-                s.work.notify_one();
-            }
-            (ticket, out)
+            (Self::enqueue(s, &mut o, op), out)
         };
         let mut sync = lock(&s.sync);
         loop {
@@ -393,6 +401,18 @@ impl Journal {
             }
             sync = s.synced.wait(sync).unwrap_or_else(|p| p.into_inner());
         }
+    }
+
+    /// Put `op` on the queue, waking the committer if it is idle; its ticket.
+    fn enqueue(s: &Shared, o: &mut Order, op: Op) -> u64 {
+        o.queue.push(op);
+        let ticket = o.next_ticket;
+        o.next_ticket += 1;
+        if o.idle {
+            o.idle = false;
+            s.work.notify_one();
+        }
+        ticket
     }
 
     /// The stream's id, queuing its creation if `create` and it is new.
@@ -420,7 +440,7 @@ impl Shared {
     /// fjall's journal lock, which fjall keeps for the whole `fdatasync`.
     fn commit_loop(&self) {
         loop {
-            let (ops, ticket, lsn) = {
+            let (ops, told, ticket, lsn) = {
                 let mut o = lock(&self.order);
                 while o.queue.is_empty() {
                     if o.shutdown {
@@ -429,11 +449,14 @@ impl Shared {
                     o.idle = true;
                     o = self.work.wait(o).unwrap_or_else(|p| p.into_inner());
                 }
-                (std::mem::take(&mut o.queue), o.next_ticket - 1, o.next_lsn - 1)
+                (std::mem::take(&mut o.queue), std::mem::take(&mut o.told), o.next_ticket - 1, o.next_lsn - 1)
             };
-            if lock(&self.sync).failed.is_some() {
+            if let Some(why) = lock(&self.sync).failed.clone() {
                 // Nothing more is written after a failure; the waiters
-                // already know.
+                // already know, and whoever is to be told is told now.
+                for (_, done) in told {
+                    done(Err(JournalError::Poisoned(why.clone())));
+                }
                 continue;
             }
             let result = self.write(ops).and_then(|()| {
@@ -442,8 +465,7 @@ impl Shared {
                 self.syncs.fetch_add(1, Ordering::Relaxed);
                 self.db.persist(self.durability.mode()).map_err(JournalError::from)
             });
-            let ok = result.is_ok();
-            {
+            let failed = {
                 let mut s = lock(&self.sync);
                 match result {
                     Ok(()) => {
@@ -453,6 +475,14 @@ impl Shared {
                     Err(e) => s.failed = Some(e.to_string()),
                 }
                 self.synced.notify_all();
+                s.failed.clone()
+            };
+            let ok = failed.is_none();
+            for (lsn, done) in told {
+                done(match &failed {
+                    None => Ok(lsn),
+                    Some(why) => Err(JournalError::Poisoned(why.clone())),
+                });
             }
             let dropped = self.dropped.load(Ordering::Relaxed);
             if ok && dropped >= RECLAIM_MIN_RECORDS && dropped * 4 >= self.records.approximate_len() as u64 {
@@ -618,6 +648,19 @@ impl Drop for Journal {
 }
 
 impl StepLog for Journal {
+    fn append_then(&self, stream: &str, record: Vec<u8>, done: Done) {
+        if let Err(e) = Self::check_name(stream).and_then(|()| self.poisoned()) {
+            return done(Err(e));
+        }
+        let s = &self.shared;
+        let mut o = lock(&s.order);
+        let id = Self::stream_id(&mut o, stream, true).expect("created");
+        let lsn = o.next_lsn;
+        o.next_lsn += 1;
+        o.told.push((lsn, done));
+        Self::enqueue(s, &mut o, Op::Record { id, lsn, bytes: record });
+    }
+
     fn append(&self, stream: &str, record: &[u8]) -> Result<Lsn, JournalError> {
         Self::check_name(stream)?;
         self.submit(|o| {
