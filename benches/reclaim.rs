@@ -3,9 +3,10 @@
 //! fjall and RocksDB files) and the server's RSS before the walk, after it,
 //! and at intervals after the deletes.
 //!
-//! `cargo bench --profile dev --bench reclaim` walks 100 sessions of 200
-//! steps; without `--bench` (as `cargo test --all-targets` runs it) a
-//! small smoke run.
+//! `cargo bench --profile dev --bench reclaim` walks 100 sessions of
+//! 1,000 steps (more than fjall keeps in memory, so tables are written);
+//! without `--bench` (as `cargo test --all-targets` runs it) a small smoke
+//! run.
 
 use std::os::unix::fs::MetadataExt;
 use std::time::Duration;
@@ -62,7 +63,7 @@ fn step(id: &str, k: usize, i: usize) -> pb::LocalizeRequest {
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
-    let (sessions, steps, waits) = if full { (100, 200, vec![1, 10, 30]) } else { (4, 10, vec![1]) };
+    let (sessions, steps, waits) = if full { (100, 1_000, vec![1, 10, 30]) } else { (4, 10, vec![1]) };
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let server = semmap_testkit::serve!(&data).log_level("warn").start().expect("semmap serve starts");

@@ -262,6 +262,40 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Give freed memory back to the operating system after sessions are
+/// deleted. glibc's allocator keeps what is freed in its arenas: after 100
+/// sessions of 1,000 steps were deleted, the server held 103 MiB of RSS,
+/// and 37 MiB after one `malloc_trim(0)` (benches/reclaim.rs). A thread
+/// checks every 5 s whether sessions were deleted since it last looked,
+/// and trims then and once more on the next tick (the step log's reclaim,
+/// which frees its memtables, follows the deletes by a moment). Trimming
+/// walks the heap, so it is not done while nothing was deleted.
+fn trim_after_deletes(hub: &std::sync::Arc<semmap_app::Hub>) {
+    let hub = std::sync::Arc::downgrade(hub);
+    let spawned = std::thread::Builder::new().name("semmap-trim".into()).spawn(move || {
+        let (mut seen, mut again) = (0, false);
+        loop {
+            std::thread::sleep(std::time::Duration::from_secs(5));
+            let Some(hub) = hub.upgrade() else { return };
+            let now = hub.deletions();
+            drop(hub);
+            if now != seen || again {
+                again = now != seen;
+                seen = now;
+                // SAFETY: malloc_trim only returns free memory of glibc's
+                // arenas to the OS; it has no preconditions.
+                #[cfg(all(target_os = "linux", target_env = "gnu"))]
+                unsafe {
+                    libc::malloc_trim(0);
+                }
+            }
+        }
+    });
+    if let Err(e) = spawned {
+        tracing::warn!(error = %e, "no memory-trimming thread: freed memory stays with the allocator");
+    }
+}
+
 fn serve(args: ServeArgs) -> anyhow::Result<()> {
     use std::sync::Arc;
     use tracing_subscriber::EnvFilter;
@@ -325,6 +359,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         hub.load_ontology(&semmap_app::Caller::local(), name, &bytes, format)
             .with_context(|| format!("loading {file} as {name}"))?;
     }
+    trim_after_deletes(&hub);
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     let served = runtime.block_on(async move {
         let listener = semmap_grpc::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;

@@ -207,6 +207,8 @@ pub struct Hub {
     /// Sessions whose snapshot is due, for the snapshotter thread.
     snapshots: Arc<SnapshotQueue>,
     snapshotter: Mutex<Option<std::thread::JoinHandle<()>>>,
+    /// Sessions deleted since the hub opened (see [`Hub::deletions`]).
+    deletions: std::sync::atomic::AtomicU64,
 }
 
 /// A session whose snapshot is due: its key and its slot (if it still is).
@@ -327,6 +329,7 @@ impl Hub {
             stop_restoring: Arc::new(std::sync::atomic::AtomicBool::new(false)),
             snapshots: Arc::new(SnapshotQueue { due: Mutex::new(Some(Default::default())), wanted: Condvar::new() }),
             snapshotter: Mutex::new(None),
+            deletions: std::sync::atomic::AtomicU64::new(0),
         };
         if let Some(log) = hub.log.clone() {
             let (queue, every) = (hub.snapshots.clone(), hub.config.snapshot_every);
@@ -537,6 +540,12 @@ impl Hub {
         let g = Arc::new(SessionGraph::new(&s.meta, &s.state, &s.ontology.ontology));
         s.graph = Some(g.clone());
         g
+    }
+
+    /// How many sessions were deleted since the hub opened: a process that
+    /// wants freed memory back from its allocator watches this.
+    pub fn deletions(&self) -> u64 {
+        self.deletions.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Sessions that could not be restored at start-up, as (key, reason):

@@ -270,6 +270,7 @@ impl Hub {
         }
         s.deleted = true;
         s.graph = None;
+        self.deletions.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         // Never wait for the registry while holding a session (the lock
         // order is registry, then session). Only this slot is removed: a
         // session re-created under the same id since is another slot.

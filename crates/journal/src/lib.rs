@@ -212,6 +212,8 @@ struct Shared {
     syncs: AtomicU64,
     /// Records removed by drops since the last reclaim.
     dropped: AtomicU64,
+    /// Streams dropped since the last reclaim.
+    dropped_streams: AtomicU64,
     /// A reclaim is wanted (or, with `None`, the reclaimer is to stop).
     reclaim: Mutex<Option<bool>>,
     /// Signalled when `reclaim` changes.
@@ -232,6 +234,11 @@ pub struct Journal {
 /// A drop of at least this many records, and of at least a quarter of the
 /// records' keyspace (values and tombstones), sets off a reclaim.
 const RECLAIM_MIN_RECORDS: u64 = 1_000;
+
+/// So does a drop of at least this many streams, and of at least a quarter
+/// of them (their records may be few, covered by snapshots, and still fill
+/// fjall's memtable with what the snapshots removed).
+const RECLAIM_MIN_STREAMS: u64 = 16;
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
@@ -317,6 +324,7 @@ impl Journal {
             synced: Condvar::new(),
             syncs: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
+            dropped_streams: AtomicU64::new(0),
             reclaim: Mutex::new(Some(false)),
             reclaim_wanted: Condvar::new(),
             reclaims: AtomicU64::new(0),
@@ -484,8 +492,7 @@ impl Shared {
                     Some(why) => Err(JournalError::Poisoned(why.clone())),
                 });
             }
-            let dropped = self.dropped.load(Ordering::Relaxed);
-            if ok && dropped >= RECLAIM_MIN_RECORDS && dropped * 4 >= self.records.approximate_len() as u64 {
+            if ok && self.reclaim_due() {
                 let mut r = lock(&self.reclaim);
                 if *r == Some(false) {
                     *r = Some(true);
@@ -493,6 +500,16 @@ impl Shared {
                 }
             }
         }
+    }
+
+    /// Whether drops since the last reclaim are large enough for another.
+    fn reclaim_due(&self) -> bool {
+        let dropped = self.dropped.load(Ordering::Relaxed);
+        if dropped >= RECLAIM_MIN_RECORDS && dropped * 4 >= self.records.approximate_len() as u64 {
+            return true;
+        }
+        let streams = self.dropped_streams.load(Ordering::Relaxed);
+        streams >= RECLAIM_MIN_STREAMS && streams * 3 >= lock(&self.order).ids.len() as u64
     }
 
     /// The reclaimer: after large drops, give their space back (see
@@ -532,6 +549,7 @@ impl Shared {
     /// them.
     fn reclaim_now(&self) -> Result<(), JournalError> {
         self.dropped.store(0, Ordering::Relaxed);
+        self.dropped_streams.store(0, Ordering::Relaxed);
         for k in [&self.records, &self.snapshots, &self.streams] {
             if !self.write_out(k)? {
                 return Ok(());
@@ -617,6 +635,7 @@ impl Shared {
                         removed += 1;
                     }
                     self.dropped.fetch_add(removed, Ordering::Relaxed);
+                    self.dropped_streams.fetch_add(1, Ordering::Relaxed);
                     b.remove(&self.snapshots, id.to_be_bytes());
                     b.remove(&self.streams, name.into_bytes());
                     b.commit()?;
@@ -891,6 +910,26 @@ mod tests {
             j.recover().unwrap().iter().map(|r| (r.stream.clone(), r.tail.len())).collect::<Vec<_>>(),
             vec![("kept".to_string(), 501)]
         );
+    }
+
+    #[test]
+    fn dropping_many_small_streams_sets_off_a_reclaim() {
+        let dir = tempfile::tempdir().unwrap();
+        let j = open(dir.path());
+        for k in 0..20 {
+            j.append(&format!("s{k}"), b"x").unwrap();
+        }
+        for k in 0..15 {
+            j.drop_stream(&format!("s{k}")).unwrap();
+        }
+        assert!(!j.shared.reclaim_due(), "15 streams of one record each are below both thresholds");
+        j.drop_stream("s15").unwrap();
+        let t = std::time::Instant::now();
+        while j.reclaim_count() == 0 {
+            assert!(t.elapsed() < Duration::from_secs(30), "no reclaim after 16 of 20 streams were dropped");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert_eq!(j.recover().unwrap().len(), 4);
     }
 
     #[test]
