@@ -331,21 +331,21 @@ impl Journal {
             #[cfg(test)]
             sync_delay_us: AtomicU64::new(0),
         });
-        let committer = {
-            let shared = shared.clone();
-            std::thread::Builder::new()
-                .name("semmap-journal".into())
-                .spawn(move || shared.commit_loop())
-                .map_err(|e| JournalError::Store(fjall::Error::Io(e)))?
-        };
-        let reclaimer = {
-            let shared = shared.clone();
-            std::thread::Builder::new()
-                .name("semmap-journal-reclaim".into())
-                .spawn(move || shared.reclaim_loop())
-                .map_err(|e| JournalError::Store(fjall::Error::Io(e)))?
-        };
-        Ok(Journal { shared, committer: Some(committer), reclaimer: Some(reclaimer) })
+        // Made before its threads, so that if the second cannot start, the
+        // drop stops and joins the first.
+        let mut journal = Journal { shared, committer: None, reclaimer: None };
+        journal.committer = Some(journal.spawn("semmap-journal", Shared::commit_loop)?);
+        journal.reclaimer = Some(journal.spawn("semmap-journal-reclaim", Shared::reclaim_loop)?);
+        Ok(journal)
+    }
+
+    /// A named thread running `work` on the shared state.
+    fn spawn(&self, name: &str, work: fn(&Shared)) -> Result<std::thread::JoinHandle<()>, JournalError> {
+        let shared = self.shared.clone();
+        std::thread::Builder::new()
+            .name(name.into())
+            .spawn(move || work(&shared))
+            .map_err(|e| JournalError::Store(fjall::Error::Io(e)))
     }
 
     /// Give the space of dropped streams back now, on this thread (the
