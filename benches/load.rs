@@ -12,7 +12,8 @@
 //! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
 //! throughput and store size every 30 s; without `--bench` (as `cargo test
 //! --all-targets` runs it) it is a short smoke run. Bounded in calls and
-//! time; loopback only.
+//! time; loopback only. `SEMMAP_LOAD_KS=16` and `SEMMAP_LOAD_DURABILITY=fsync`
+//! narrow the run to one configuration (for a profiler attached to the server).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -253,7 +254,14 @@ fn main() {
     } else {
         (vec![2], Duration::from_millis(500), 200)
     };
-    for durability in ["fsync", "os"] {
+    // For profiling one configuration: SEMMAP_LOAD_KS=16 SEMMAP_LOAD_DURABILITY=fsync.
+    let ks = std::env::var("SEMMAP_LOAD_KS")
+        .ok()
+        .map(|v| v.split(',').map(|k| k.trim().parse().expect("SEMMAP_LOAD_KS: a comma-separated list of K")).collect())
+        .unwrap_or(ks);
+    let modes =
+        std::env::var("SEMMAP_LOAD_DURABILITY").map(|m| vec![m]).unwrap_or_else(|_| vec!["fsync".into(), "os".into()]);
+    for durability in &modes {
         println!("== --durability {durability}");
         run(durability, &ks, duration, max_calls);
     }
