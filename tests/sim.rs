@@ -9,10 +9,10 @@ use oxigraph::store::Store;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use semmap_ontology::Ontology;
-use semmap_sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, stream_rng};
+use semmap_sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, run_experiment_with, stream_rng};
 use semmap_sim::walk::{NoiseDraws, WalkStep, noisy_legs, random_walk};
 use semmap_sim::world::{Difficulty, GeneratorParams, TruePlace, WORLD_FORMAT, generate};
-use semmap_sim::{HeadingNoise, OdometryNoise, World, builtin_worlds, feature_classes, score};
+use semmap_sim::{Baseline, HeadingNoise, OdometryNoise, PairedDiff, World, builtin_worlds, feature_classes, score};
 
 fn urban() -> Ontology {
     let store = Store::new().unwrap();
@@ -230,6 +230,108 @@ fn metrics_by_hand() {
     // Pairs on one node: 3, of which same place: 1; pairs at one place: 2.
     assert!((m.precision - 1.0 / 3.0).abs() < 1e-12);
     assert_eq!(m.recall, 0.5);
+    // F1 = 2·(1/3)(1/2) / (1/3 + 1/2) = 0.4. ARI: TP 1, A = 3, B = 2,
+    // E = 3·2/C(4,2) = 1, so (1 − 1) / (2.5 − 1) = 0: no better than chance.
+    assert!((m.f1 - 0.4).abs() < 1e-12);
+    assert!(m.ari.abs() < 1e-12);
+    // (node, place) pairs that occur: (1,0), (1,1), (2,1).
+    assert_eq!((m.split_rate, m.merge_rate), (1.5, 1.5));
+    // scikit-learn's documented example: adjusted_rand_score([0, 0, 1, 2],
+    // [0, 0, 1, 1]) = 4/7.
+    let m = score(&[(0, 0), (0, 0), (1, 1), (2, 1)], 0.0);
+    assert!((m.ari - 4.0 / 7.0).abs() < 1e-12, "{m:?}");
+    // The truth itself, with node ids of its own.
+    let m = score(&[(0, 7), (1, 8), (0, 7), (2, 9), (1, 8)], 0.0);
+    assert_eq!((m.f1, m.ari, m.split_rate, m.merge_rate, m.purity), (1.0, 1.0, 1.0, 1.0, 1.0));
+}
+
+#[test]
+fn paired_differences_have_students_interval() {
+    // Differences 1, 2, 3: mean 2, s = 1, t(0.975; 2) = 4.302652729911275.
+    let d = PairedDiff::of([(1.0, 0.0), (2.5, 0.5), (3.0, 0.0)]);
+    assert_eq!((d.n, d.mean), (3, 2.0));
+    let h = d.half_width_95.unwrap();
+    assert!((h - 4.302652729911275 / 3f64.sqrt()).abs() < 1e-9, "{h}");
+    assert_eq!(d.sign(), 0, "the interval [-0.48, 4.48] covers 0");
+    // Ten identical gains of 0.1 ± a little: clearly positive.
+    let d = PairedDiff::of((0..10).map(|i| (0.5 + 0.1 + 0.001 * (i % 3) as f64, 0.5)));
+    assert_eq!(d.sign(), 1);
+    assert!(PairedDiff::of([(1.0, 0.0)]).half_width_95.is_none());
+}
+
+/// The degenerate mappers on the 18 built-in worlds: merging everything
+/// and never recognising a place must score badly on F1, ARI and recall
+/// (the ratio alone rates merging everything better than a perfect map),
+/// and the engine must beat both.
+#[test]
+fn degenerate_mappers_cannot_score_well() {
+    let o = urban();
+    let worlds = builtin_worlds(&feature_classes(&o)).unwrap();
+    let sim = SimParams { runs_per_world: 2, error_levels_deg: vec![1.0, 7.0], ..SimParams::default() };
+    let variants = [default_variant()];
+    let merge = run_experiment_with(&Baseline::MergeAll, &o, &worlds, &variants, &sim, &|| {}).unwrap();
+    let never = run_experiment_with(&Baseline::NeverRecognise, &o, &worlds, &variants, &sim, &|| {}).unwrap();
+    let engine = run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap();
+    for r in &merge.runs {
+        let m = &r.metrics;
+        assert_eq!(m.nodes, 1, "{r:?}");
+        assert!(m.ratio < 1.0, "the ratio is fooled: {r:?}");
+        assert!(m.f1 < 0.2, "merge everything: F1 {} on {} {}°", m.f1, r.world, r.error_deg);
+        assert!(m.ari.abs() < 1e-9, "one block is chance agreement: {r:?}");
+        assert_eq!(m.recall, 1.0);
+        assert_eq!(m.merge_rate, m.true_places as f64);
+    }
+    for r in &never.runs {
+        let m = &r.metrics;
+        assert_eq!(m.nodes, r.steps + 1, "{r:?}");
+        assert!(m.recall < 0.3, "never recognise: recall {} on {} {}°", m.recall, r.world, r.error_deg);
+        assert!(m.f1 < 0.3 && m.ari.abs() < 0.05, "{r:?}");
+        assert_eq!((m.purity, m.precision, m.merge_rate), (1.0, 1.0, 1.0));
+    }
+    for c in &engine.cells {
+        let [m, n] = [&merge, &never].map(|b| b.cell(&c.variant, c.difficulty, c.error_deg, c.semantic).unwrap());
+        assert!(c.f1.mean > m.f1.mean.max(n.f1.mean) + 0.3, "{c:?}");
+        assert!(c.ari.mean > m.ari.mean.max(n.ari.mean) + 0.3, "{c:?}");
+    }
+}
+
+/// A variant is paired with the reference run by run: the same walks, so
+/// the reference against itself differs by exactly nothing, and the
+/// reference's own cells carry no comparison.
+#[test]
+fn cells_pair_each_variant_with_the_reference() {
+    let o = urban();
+    let worlds = builtin_worlds(&feature_classes(&o)).unwrap();
+    let sim = SimParams { runs_per_world: 2, error_levels_deg: vec![5.0], ..SimParams::default() };
+    let twin = Variant { name: "twin".into(), ..default_variant() };
+    let heading = Variant::preset("heading").unwrap();
+    let out = run_experiment(&o, &worlds, &[twin, default_variant(), heading], &sim, &|| {}).unwrap();
+    assert_eq!(out.reference.as_deref(), Some("default"), "default is the reference wherever it is listed");
+    for c in &out.cells {
+        match c.variant.as_str() {
+            "default" => assert!(c.vs_reference.is_none()),
+            "twin" => {
+                let p = c.vs_reference.as_ref().unwrap();
+                assert_eq!(p.against, "default");
+                assert_eq!(p.f1.n, c.runs);
+                for d in [p.ratio, p.purity, p.f1, p.ari, p.split_rate, p.merge_rate] {
+                    assert_eq!((d.mean, d.half_width_95), (0.0, Some(0.0)), "{c:?}");
+                }
+            }
+            _ => {
+                let p = c.vs_reference.as_ref().unwrap();
+                let base = out.cell("default", c.difficulty, c.error_deg, c.semantic).unwrap();
+                assert!((p.f1.mean - (c.f1.mean - base.f1.mean)).abs() < 1e-12, "{c:?}");
+            }
+        }
+    }
+    let csv = semmap_sim::report::cells_csv(&out);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for line in csv.lines().skip(1) {
+        assert_eq!(line.split(',').count(), header.len(), "{line}");
+    }
+    let table = semmap_sim::report::comparison(&out);
+    assert!(table.contains("Against \"default\", paired by walk"), "{table}");
 }
 
 /// Not a check: the `--compare` table on the 18 built-in worlds, for engine

@@ -12,7 +12,7 @@
 //! nothing else, and results are collected in task order, so the output is
 //! bit-identical whatever the thread count.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::mapper::{InProcess, Mapper, MapperError, MapperFactory};
-use super::metrics::{MeanStd, RunMetrics, score};
+use super::metrics::{MeanStd, PairedDiff, RunMetrics, score};
 use super::user::{UserModel, utter};
 use super::walk::{NoiseDraws, OdometryNoise, noisy_legs, random_walk};
 use super::world::{Difficulty, World, WorldError};
@@ -245,8 +245,40 @@ pub struct Cell {
     pub precision: MeanStd,
     /// Pairwise recall.
     pub recall: MeanStd,
+    /// Pairwise F1.
+    pub f1: MeanStd,
+    /// Adjusted Rand index.
+    pub ari: MeanStd,
+    /// Nodes per true place.
+    pub split_rate: MeanStd,
+    /// True places per node.
+    pub merge_rate: MeanStd,
     /// Final position error, metres.
     pub final_error_m: MeanStd,
+    /// Paired against the reference variant's runs of the same cell (the
+    /// same walks, words and noise); `None` for the reference itself.
+    pub vs_reference: Option<VsReference>,
+}
+
+/// One cell against the reference variant's same cell, run by run: each
+/// metric's mean paired difference (this − reference) with its 95 %
+/// interval ([`PairedDiff`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VsReference {
+    /// The reference variant's name.
+    pub against: String,
+    /// Δ ratio (negative is fewer duplicate nodes).
+    pub ratio: PairedDiff,
+    /// Δ purity (positive is fewer merges).
+    pub purity: PairedDiff,
+    /// Δ pairwise F1.
+    pub f1: PairedDiff,
+    /// Δ adjusted Rand index.
+    pub ari: PairedDiff,
+    /// Δ nodes per true place.
+    pub split_rate: PairedDiff,
+    /// Δ true places per node.
+    pub merge_rate: PairedDiff,
 }
 
 /// Everything a simulation produced.
@@ -260,6 +292,8 @@ pub struct Outcome {
     pub runs: Vec<RunRecord>,
     /// Aggregates by (variant, difficulty, error, mode), sorted.
     pub cells: Vec<Cell>,
+    /// The variant every other is paired against ([`reference_variant`]).
+    pub reference: Option<String>,
     /// Maps of run 0, for plots.
     pub snapshots: Vec<MapSnapshot>,
 }
@@ -447,11 +481,19 @@ pub fn run_experiment_with(
         snapshots.extend(snap);
     }
     let cells = aggregate(&runs, variants);
-    Ok(Outcome { sim: sim.clone(), variants: variants.to_vec(), runs, cells, snapshots })
+    let reference = reference_variant(variants).map(|v| v.name.clone());
+    Ok(Outcome { sim: sim.clone(), variants: variants.to_vec(), runs, cells, reference, snapshots })
+}
+
+/// The variant the others are compared with: `default` when it is run,
+/// else the first one given.
+pub fn reference_variant(variants: &[Variant]) -> Option<&Variant> {
+    variants.iter().find(|v| v.name == "default").or(variants.first())
 }
 
 /// Cells from runs, ordered by variant (as given), difficulty, error, mode
-/// (semantic first).
+/// (semantic first); every cell but the reference variant's is paired with
+/// the reference's same cell by (world, run).
 pub fn aggregate(runs: &[RunRecord], variants: &[Variant]) -> Vec<Cell> {
     let order: BTreeMap<&str, usize> = variants.iter().enumerate().map(|(i, v)| (v.name.as_str(), i)).collect();
     // Keys use the error's bits so f64 can be ordered; levels are positive.
@@ -460,10 +502,36 @@ pub fn aggregate(runs: &[RunRecord], variants: &[Variant]) -> Vec<Cell> {
         let vi = order.get(r.variant.as_str()).copied().unwrap_or(usize::MAX);
         groups.entry((vi, r.difficulty, r.error_deg.to_bits(), !r.semantic)).or_default().push(r);
     }
+    let reference = reference_variant(variants).map(|v| v.name.as_str());
+    // The reference's runs by (difficulty, error, mode, world, run).
+    let base: HashMap<(Difficulty, u64, bool, &str, usize), &RunMetrics> = runs
+        .iter()
+        .filter(|r| Some(r.variant.as_str()) == reference)
+        .map(|r| ((r.difficulty, r.error_deg.to_bits(), r.semantic, r.world.as_str(), r.run), &r.metrics))
+        .collect();
     groups
         .into_values()
         .map(|g| {
             let m = |f: fn(&RunMetrics) -> f64| MeanStd::of(g.iter().map(|r| f(&r.metrics)));
+            let vs_reference = reference.filter(|&name| g[0].variant != name).map(|name| {
+                let paired: Vec<(&RunMetrics, &RunMetrics)> = g
+                    .iter()
+                    .filter_map(|r| {
+                        let key = (r.difficulty, r.error_deg.to_bits(), r.semantic, r.world.as_str(), r.run);
+                        base.get(&key).map(|b| (&r.metrics, *b))
+                    })
+                    .collect();
+                let d = |f: fn(&RunMetrics) -> f64| PairedDiff::of(paired.iter().map(|(x, y)| (f(x), f(y))));
+                VsReference {
+                    against: name.to_string(),
+                    ratio: d(|x| x.ratio),
+                    purity: d(|x| x.purity),
+                    f1: d(|x| x.f1),
+                    ari: d(|x| x.ari),
+                    split_rate: d(|x| x.split_rate),
+                    merge_rate: d(|x| x.merge_rate),
+                }
+            });
             Cell {
                 variant: g[0].variant.clone(),
                 difficulty: g[0].difficulty,
@@ -474,7 +542,12 @@ pub fn aggregate(runs: &[RunRecord], variants: &[Variant]) -> Vec<Cell> {
                 purity: m(|x| x.purity),
                 precision: m(|x| x.precision),
                 recall: m(|x| x.recall),
+                f1: m(|x| x.f1),
+                ari: m(|x| x.ari),
+                split_rate: m(|x| x.split_rate),
+                merge_rate: m(|x| x.merge_rate),
                 final_error_m: m(|x| x.final_error_m),
+                vs_reference,
             }
         })
         .collect()

@@ -6,7 +6,11 @@
 //! * [`user`]: how the simulated user words what she sees.
 //! * [`mapper`]: the [`Mapper`] trait the runner drives, and the in-process
 //!   engine behind it.
-//! * [`metrics`]: the paper's ratio, purity, pairwise precision/recall.
+//! * [`metrics`]: the paper's ratio, purity, pairwise precision, recall
+//!   and F1, the adjusted Rand index, split and merge rates, paired
+//!   differences with 95 % intervals.
+//! * [`baseline`]: two degenerate mappers (merge everything, never
+//!   recognise) that no honest metric may rate well.
 //! * [`experiment`]: the parallel, deterministic runner.
 //! * [`report`]: Table 1 beside the paper's figures; CSV.
 //! * [`plot`]: SVG figures.
@@ -17,6 +21,7 @@
 
 #![warn(missing_docs)]
 
+pub mod baseline;
 pub mod experiment;
 pub mod mapper;
 pub mod metrics;
@@ -29,11 +34,12 @@ pub mod world;
 #[cfg(feature = "remote")]
 pub mod remote;
 
+pub use baseline::Baseline;
 pub use experiment::{
-    Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, run_experiment, run_experiment_with,
+    Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, VsReference, run_experiment, run_experiment_with,
 };
 pub use mapper::{InProcess, LocalMapper, Mapper, MapperError, MapperFactory, MapperStep};
-pub use metrics::{MeanStd, RunMetrics, score};
+pub use metrics::{MeanStd, PairedDiff, RunMetrics, score};
 pub use user::{UserModel, feature_classes};
 pub use walk::{HeadingNoise, OdometryNoise};
 pub use world::{Difficulty, GeneratorParams, World, WorldError, builtin_worlds};

@@ -31,7 +31,8 @@ fn difficulties(o: &Outcome, variant: &str) -> Vec<Difficulty> {
 
 /// Table 1 for one variant: per error level and difficulty, ours (mean ±
 /// std, semantic / non-semantic) and the paper's; then the same layout for
-/// purity, and pairwise precision/recall.
+/// purity, pairwise precision/recall/F1, the adjusted Rand index, split and
+/// merge rates and the final position error (see [`crate::RunMetrics`]).
 pub fn table(o: &Outcome, variant: &str) -> String {
     let mut s = String::new();
     let ds = difficulties(o, variant);
@@ -81,20 +82,51 @@ pub fn table(o: &Outcome, variant: &str) -> String {
         }
     };
     sub(&mut s, "Purity", |c| format!("{}", c.purity));
-    sub(&mut s, "Pairwise precision, recall", |c| format!("{:.2},{:.2}", c.precision.mean, c.recall.mean));
+    sub(&mut s, "Pairwise precision, recall, F1", |c| {
+        format!("{:.2},{:.2},{:.2}", c.precision.mean, c.recall.mean, c.f1.mean)
+    });
+    sub(&mut s, "Adjusted Rand index", |c| format!("{}", c.ari));
+    sub(&mut s, "Split rate (nodes per true place), merge rate (true places per node)", |c| {
+        format!("{:.2},{:.2}", c.split_rate.mean, c.merge_rate.mean)
+    });
     sub(&mut s, "Final position error, m", |c| format!("{:.0}", c.final_error_m.mean));
+    if let Some(against) = o.reference.as_deref().filter(|&r| r != variant) {
+        type Pick = fn(&crate::VsReference) -> &crate::PairedDiff;
+        let picks: [(&str, Pick); 3] = [("F1", |p| &p.f1), ("purity", |p| &p.purity), ("ratio", |p| &p.ratio)];
+        for (name, pick) in picks {
+            let title = format!(
+                "Δ {name} against {against:?}, paired by walk (mean ± 95 % half-width; * the interval excludes 0)"
+            );
+            // `sub` takes plain functions; the pick is applied here instead.
+            let _ = writeln!(s, "{title}, semantic / non-semantic:");
+            for &e in levels {
+                let _ = write!(s, "{:<8}", shape.level_label(e));
+                for &d in &ds {
+                    let show = |semantic| {
+                        o.cell(variant, d, e, semantic)
+                            .and_then(|c| c.vs_reference.as_ref())
+                            .map(|p| diff_short(pick(p)))
+                            .unwrap_or_else(|| "-".into())
+                    };
+                    let _ = write!(s, "| {:<w$}", format!("{} / {}", show(true), show(false)));
+                }
+                s.push('\n');
+            }
+        }
+    }
     s
 }
 
-/// The variants side by side: semantic ratio and purity per cell.
+/// The variants side by side: ratio, purity and F1 per cell, then each
+/// variant against the reference ([`paired_comparison`]).
 pub fn comparison(o: &Outcome) -> String {
     let mut s = String::new();
     let shape = o.sim.noise.heading;
-    let _ = writeln!(s, "Comparison: semantic ratio (purity) / non-semantic ratio (purity), per cell");
+    let _ = writeln!(s, "Comparison: semantic ratio (purity) F1 / non-semantic ratio (purity) F1, per cell");
     let _ = write!(s, "{:<16}{:<8}", "variant", "error");
     let ds = o.variants.first().map(|v| difficulties(o, &v.name)).unwrap_or_default();
     for d in &ds {
-        let _ = write!(s, "| {:<26}", d.name());
+        let _ = write!(s, "| {:<40}", d.name());
     }
     s.push('\n');
     for v in &o.variants {
@@ -105,19 +137,72 @@ pub fn comparison(o: &Outcome) -> String {
                     (Some(a), Some(b)) => {
                         let _ = write!(
                             s,
-                            "| {:<26}",
+                            "| {:<40}",
                             format!(
-                                "{:.2} ({:.3}) / {:.2} ({:.3})",
-                                a.ratio.mean, a.purity.mean, b.ratio.mean, b.purity.mean
+                                "{:.2} ({:.3}) {:.3} / {:.2} ({:.3}) {:.3}",
+                                a.ratio.mean, a.purity.mean, a.f1.mean, b.ratio.mean, b.purity.mean, b.f1.mean
                             )
                         );
                     }
                     _ => {
-                        let _ = write!(s, "| {:<26}", "-");
+                        let _ = write!(s, "| {:<40}", "-");
                     }
                 }
             }
             s.push('\n');
+        }
+    }
+    s.push_str(&paired_comparison(o));
+    s
+}
+
+/// `+0.012±0.008*`: a paired difference and its 95 % half-width, starred
+/// when the interval excludes 0.
+fn diff_short(d: &crate::PairedDiff) -> String {
+    match d.half_width_95 {
+        Some(h) => format!("{:+.3}±{h:.3}{}", d.mean, if d.sign() != 0 { "*" } else { " " }),
+        None => format!("{:+.3}", d.mean),
+    }
+}
+
+/// Each variant against the reference, run by run on the same walks: the
+/// mean difference in F1 and in purity with its 95 % interval, per cell and
+/// mode; `*` marks an interval that excludes 0. Empty with one variant.
+pub fn paired_comparison(o: &Outcome) -> String {
+    let mut s = String::new();
+    let Some(reference) = &o.reference else { return s };
+    let others: Vec<_> = o.variants.iter().filter(|v| &v.name != reference).collect();
+    if others.is_empty() {
+        return s;
+    }
+    let shape = o.sim.noise.heading;
+    let _ = writeln!(
+        s,
+        "Against {reference:?}, paired by walk: Δ F1, Δ purity (mean ± 95 % half-width; * the interval excludes 0)"
+    );
+    let ds = difficulties(o, reference);
+    let _ = write!(s, "{:<16}{:<8}{:<14}", "variant", "error", "mode");
+    for d in &ds {
+        let _ = write!(s, "| {:<31}", d.name());
+    }
+    s.push('\n');
+    for v in others {
+        for &e in &o.sim.error_levels_deg {
+            for semantic in [true, false] {
+                let mode = if semantic { "semantic" } else { "non-semantic" };
+                let _ = write!(s, "{:<16}{:<8}{mode:<14}", v.name, shape.level_label(e));
+                for &d in &ds {
+                    match o.cell(&v.name, d, e, semantic).and_then(|c| c.vs_reference.as_ref()) {
+                        Some(p) => {
+                            let _ = write!(s, "| {:<31}", format!("{} {}", diff_short(&p.f1), diff_short(&p.purity)));
+                        }
+                        None => {
+                            let _ = write!(s, "| {:<31}", "-");
+                        }
+                    }
+                }
+                s.push('\n');
+            }
         }
     }
     s
@@ -181,13 +266,14 @@ pub fn shape_checks(o: &Outcome, variant: &str) -> Vec<String> {
 /// One CSV line per run.
 pub fn runs_csv(o: &Outcome) -> String {
     let mut s = String::from(
-        "variant,world,difficulty,error_deg,run,mode,steps,nodes,true_places,ratio,purity,precision,recall,final_error_m\n",
+        "variant,world,difficulty,error_deg,run,mode,steps,nodes,true_places,ratio,purity,precision,recall,f1,ari,\
+         split_rate,merge_rate,final_error_m\n",
     );
     for r in &o.runs {
         let m = &r.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.3}",
             r.variant,
             r.world,
             r.difficulty,
@@ -201,25 +287,38 @@ pub fn runs_csv(o: &Outcome) -> String {
             m.purity,
             m.precision,
             m.recall,
+            m.f1,
+            m.ari,
+            m.split_rate,
+            m.merge_rate,
             m.final_error_m
         );
     }
     s
 }
 
-/// One CSV line per cell, with the paper's figure where it has one.
+/// One CSV line per cell, with the paper's figure where it has one, and
+/// the paired differences against the reference variant: for each of
+/// ratio, purity, f1, ari, split_rate and merge_rate, `d_<m>` (mean of
+/// this − reference) and `d_<m>_lo`, `d_<m>_hi` (its 95 % interval); empty
+/// for the reference itself.
 pub fn cells_csv(o: &Outcome) -> String {
     let mut s = String::from(
         "variant,difficulty,error_deg,mode,runs,ratio_mean,ratio_std,paper_ratio,purity_mean,purity_std,\
-         precision_mean,recall_mean,final_error_m_mean\n",
+         precision_mean,recall_mean,f1_mean,f1_std,ari_mean,ari_std,split_rate_mean,merge_rate_mean,\
+         final_error_m_mean,reference",
     );
+    for m in ["ratio", "purity", "f1", "ari", "split_rate", "merge_rate"] {
+        let _ = write!(s, ",d_{m},d_{m}_lo,d_{m}_hi");
+    }
+    s.push('\n');
     for c in &o.cells {
         let paper = paper_figure(c.difficulty, c.error_deg)
             .map(|(a, b)| format!("{}", if c.semantic { a } else { b }))
             .unwrap_or_default();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{:.2}",
+            "{},{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{}",
             c.variant,
             c.difficulty,
             c.error_deg,
@@ -232,8 +331,28 @@ pub fn cells_csv(o: &Outcome) -> String {
             c.purity.std,
             c.precision.mean,
             c.recall.mean,
-            c.final_error_m.mean
+            c.f1.mean,
+            c.f1.std,
+            c.ari.mean,
+            c.ari.std,
+            c.split_rate.mean,
+            c.merge_rate.mean,
+            c.final_error_m.mean,
+            c.vs_reference.as_ref().map(|p| p.against.as_str()).unwrap_or("")
         );
+        // The differences follow on the same line: drop its newline first.
+        s.pop();
+        match &c.vs_reference {
+            Some(p) => {
+                for d in [p.ratio, p.purity, p.f1, p.ari, p.split_rate, p.merge_rate] {
+                    let (lo, hi) =
+                        d.interval().map(|(l, h)| (format!("{l:.4}"), format!("{h:.4}"))).unwrap_or_default();
+                    let _ = write!(s, ",{:.4},{lo},{hi}", d.mean);
+                }
+            }
+            None => s.push_str(&",,,".repeat(6)),
+        }
+        s.push('\n');
     }
     s
 }
