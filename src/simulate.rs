@@ -10,10 +10,11 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use semmap_core::mapping::{DecisionRule, EngineParams};
 use semmap_ontology::Ontology;
 use semmap_sim::experiment::{SigmaMode, SimConfig, Variant, run_experiment_with};
+use semmap_sim::families::Family;
 use semmap_sim::mapper::{InProcess, MapperFactory};
 use semmap_sim::remote::RemoteFactory;
-use semmap_sim::walk::HeadingNoise;
-use semmap_sim::world::{World, builtin_worlds};
+use semmap_sim::walk::{Drift, HeadingNoise};
+use semmap_sim::world::World;
 use semmap_sim::{plot, report, user};
 
 /// Which σ settings the default run maps with.
@@ -48,9 +49,17 @@ pub struct SimulateOptions {
     /// built-in worlds. Repeatable.
     #[arg(long = "world", value_name = "FILE")]
     pub worlds: Vec<PathBuf>,
-    /// Write the 18 built-in worlds as JSON files into DIR and stop.
+    /// Write the 18 worlds of `--family` as JSON files into DIR and stop.
     #[arg(long, value_name = "DIR")]
     pub write_worlds: Option<PathBuf>,
+    /// The worlds: the 18 built-in ones, or 18 of a held-out family no
+    /// setting was tuned on (clustered-lattice, oblique, long-steps,
+    /// doubled; see docs/simulation.md).
+    #[arg(long, default_value = "built-in", value_parser = family_names(), conflicts_with = "worlds")]
+    pub family: String,
+    /// Seed of a held-out family's worlds (unused for built-in).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub world_seed: u64,
     /// A JSON configuration: `{"sim": {...}, "variants": [...]}`; flags
     /// below override its `sim` values.
     #[arg(long, value_name = "FILE")]
@@ -87,6 +96,9 @@ pub struct SimulateOptions {
     /// Heading error shape: uniform on ±e, or Gaussian with σ = e.
     #[arg(long, value_parser = ["uniform", "gaussian"])]
     pub noise: Option<String>,
+    /// When the heading bias moves: every leg, or once per step.
+    #[arg(long, value_parser = ["per-leg", "per-step"])]
+    pub drift: Option<String>,
     /// Relative path-length error (standard deviation).
     #[arg(long)]
     pub length_sd: Option<f64>,
@@ -119,6 +131,10 @@ pub struct SimulateOptions {
     /// API token for `--server`.
     #[arg(long, env = "SEMMAP_TOKEN", hide_env_values = true, requires = "server")]
     pub token: Option<String>,
+}
+
+fn family_names() -> clap::builder::PossibleValuesParser {
+    Family::ALL.map(Family::name).into()
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> anyhow::Result<T> {
@@ -194,9 +210,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let (ontology, ontology_name, ontology_bytes) = simulator_ontology(&args.ontology)?;
     let features = user::feature_classes(&ontology);
 
+    let family = Family::from_name(&args.family).expect("clap checked the family");
     if let Some(dir) = &args.write_worlds {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for w in builtin_worlds(&features)? {
+        for w in family.worlds(&features, args.world_seed)? {
             w.save(&dir.join(format!("{}.json", w.name)))?;
         }
         println!("wrote 18 worlds to {}", dir.display());
@@ -220,6 +237,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(n) = &args.noise {
         sim.noise.heading = if n == "gaussian" { HeadingNoise::Gaussian } else { HeadingNoise::Uniform };
     }
+    if let Some(d) = &args.drift {
+        sim.noise.drift = if d == "per-step" { Drift::PerStep } else { Drift::PerLeg };
+    }
     if let Some(l) = args.length_sd {
         sim.noise.length_sd = l;
     }
@@ -230,7 +250,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let sim = config.sim.clone();
 
     let worlds: Vec<World> = if args.worlds.is_empty() {
-        builtin_worlds(&features)?
+        family.worlds(&features, args.world_seed)?
     } else {
         args.worlds.iter().map(|p| World::load(p)).collect::<Result<_, _>>()?
     };

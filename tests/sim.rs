@@ -8,11 +8,14 @@ use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use semmap_core::mapping::Leg;
 use semmap_ontology::Ontology;
 use semmap_sim::experiment::{SigmaMode, SimParams, Variant, run_experiment, run_experiment_with, stream_rng};
 use semmap_sim::walk::{NoiseDraws, WalkStep, noisy_legs, random_walk};
-use semmap_sim::world::{Difficulty, GeneratorParams, TruePlace, WORLD_FORMAT, generate};
-use semmap_sim::{Baseline, HeadingNoise, OdometryNoise, PairedDiff, World, builtin_worlds, feature_classes, score};
+use semmap_sim::world::{Difficulty, GeneratorParams, StreetShape, TruePlace, WORLD_FORMAT, generate};
+use semmap_sim::{
+    Baseline, Drift, Family, HeadingNoise, OdometryNoise, PairedDiff, World, builtin_worlds, feature_classes, score,
+};
 
 fn urban() -> Ontology {
     let store = Store::new().unwrap();
@@ -77,7 +80,7 @@ fn odometry_noise_has_the_configured_distribution() {
     for (shape, e) in [(HeadingNoise::Uniform, 3.0), (HeadingNoise::Gaussian, 3.0)] {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let draws = NoiseDraws::draw(shape, n, &mut rng);
-        let noise = OdometryNoise { heading: shape, length_sd: 0.02 };
+        let noise = OdometryNoise { heading: shape, length_sd: 0.02, ..OdometryNoise::default() };
         let legs = &noisy_legs(&walk, &draws, e, &noise)[0];
         // The bias is the running sum: its increments are the per-leg errors.
         let mut prev = 0.0;
@@ -137,6 +140,7 @@ fn grid_world(ontology: &Ontology) -> World {
         seed: None,
         places,
         streets,
+        street_shape: StreetShape::Manhattan,
     };
     w.validate().unwrap();
     w
@@ -149,7 +153,7 @@ fn without_noise_both_modes_build_a_perfect_map() {
     let sim = SimParams {
         runs_per_world: 3,
         error_levels_deg: vec![0.0],
-        noise: OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.0 },
+        noise: OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.0, ..OdometryNoise::default() },
         ..SimParams::default()
     };
     let out = run_experiment(&o, std::slice::from_ref(&world), &[default_variant()], &sim, &|| {}).unwrap();
@@ -426,4 +430,88 @@ fn simulate_runs_anywhere_on_the_bundled_ontology() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("\"nowhere\"") && err.contains("urban, indoor"), "{err}");
+}
+
+/// The held-out families: 18 valid worlds each, 6 per difficulty, the same
+/// for the same seed, others for another, and of the shape they promise.
+#[test]
+fn held_out_families_have_their_shapes() {
+    let f = feature_classes(&urban());
+    let builtin = builtin_worlds(&f).unwrap();
+    for family in Family::ALL {
+        let a = family.worlds(&f, 7).unwrap();
+        assert_eq!(a.len(), 18, "{family:?}");
+        assert_eq!(a, family.worlds(&f, 7).unwrap(), "{family:?} is deterministic");
+        for d in Difficulty::BUILT_IN {
+            assert_eq!(a.iter().filter(|w| w.difficulty == d).count(), 6);
+        }
+        for w in &a {
+            w.validate().unwrap();
+        }
+        if family == Family::BuiltIn {
+            assert_eq!(a, builtin);
+            continue;
+        }
+        assert_ne!(a, family.worlds(&f, 8).unwrap(), "{family:?}: another seed, other worlds");
+        for w in &a {
+            assert!(w.name.starts_with(family.name()), "{}", w.name);
+            assert!(builtin.iter().all(|b| b.places != w.places), "{} repeats a built-in world", w.name);
+        }
+    }
+    // Clustered lattices: 9 places per cluster, lattice neighbours at the pitch.
+    for w in Family::ClusteredLattice.worlds(&f, 7).unwrap() {
+        let (clusters, pitch) = match w.difficulty {
+            Difficulty::Simple => (2, 25.0),
+            Difficulty::Medium => (3, 20.0),
+            _ => (4, 16.0),
+        };
+        assert_eq!(w.places.len(), 9 * clusters, "{}", w.name);
+        assert!((w.distance(0, 1) - pitch).abs() < 0.02 && (w.distance(0, 3) - pitch).abs() < 0.02, "{}", w.name);
+        assert!(w.streets.contains(&[0, 1]) && w.streets.contains(&[0, 3]));
+    }
+    // Oblique and long steps are walked straight, at angles off the axes;
+    // long steps reach beyond 150 m.
+    for family in [Family::Oblique, Family::LongSteps] {
+        let w = &family.worlds(&f, 7).unwrap()[6];
+        assert_eq!(w.street_shape, StreetShape::Straight);
+        let walk = random_walk(w, 200, &mut stream_rng(1, &w.name, 0, 1));
+        let legs: Vec<_> = walk.iter().flat_map(|s| &s.legs).collect();
+        assert!(walk.iter().skip(1).all(|s| s.legs.len() == 1));
+        let off_axis =
+            legs.iter().filter(|l| (l.heading_rad / std::f64::consts::FRAC_PI_2).fract().abs() > 0.05).count();
+        assert!(off_axis * 2 > legs.len(), "{family:?}: {off_axis} of {} legs off the axes", legs.len());
+        if family == Family::LongSteps {
+            assert!(legs.iter().any(|l| l.distance_m > 150.0));
+            assert!(legs.iter().all(|l| l.distance_m <= 300.0 + 1e-9));
+        }
+    }
+    // Doubled: twice the places of the built-in generator.
+    let doubled = Family::Doubled.worlds(&f, 7).unwrap();
+    for (w, b) in doubled.iter().zip(&builtin) {
+        assert_eq!(w.places.len(), 2 * b.places.len());
+    }
+}
+
+/// Per-step drift: a step's legs share one bias; per leg, each leg moves it.
+#[test]
+fn per_step_drift_moves_the_bias_once_per_step() {
+    let walk: Vec<WalkStep> = (0..6)
+        .map(|i| WalkStep {
+            place: i,
+            legs: if i == 0 {
+                vec![]
+            } else {
+                vec![Leg { heading_rad: 0.0, distance_m: 10.0 }, Leg { heading_rad: 1.0, distance_m: 10.0 }]
+            },
+        })
+        .collect();
+    let draws = NoiseDraws::draw(HeadingNoise::Uniform, 10, &mut ChaCha8Rng::seed_from_u64(3));
+    let per_step = OdometryNoise { drift: Drift::PerStep, length_sd: 0.0, ..OdometryNoise::default() };
+    let per_leg = OdometryNoise { drift: Drift::PerLeg, ..per_step.clone() };
+    for (noise, shared) in [(per_step, true), (per_leg, false)] {
+        for step in noisy_legs(&walk, &draws, 5.0, &noise).iter().skip(1) {
+            let (b0, b1) = (step[0].heading_rad, step[1].heading_rad - 1.0);
+            assert_eq!((b0 - b1).abs() < 1e-12, shared, "{noise:?}: {b0} vs {b1}");
+        }
+    }
 }

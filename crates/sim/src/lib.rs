@@ -2,6 +2,7 @@
 //! lets anyone test the engine on their own worlds.
 //!
 //! * [`world`]: true places, streets, the 18 built-in worlds, JSON files.
+//! * [`families`]: held-out world families no setting was tuned on.
 //! * [`walk`]: the next-place rule, Manhattan legs, odometry noise.
 //! * [`user`]: how the simulated user words what she sees.
 //! * [`mapper`]: the [`Mapper`] trait the runner drives, and the in-process
@@ -23,6 +24,7 @@
 
 pub mod baseline;
 pub mod experiment;
+pub mod families;
 pub mod mapper;
 pub mod metrics;
 pub mod plot;
@@ -38,8 +40,9 @@ pub use baseline::Baseline;
 pub use experiment::{
     Outcome, SigmaMode, SimConfig, SimError, SimParams, Variant, VsReference, run_experiment, run_experiment_with,
 };
+pub use families::Family;
 pub use mapper::{InProcess, LocalMapper, Mapper, MapperError, MapperFactory, MapperStep};
 pub use metrics::{MeanStd, PairedDiff, RunMetrics, score};
 pub use user::{UserModel, feature_classes};
-pub use walk::{HeadingNoise, OdometryNoise};
+pub use walk::{Drift, HeadingNoise, OdometryNoise};
 pub use world::{Difficulty, GeneratorParams, World, WorldError, builtin_worlds};

@@ -6,6 +6,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::World;
+use super::world::StreetShape;
 use semmap_core::mapping::Leg;
 
 /// The shape of the per-leg heading error.
@@ -51,6 +52,19 @@ impl HeadingNoise {
     }
 }
 
+/// When the heading bias takes a new increment.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drift {
+    /// Every leg (the paper's reading: each straight segment's heading is
+    /// measured with its own error).
+    #[default]
+    PerLeg,
+    /// Once per node-to-node step, shared by its legs (a compass error
+    /// that changes between places, not at every turn).
+    PerStep,
+}
+
 /// The walker's odometry errors.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -60,11 +74,13 @@ pub struct OdometryNoise {
     /// Relative path-length error: each leg's length is multiplied by
     /// 1 + N(0, this²) [0.01, i.e. 1 %].
     pub length_sd: f64,
+    /// When the heading bias moves [per_leg].
+    pub drift: Drift,
 }
 
 impl Default for OdometryNoise {
     fn default() -> Self {
-        OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.01 }
+        OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.01, drift: Drift::PerLeg }
     }
 }
 
@@ -93,6 +109,19 @@ pub fn manhattan_legs(world: &World, a: usize, b: usize) -> Vec<Leg> {
         });
     }
     legs
+}
+
+/// The legs of the street from `a` to `b` as the world walks it
+/// ([`crate::world::StreetShape`]): Manhattan legs, or one straight leg.
+pub fn street_legs(world: &World, a: usize, b: usize) -> Vec<Leg> {
+    match world.street_shape {
+        StreetShape::Manhattan => manhattan_legs(world, a, b),
+        StreetShape::Straight => {
+            let (p, q) = (&world.places[a], &world.places[b]);
+            let (dx, dy) = (q.x_m - p.x_m, q.y_m - p.y_m);
+            vec![Leg { heading_rad: dy.atan2(dx), distance_m: dx.hypot(dy) }]
+        }
+    }
 }
 
 /// A walk of `steps` node-to-node steps from place 0; the first element is
@@ -139,7 +168,7 @@ pub fn random_walk<R: Rng + ?Sized>(world: &World, steps: usize, rng: &mut R) ->
             }
             u -= w;
         }
-        out.push(WalkStep { place: next, legs: manhattan_legs(world, here, next) });
+        out.push(WalkStep { place: next, legs: street_legs(world, here, next) });
         visited[next] = true;
         previous = Some(here);
         here = next;
@@ -171,7 +200,8 @@ impl NoiseDraws {
 /// Leg k (counted over the whole walk): εₖ = e·uₖ degrees (uₖ the unit
 /// draw), the heading bias bₖ = Σ_{i ≤ k} εᵢ (accumulated over the whole
 /// walk, paper §3), reported heading θₖ + bₖ, reported length
-/// dₖ · max(0, 1 + `length_sd`·zₖ).
+/// dₖ · max(0, 1 + `length_sd`·zₖ). With [`Drift::PerStep`] only the first
+/// leg of each step adds its εₖ, so a step's legs share one bias.
 pub fn noisy_legs(walk: &[WalkStep], draws: &NoiseDraws, e_deg: f64, noise: &OdometryNoise) -> Vec<Vec<Leg>> {
     let mut k = 0usize;
     let mut bias = 0.0f64;
@@ -179,8 +209,11 @@ pub fn noisy_legs(walk: &[WalkStep], draws: &NoiseDraws, e_deg: f64, noise: &Odo
         .map(|s| {
             s.legs
                 .iter()
-                .map(|l| {
-                    bias += (e_deg * draws.heading[k]).to_radians();
+                .enumerate()
+                .map(|(i, l)| {
+                    if i == 0 || noise.drift == Drift::PerLeg {
+                        bias += (e_deg * draws.heading[k]).to_radians();
+                    }
                     let scale = (1.0 + noise.length_sd * draws.length[k]).max(0.0);
                     k += 1;
                     Leg { heading_rad: l.heading_rad + bias, distance_m: l.distance_m * scale }

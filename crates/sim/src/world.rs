@@ -23,7 +23,9 @@
 //!   ontology the simulation runs with.
 //! * `streets` are undirected pairs of place ids; the street graph must be
 //!   connected (the walker must be able to reach every place). A street is
-//!   walked Manhattan-like: first the horizontal leg, then the vertical one.
+//!   walked Manhattan-like: first the horizontal leg, then the vertical one;
+//!   with `"street_shape": "straight"` (optional) as one leg along its
+//!   bearing, at whatever angle.
 //! * `difficulty` (`simple`, `medium`, `hard`, or `custom`) and `seed` are
 //!   informative; `seed` is absent for hand-made worlds.
 
@@ -73,6 +75,24 @@ impl std::fmt::Display for Difficulty {
     }
 }
 
+/// How the walker walks a street.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StreetShape {
+    /// East/west first, then north/south: a city grid (the built-in worlds).
+    #[default]
+    Manhattan,
+    /// One straight leg along the street's bearing: streets at any angle,
+    /// so snapping headings to the axes cannot help.
+    Straight,
+}
+
+impl StreetShape {
+    fn is_manhattan(&self) -> bool {
+        *self == StreetShape::Manhattan
+    }
+}
+
 /// One true place.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -104,6 +124,9 @@ pub struct World {
     pub places: Vec<TruePlace>,
     /// Undirected streets between place ids, each once, smaller id first.
     pub streets: Vec<[usize; 2]>,
+    /// How streets are walked [manhattan].
+    #[serde(default, skip_serializing_if = "StreetShape::is_manhattan")]
+    pub street_shape: StreetShape,
 }
 
 /// A world that cannot be used, or a world file that cannot be read.
@@ -343,24 +366,49 @@ pub fn generate(
     let places: Vec<TruePlace> = pos
         .iter()
         .enumerate()
-        .map(|(id, &(x, y))| {
-            let k = rng.random_range(1..=3usize);
-            let mut features: Vec<String> = Vec::with_capacity(k);
-            while features.len() < k {
-                let f = &feature_iris[rng.random_range(0..feature_iris.len())];
-                if !features.contains(f) {
-                    features.push(f.clone());
-                }
-            }
-            TruePlace { id, x_m: round(x), y_m: round(y), features }
+        .map(|(id, &(x, y))| TruePlace {
+            id,
+            x_m: round(x),
+            y_m: round(y),
+            features: draw_features(&mut rng, feature_iris),
         })
         .collect();
 
+    let mut streets = BTreeSet::new();
+    connect(&places, params.nearest_streets, &mut streets);
+    let world = World {
+        format: WORLD_FORMAT.to_string(),
+        name: name.to_string(),
+        difficulty,
+        seed: Some(seed),
+        places,
+        streets: streets.into_iter().collect(),
+        street_shape: StreetShape::Manhattan,
+    };
+    world.validate()?;
+    Ok(world)
+}
+
+/// A place's features: 1 to 3 distinct classes, uniformly.
+pub(crate) fn draw_features(rng: &mut ChaCha8Rng, feature_iris: &[String]) -> Vec<String> {
+    let k = rng.random_range(1..=3usize);
+    let mut features: Vec<String> = Vec::with_capacity(k);
+    while features.len() < k {
+        let f = &feature_iris[rng.random_range(0..feature_iris.len())];
+        if !features.contains(f) {
+            features.push(f.clone());
+        }
+    }
+    features
+}
+
+/// Add to `streets` the Euclidean minimum spanning tree of `places` (Prim,
+/// O(N²), fine for worlds of hundreds of places; ties to the lower id) and
+/// each place's `nearest` nearest neighbours, as [smaller id, larger id].
+pub(crate) fn connect(places: &[TruePlace], nearest: usize, streets: &mut BTreeSet<[usize; 2]>) {
     let n = places.len();
     let d = |a: usize, b: usize| (places[a].x_m - places[b].x_m).hypot(places[a].y_m - places[b].y_m);
-    let mut streets: BTreeSet<[usize; 2]> = BTreeSet::new();
     let edge = |a: usize, b: usize| [a.min(b), a.max(b)];
-    // Prim's MST, O(N²), fine for worlds of hundreds of places.
     let mut in_tree = vec![false; n];
     let mut best = vec![(f64::INFINITY, 0usize); n];
     in_tree[0] = true;
@@ -384,20 +432,10 @@ pub fn generate(
     for a in 0..n {
         let mut others: Vec<usize> = (0..n).filter(|&b| b != a).collect();
         others.sort_by(|&x, &y| d(a, x).total_cmp(&d(a, y)).then(x.cmp(&y)));
-        for &b in others.iter().take(params.nearest_streets) {
+        for &b in others.iter().take(nearest) {
             streets.insert(edge(a, b));
         }
     }
-    let world = World {
-        format: WORLD_FORMAT.to_string(),
-        name: name.to_string(),
-        difficulty,
-        seed: Some(seed),
-        places,
-        streets: streets.into_iter().collect(),
-    };
-    world.validate()?;
-    Ok(world)
 }
 
 /// The 18 built-in worlds, 6 per difficulty in the order simple, medium,
