@@ -174,7 +174,7 @@ fn sparse_and_dense_prediction_agree_within_the_truncation_bound() {
         let mut bound = 0.0;
         for &(j, pj) in belief.entries() {
             let q = map.place(j).unwrap().position_in_map + a;
-            let (mut dropped, mut z) = (0.0, params.gate_weight());
+            let (mut dropped, mut z) = (0.0, params.new_place_weight());
             for pl in map.places() {
                 let d = (pl.position_in_map - q).norm();
                 let w = (-d * d / (2.0 * sigma * sigma)).exp();
@@ -341,10 +341,10 @@ fn the_heading_model_accepts_a_rotated_revisit_the_isotropic_one_gates_out() {
     // m² = 0 + (50·π/6)² / (8² + (0.3·50)²) by hand.
     let m2 = (50.0 * t).powi(2) / (64.0 + 225.0);
     let w = (-0.5 * m2).exp();
-    let z = w + polar.gate_weight();
+    let z = w + polar.new_place_weight();
     let got = sparse.existing.iter().find(|e| e.0 == p2).expect("p2 in the gate").1;
     assert!((got - w / z).abs() < 1e-12, "{got} vs {}", w / z);
-    assert!((sparse.new_place - polar.gate_weight() / z).abs() < 1e-12);
+    assert!((sparse.new_place - polar.new_place_weight() / z).abs() < 1e-12);
     // Dense and sparse agree exactly in this model (the same explicit gate).
     assert_eq!(sparse, predict_dense(&map, &belief, a, 50.0, &polar));
 }
@@ -370,7 +370,7 @@ fn the_run_of_created_places_widens_the_spread() {
     let w = (-0.5 * 1225.0 / var).exp();
     let got = predict_sparse(&state.map, &from_last, a, 65.0, &wide);
     assert_eq!(got.existing.len(), 1);
-    assert!((got.existing[0].1 - w / (w + wide.gate_weight())).abs() < 1e-12);
+    assert!((got.existing[0].1 - w / (w + wide.new_place_weight())).abs() < 1e-12);
     // Walking back to place 2 recognises it: a fix, so the run from it is
     // empty and the spread is the step's alone again.
     let out = run(&wide, &mut state, &step(-100.0, 0.0, ClassId(4)));
@@ -547,4 +547,47 @@ fn heading_offset_is_recorded_and_a_refused_step_keeps_it() {
     assert!(out.loop_closed, "{out:?}");
     assert_eq!(changes.heading_offset_before.to_bits(), psi.to_bits());
     assert_ne!(s.heading_offset_rad, psi);
+}
+
+/// The "not yet mapped" hypothesis as its own parameter: with it at the
+/// gate (the default), a lone candidate inside the gate wins on motion
+/// whatever is seen there; with it at 2σ and the gate at 4σ, a lone
+/// candidate at 3σ is taken only when its labels fit.
+#[test]
+fn the_new_place_hypothesis_lets_labels_decide_a_lone_candidate() {
+    // p1, a bakery at the origin; p2, a church 60 m east; then back west
+    // to a prediction e metres east of p1, with |A| = 60 − e and
+    // σ = 3 + 0.1·(60 − e), so e = kσ for e = 9k / (1 + 0.1k).
+    let back_to = |params: &EngineParams, k: f64, seen: ClassId| {
+        let mut s = MapState::new();
+        run(params, &mut s, &step(0.0, 0.0, BAKERY));
+        assert!(run(params, &mut s, &step(60.0, 0.0, CHURCH)).created);
+        let e = 9.0 * k / (1.0 + 0.1 * k);
+        run(params, &mut s, &step(e - 60.0, 0.0, seen))
+    };
+    let default = EngineParams::default();
+    assert_eq!(default.new_place_sigmas, None);
+    assert_eq!(default.new_place_weight(), (-4.5f64).exp(), "by default w₀ is the weight at the 3σ gate");
+    for seen in [BAKERY, CHURCH] {
+        let out = back_to(&default, 2.5, seen);
+        assert!(out.loop_closed && out.place == PlaceId(1), "default, {seen:?} seen: motion alone decides");
+    }
+    let gate = EngineParams { new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..EngineParams::default() };
+    assert!((gate.new_place_weight() - (-2.0f64).exp()).abs() < 1e-15);
+    // w = exp(−3²/2), w₀ = exp(−2): the bakery seen again gives
+    // P = w·1 / (w·1 + w₀·0.05) ≈ 0.62 > τ.
+    let (w, w0) = ((-4.5f64).exp(), (-2.0f64).exp());
+    let same = back_to(&gate, 3.0, BAKERY);
+    assert!(same.loop_closed && same.place == PlaceId(1));
+    assert!((same.top[0].posterior - w / (w + w0 * 0.05)).abs() < 1e-9, "{:?}", same.top[0]);
+    // A church seen there instead: P = w·0.05 / (w·0.05 + w₀·0.05) ≈ 0.08.
+    let other = back_to(&gate, 3.0, CHURCH);
+    assert!(other.created && other.place == PlaceId(3));
+    assert!((other.new_place_probability - w0 / (w + w0)).abs() < 1e-9);
+    // Without semantics nothing can speak for the candidate.
+    let blind = EngineParams { semantic: false, ..gate.clone() };
+    assert!(back_to(&blind, 3.0, BAKERY).created);
+    // And a τ that would make every step a new place is still refused.
+    let bad = EngineParams { threshold: 0.999, new_place_sigmas: Some(0.5), ..EngineParams::default() };
+    assert!(bad.validate().unwrap_err().to_string().contains("threshold"));
 }

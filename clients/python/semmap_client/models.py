@@ -188,6 +188,14 @@ class EngineParams:
     """Growth of the motion spread with the places created since the last recognised one, in [0, 10]; default 0 (off)."""
     keep_belief_on_create: bool | None = None
     """Keep the belief multimodal after a new place; default False (certain of the new place)."""
+    new_place_sigmas: float | None = None
+    """Where the "not yet mapped" hypothesis stands, in sigmas from the prediction, in (0, 10]; default gate_sigmas.
+
+    Its motion weight is exp(-k^2/2), that of a place k sigmas away: below
+    the gate, a lone candidate between k sigmas and the gate is taken only
+    when its labels fit (the `semantic-gate` preset of the simulator uses 2
+    with gate_sigmas 4 and heading_gain 0.3).
+    """
 
     def to_pb(self) -> session_pb2.EngineParams:
         """Only the fields that were given are set, so proto3 presence tells the server what to default.

@@ -266,6 +266,7 @@ EVERY_FIELD = EngineParams(
     heading_sd_rad=0.1,
     run_sigma_scale=0.5,
     keep_belief_on_create=True,
+    new_place_sigmas=2.0,
 )
 EVERY_FIELD_JSON = {
     "semantic": False,
@@ -282,6 +283,7 @@ EVERY_FIELD_JSON = {
     "heading_sd_rad": 0.1,
     "run_sigma_scale": 0.5,
     "keep_belief_on_create": True,
+    "new_place_sigmas": 2.0,
 }
 
 
@@ -303,7 +305,8 @@ def test_every_engine_field_is_settable(client: Client, session_id: str) -> None
 
 @pytest.mark.parametrize(
     ("name", "value"),
-    [("heading_gain", 1.5), ("heading_gain", -0.1), ("prune_below", 0.1), ("heading_sd_rad", 4.0), ("run_sigma_scale", 11.0)],
+    [("heading_gain", 1.5), ("heading_gain", -0.1), ("prune_below", 0.1), ("heading_sd_rad", 4.0), ("run_sigma_scale", 11.0),
+     ("new_place_sigmas", 0.0), ("new_place_sigmas", 10.5)],
 )
 def test_out_of_range_engine_params_are_invalid_and_named(client: Client, name: str, value: float) -> None:
     with pytest.raises(SemmapError) as err:

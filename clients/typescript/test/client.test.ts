@@ -65,6 +65,7 @@ const EVERY_FIELD: Record<string, { value: unknown; json?: [path: string[], valu
   heading_sd_rad: { value: 0.1 },
   run_sigma_scale: { value: 0.5 },
   keep_belief_on_create: { value: true },
+  new_place_sigmas: { value: 2.0 },
 };
 
 /** EngineParams with every descriptor field set from EVERY_FIELD, under its generated (camelCase) name. */

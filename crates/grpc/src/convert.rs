@@ -72,6 +72,7 @@ pub fn engine_params(p: Option<pb::EngineParams>) -> Result<EngineParams, Status
             heading_sd_rad,
             run_sigma_scale,
             keep_belief_on_create,
+            new_place_sigmas,
         }) = p
         else {
             return Ok(d);
@@ -112,6 +113,7 @@ pub fn engine_params(p: Option<pb::EngineParams>) -> Result<EngineParams, Status
             sigma0_m: sigma0_m.unwrap_or(d.sigma0_m),
             sigma_per_m: sigma_per_m.unwrap_or(d.sigma_per_m),
             gate_sigmas: gate_sigmas.unwrap_or(d.gate_sigmas),
+            new_place_sigmas: new_place_sigmas.or(d.new_place_sigmas),
             threshold: threshold.unwrap_or(d.threshold),
             rule,
             likelihoods,
@@ -136,6 +138,7 @@ impl From<&EngineParams> for pb::EngineParams {
             sigma0_m,
             sigma_per_m,
             gate_sigmas,
+            new_place_sigmas,
             threshold,
             rule,
             likelihoods,
@@ -174,6 +177,7 @@ impl From<&EngineParams> for pb::EngineParams {
             heading_sd_rad: Some(heading_sd_rad),
             run_sigma_scale: Some(run_sigma_scale),
             keep_belief_on_create: Some(keep_belief_on_create),
+            new_place_sigmas,
         }
     }
 }
@@ -410,15 +414,21 @@ mod tests {
             (any::<bool>(), any::<f64>(), any::<f64>(), any::<f64>(), any::<f64>(), any::<bool>()),
             likelihoods,
             (proptest::option::of(any::<f64>()), 0..=u32::MAX as usize, any::<f64>(), any::<f64>()),
-            (any::<f64>(), any::<bool>(), any::<f64>()),
+            (any::<f64>(), any::<bool>(), any::<f64>(), proptest::option::of(any::<f64>())),
         )
             .prop_map(
-                |((semantic, s0, spm, gate, tau, mass), likelihoods, (npl, top_k, prune, hsd), (run, keep, gain))| {
+                |(
+                    (semantic, s0, spm, gate, tau, mass),
+                    likelihoods,
+                    (npl, top_k, prune, hsd),
+                    (run, keep, gain, nps),
+                )| {
                     EngineParams {
                         semantic,
                         sigma0_m: s0,
                         sigma_per_m: spm,
                         gate_sigmas: gate,
+                        new_place_sigmas: nps,
                         threshold: tau,
                         rule: if mass { DecisionRule::ExistingMass } else { DecisionRule::BestPlace },
                         likelihoods,

@@ -88,6 +88,10 @@ impl Variant {
     ///   mapper-side prototype): defaults, engine σ, with the engine's heading
     ///   re-estimation at g = 0.3 ([`EngineParams::heading_gain`]).
     /// * `heading-0.5`, `heading-1`: the same with g = 0.5 and g = 1.
+    /// * `semantic-gate`: `heading` with the "not yet mapped" hypothesis at
+    ///   2σ ([`EngineParams::new_place_sigmas`]) and the gate at 4σ, so a
+    ///   lone candidate beyond 2σ needs its labels to be taken (see
+    ///   docs/simulation.md).
     pub fn preset(name: &str) -> Option<Variant> {
         let v = |engine: EngineParams, sigma: SigmaMode| Some(Variant { name: name.to_string(), engine, sigma });
         let d = EngineParams::default();
@@ -99,14 +103,18 @@ impl Variant {
             "heading" | "heading-prototype" => v(EngineParams { heading_gain: 0.3, ..d }, SigmaMode::Engine),
             "heading-0.5" => v(EngineParams { heading_gain: 0.5, ..d }, SigmaMode::Engine),
             "heading-1" => v(EngineParams { heading_gain: 1.0, ..d }, SigmaMode::Engine),
+            "semantic-gate" => v(
+                EngineParams { heading_gain: 0.3, new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..d },
+                SigmaMode::Engine,
+            ),
             _ => None,
         }
     }
 
     /// Names of the presets (`heading-prototype` is also accepted, an
     /// alias of `heading`).
-    pub const PRESETS: [&'static str; 7] =
-        ["default", "matched", "existing-mass", "tuned", "heading", "heading-0.5", "heading-1"];
+    pub const PRESETS: [&'static str; 8] =
+        ["default", "matched", "existing-mass", "tuned", "heading", "heading-0.5", "heading-1", "semantic-gate"];
 
     /// The engine parameters of the `tuned` preset: the "not yet mapped"
     /// rule (τ = 0.5 on the existing places' total mass) and a new-place

@@ -38,7 +38,7 @@ MAP_FORMAT_JSON_LD: MapFormat
 MAP_FORMAT_GEOJSON: MapFormat
 
 class EngineParams(_message.Message):
-    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k", "heading_gain", "prune_below", "heading_sd_rad", "run_sigma_scale", "keep_belief_on_create")
+    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k", "heading_gain", "prune_below", "heading_sd_rad", "run_sigma_scale", "keep_belief_on_create", "new_place_sigmas")
     SEMANTIC_FIELD_NUMBER: _ClassVar[int]
     SIGMA0_M_FIELD_NUMBER: _ClassVar[int]
     SIGMA_PER_M_FIELD_NUMBER: _ClassVar[int]
@@ -57,6 +57,7 @@ class EngineParams(_message.Message):
     HEADING_SD_RAD_FIELD_NUMBER: _ClassVar[int]
     RUN_SIGMA_SCALE_FIELD_NUMBER: _ClassVar[int]
     KEEP_BELIEF_ON_CREATE_FIELD_NUMBER: _ClassVar[int]
+    NEW_PLACE_SIGMAS_FIELD_NUMBER: _ClassVar[int]
     semantic: bool
     sigma0_m: float
     sigma_per_m: float
@@ -75,7 +76,8 @@ class EngineParams(_message.Message):
     heading_sd_rad: float
     run_sigma_scale: float
     keep_belief_on_create: bool
-    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ..., prune_below: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., run_sigma_scale: _Optional[float] = ..., keep_belief_on_create: _Optional[bool] = ...) -> None: ...
+    new_place_sigmas: float
+    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ..., prune_below: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., run_sigma_scale: _Optional[float] = ..., keep_belief_on_create: _Optional[bool] = ..., new_place_sigmas: _Optional[float] = ...) -> None: ...
 
 class SessionInfo(_message.Message):
     __slots__ = ("id", "ontology", "ontology_version", "ontology_hash", "params_json", "created_at", "steps", "place_count", "graph_iri", "language")

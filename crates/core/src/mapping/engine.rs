@@ -235,12 +235,14 @@ fn spread(params: &EngineParams, path_length_m: f64) -> f64 {
 
 /// Eq. 1 with the gate: P̄(i) = Σⱼ P(j) wᵢⱼ / Zⱼ with wᵢⱼ = exp(−dᵢⱼ²/2σ²),
 /// dᵢⱼ = |Xᵢ − (Xⱼ + A)|, over the places i within `gate_sigmas`·σ of Xⱼ + A
-/// only (an R-tree query), and Zⱼ = Σᵢ wᵢⱼ + w₀ where w₀ = exp(−gate²/2) is
-/// the "not yet mapped" weight, which gets P(j) w₀ / Zⱼ. Cost O(|belief| · k)
-/// for k places per gate.
+/// only (an R-tree query), and Zⱼ = Σᵢ wᵢⱼ + w₀ where w₀ = exp(−k²/2)
+/// ([`EngineParams::new_place_weight`], k the gate unless
+/// `new_place_sigmas` is set) is the "not yet mapped" weight, which gets
+/// P(j) w₀ / Zⱼ. Cost O(|belief| · k) for k places per gate.
 ///
-/// The truncation drops, for each origin j, only places with wᵢⱼ < w₀, so at
-/// most (N − 1)·w₀ / Zⱼ of that origin's mass moves between hypotheses.
+/// The truncation drops, for each origin j, only places with
+/// wᵢⱼ < exp(−gate²/2), so at most (N − 1)·exp(−gate²/2) / Zⱼ of that
+/// origin's mass moves between hypotheses.
 pub fn predict_sparse(
     map: &TopoMap,
     belief: &Belief,
@@ -253,7 +255,7 @@ pub fn predict_sparse(
     }
     let sigma = spread(params, path_length_m);
     let radius = params.gate_sigmas * sigma;
-    let w0 = params.gate_weight();
+    let w0 = params.new_place_weight();
     predict_with(map, belief, a, sigma, w0, |q| map.places_within(q, radius))
 }
 
@@ -272,7 +274,7 @@ pub fn predict_dense(
     }
     let sigma = spread(params, path_length_m);
     let all: Vec<PlaceId> = map.places().map(|p| p.id).collect();
-    predict_with(map, belief, a, sigma, params.gate_weight(), |_| all.clone())
+    predict_with(map, belief, a, sigma, params.new_place_weight(), |_| all.clone())
 }
 
 fn predict_with(
@@ -351,7 +353,8 @@ fn run_variance(map: &TopoMap, j: PlaceId, params: &EngineParams) -> f64 {
 /// |Xᵢ − (Xⱼ + A)| with spread σⱼ. The gate's candidates come from the
 /// R-tree: within gate·σⱼ of Xⱼ + A when the arc is narrow, else within
 /// |A| + gate·σⱼ of Xⱼ (a superset of the arc), then filtered by m. The
-/// "not yet mapped" weight is w₀ = exp(−gate²/2), as in the default model.
+/// "not yet mapped" weight is w₀ of [`EngineParams::new_place_weight`], as
+/// in the default model.
 fn predict_extended(
     map: &TopoMap,
     belief: &Belief,
@@ -364,7 +367,7 @@ fn predict_extended(
         return Prediction { existing: Vec::new(), new_place: 1.0 };
     }
     let gate = params.gate_sigmas;
-    let w0 = params.gate_weight();
+    let w0 = params.new_place_weight();
     let step_var = spread(params, path_length_m).powi(2);
     let a_len = a.norm();
     let k2 = params.run_sigma_scale * params.run_sigma_scale;

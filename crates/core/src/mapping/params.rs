@@ -23,7 +23,8 @@ pub enum DecisionRule {
 /// probability of now being at place i is a Gaussian in
 /// d = |Xᵢ − (Xⱼ + A)| with σ = `sigma0_m` + `sigma_per_m` · (distance
 /// walked), truncated at `gate_sigmas` · σ. The "not yet mapped" hypothesis
-/// gets the weight of a place at the gate, exp(−gate²/2).
+/// gets the weight of a place k σ from the prediction, exp(−k²/2), with
+/// k = `new_place_sigmas` (by default the gate: exp(−gate²/2)).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EngineParams {
@@ -36,6 +37,19 @@ pub struct EngineParams {
     pub sigma_per_m: f64,
     /// Gate of the truncated Gaussian, in σ [3.0].
     pub gate_sigmas: f64,
+    /// k, where the "not yet mapped" hypothesis stands, in σ from the
+    /// prediction: its motion weight is w₀ = exp(−k²/2) in the same
+    /// unnormalised kernel as the places' [None: `gate_sigmas`].
+    ///
+    /// Why it is its own parameter: with k equal to the gate, a single
+    /// candidate i inside the gate always has motion weight wᵢ ≥ w₀, so its
+    /// prior share wᵢ/(wᵢ + w₀) is at least ½ whatever the labels say
+    /// (they multiply it by at most 1/0.05 and at least 0.05/1 against the
+    /// new place's likelihood). With k below the gate, a candidate between
+    /// k σ and the gate is less likely than "not yet mapped" on motion
+    /// alone and needs its labels to win; one closer wins on motion but can
+    /// still be refused by labels that do not fit. Must lie in (0, 10].
+    pub new_place_sigmas: Option<f64>,
     /// τ, the decision threshold in (0, 1) [0.5].
     pub threshold: f64,
     /// Which posterior τ is compared with [best_place].
@@ -100,6 +114,7 @@ impl Default for EngineParams {
             sigma0_m: 3.0,
             sigma_per_m: 0.1,
             gate_sigmas: 3.0,
+            new_place_sigmas: None,
             threshold: 0.5,
             rule: DecisionRule::BestPlace,
             likelihoods: Likelihoods::default(),
@@ -133,10 +148,12 @@ pub enum ParamError {
 }
 
 impl EngineParams {
-    /// exp(−gate²/2): the motion weight of a place at the gate, given to the
-    /// "not yet mapped" hypothesis.
-    pub fn gate_weight(&self) -> f64 {
-        (-0.5 * self.gate_sigmas * self.gate_sigmas).exp()
+    /// w₀ = exp(−k²/2), the motion weight of the "not yet mapped"
+    /// hypothesis: that of a place k = `new_place_sigmas` σ from the
+    /// prediction (by default at the gate).
+    pub fn new_place_weight(&self) -> f64 {
+        let k = self.new_place_sigmas.unwrap_or(self.gate_sigmas);
+        (-0.5 * k * k).exp()
     }
 
     /// Observation likelihood of the "not yet mapped" hypothesis for one label.
@@ -149,7 +166,7 @@ impl EngineParams {
     /// the new-place weight (gate weight × new-place likelihood). A τ at or
     /// above that creates a place at every step.
     pub fn threshold_bound(&self) -> f64 {
-        1.0 / (1.0 + self.gate_weight() * self.new_place_likelihood())
+        1.0 / (1.0 + self.new_place_weight() * self.new_place_likelihood())
     }
 
     /// Check every value; the error names the first bad one.
@@ -171,6 +188,9 @@ impl EngineParams {
             self.gate_sigmas > 0.0 && self.gate_sigmas <= 10.0,
             "a number in (0, 10]",
         )?;
+        if let Some(k) = self.new_place_sigmas {
+            range("new_place_sigmas", k, k > 0.0 && k <= 10.0, "a number in (0, 10]")?;
+        }
         self.likelihoods.validate()?;
         if let Some(l) = self.new_place_likelihood {
             let max = self.likelihoods.unrelated();
@@ -237,6 +257,9 @@ mod tests {
             EngineParams { heading_gain: f64::NAN, ..Default::default() },
             EngineParams { heading_gain: -0.1, ..Default::default() },
             EngineParams { heading_gain: 1.5, ..Default::default() },
+            EngineParams { new_place_sigmas: Some(0.0), ..Default::default() },
+            EngineParams { new_place_sigmas: Some(f64::NAN), ..Default::default() },
+            EngineParams { new_place_sigmas: Some(10.5), ..Default::default() },
         ];
         let names = [
             "sigma0_m",
@@ -255,6 +278,9 @@ mod tests {
             "heading_gain",
             "heading_gain",
             "heading_gain",
+            "new_place_sigmas",
+            "new_place_sigmas",
+            "new_place_sigmas",
         ];
         for (p, name) in cases.iter().zip(names) {
             let e = p.validate().unwrap_err().to_string();
