@@ -110,7 +110,8 @@ async fn run_query(c: &mut QueryServiceClient<Channel>, req: pb::QueryRequest) -
     Ok((String::from_utf8_lossy(&data).into_owned(), rows))
 }
 
-/// Walk a stream of steps; the first error, or the answers.
+/// Walk a stream of steps; the first error (of the stream, or a refused
+/// step's, which the stream answers in place), or the answers.
 async fn run_walk(
     c: &mut SessionServiceClient<Channel>,
     reqs: Vec<pb::WalkRequest>,
@@ -118,6 +119,9 @@ async fn run_walk(
     let mut stream = c.walk(tokio_stream::iter(reqs)).await?.into_inner();
     let mut out = Vec::new();
     while let Some(r) = stream.message().await? {
+        if let Some(e) = &r.error {
+            return Err(tonic::Status::new(tonic::Code::from(e.code), e.message.clone()));
+        }
         out.push(r);
     }
     Ok(out)

@@ -425,8 +425,9 @@ async fn collect(c: &mut Clients, q: pb::QueryRequest) -> String {
 }
 
 /// A Walk stream is bound to the session it started on: after that session
-/// is deleted and another is created under the same id, the stream's next
-/// step is NOT_FOUND, and the new session is untouched.
+/// is deleted and another is created under the same id, the stream answers
+/// its next step NOT_FOUND (in the stream, which stays open), and the new
+/// session is untouched.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_walk_stream_does_not_write_into_a_recreated_session() {
     let dir = tempfile::tempdir().unwrap();
@@ -444,8 +445,10 @@ async fn a_walk_stream_does_not_write_into_a_recreated_session() {
     c.session.delete_session(pb::DeleteSessionRequest { session_id: "w".into() }).await.unwrap();
     c.create("w").await;
     tx.send(walk(&[(0.0, 50.0)], "church")).await.unwrap();
-    let e = out.message().await.expect_err("the stream's next step must fail");
-    assert_eq!(e.code(), Code::NotFound, "{e:?}");
+    let r = out.message().await.unwrap().expect("the step is answered");
+    let e = r.error.expect("the stream's next step must be refused");
+    assert_eq!(Code::from(e.code), Code::NotFound, "{e:?}");
+    assert!(r.step.is_none());
     let fresh = c.session.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap().into_inner();
     assert_eq!(fresh.session.unwrap().steps, 0, "the stream wrote into the re-created session");
     server.stop();

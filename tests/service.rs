@@ -132,12 +132,50 @@ async fn a_whole_walk_through_the_api() {
             pb::WalkRequest { session_id: l.session_id, odometry: l.odometry, labels: l.labels }
         })
         .collect();
-    let mut stream = c.session.walk(tokio_stream::iter(reqs)).await.unwrap().into_inner();
+    let mut stream = c.session.walk(tokio_stream::iter(reqs.clone())).await.unwrap().into_inner();
     let mut walked = Vec::new();
     while let Some(r) = stream.message().await.unwrap() {
         walked.push(r.step.unwrap());
     }
     assert_eq!(walked, steps);
+
+    // A mistyped label and a NaN in the middle of a walk: each is answered
+    // in the stream with its status, changes nothing, and the walk goes on
+    // with the same answers as without them.
+    let typo = create(&mut c, "typo").await;
+    let mut with_typos = Vec::new();
+    for (i, r) in reqs.iter().enumerate() {
+        let mut r = r.clone();
+        r.session_id = typo.id.clone();
+        if i == 3 {
+            with_typos.push(pb::WalkRequest { labels: vec!["bakerry".into()], ..r.clone() });
+        }
+        if i == 6 {
+            with_typos.push(pb::WalkRequest {
+                odometry: Some(pb::Odometry {
+                    motion: Some(pb::odometry::Motion::Displacement(pb::Displacement { dx_m: f64::NAN, dy_m: 0.0 })),
+                }),
+                ..r.clone()
+            });
+        }
+        with_typos.push(r);
+    }
+    let mut stream = c.session.walk(tokio_stream::iter(with_typos)).await.unwrap().into_inner();
+    let (mut answered, mut refused) = (Vec::new(), Vec::new());
+    while let Some(r) = stream.message().await.expect("the stream is not ended by a refused step") {
+        match (r.step, r.error) {
+            (Some(s), None) => answered.push(s),
+            (None, Some(e)) => refused.push((answered.len(), Code::from(e.code), e.message)),
+            other => panic!("exactly one of step and error: {other:?}"),
+        }
+    }
+    assert_eq!(answered, steps, "the refused steps changed nothing");
+    assert_eq!(refused.len(), 2, "{refused:?}");
+    assert_eq!((refused[0].0, refused[0].1), (3, Code::InvalidArgument));
+    assert!(refused[0].2.contains("labels[0]") && refused[0].2.contains("bakerry"), "{}", refused[0].2);
+    assert_eq!((refused[1].0, refused[1].1), (6, Code::InvalidArgument));
+    assert!(refused[1].2.contains("dx_m"), "{}", refused[1].2);
+    c.session.delete_session(pb::DeleteSessionRequest { session_id: typo.id.clone() }).await.unwrap();
 
     // Export in three formats, and import the Turtle as a new session.
     for (format, media) in [

@@ -49,6 +49,10 @@ def main() -> int:
         session = client.create_session("urban", language="en")
         print(f"session {session.id} on {session.ontology} v{session.ontology_version}")
         for obs, step in zip(LOOP, client.walk(session.id, LOOP)):
+            if isinstance(step, SemmapError):
+                # A refused step (say, a mistyped label) changed nothing; the walk goes on.
+                print(f"said {', '.join(obs.labels)!r}: refused, {step.code.name}: {step.message}")
+                continue
             what = "new place" if step.created else ("loop closed" if step.loop_closed else "same place")
             print(
                 f"step {step.step}: said {', '.join(obs.labels)!r} -> place {step.place_id} "

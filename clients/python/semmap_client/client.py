@@ -75,6 +75,17 @@ def _odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tu
     )
 
 
+_STATUS_BY_NUMBER = {code.value[0]: code for code in grpc.StatusCode}
+
+
+def _walk_result(response: session_pb2.WalkResponse) -> Step | SemmapError:
+    """A Walk response as a step, or as the error of the refused step it answers."""
+    if response.HasField("error"):
+        code = _STATUS_BY_NUMBER.get(response.error.code, grpc.StatusCode.UNKNOWN)
+        return SemmapError(code, response.error.message, "Walk")
+    return Step.from_pb(response.step)
+
+
 class Walker:
     """One open Walk stream: each ``step()`` sends a request and returns its response.
 
@@ -96,19 +107,27 @@ class Walker:
         legs: Sequence[Leg | tuple[float, float]] | None = None,
         displacement: tuple[float, float] | None = None,
     ) -> Step:
-        """Send one step (as ``Client.localize``) and wait for where the walker is."""
+        """Send one step (as ``Client.localize``) and wait for where the walker is.
+
+        A step the server refuses raises ``SemmapError`` as ``localize``
+        would; it changed nothing and the walk stays open for the next step.
+        """
         if self._closed:
             raise RuntimeError("this walk is closed")
         odo = _odometry(legs, displacement).odometry_pb()
         self._queue.put(session_pb2.WalkRequest(session_id=self._session_id, odometry=odo, labels=list(labels)))
         with _translated("Walk"):
             try:
-                return Step.from_pb(next(self._responses).step)
+                result = _walk_result(next(self._responses))
             except StopIteration:
                 raise SemmapError(grpc.StatusCode.UNKNOWN, "the walk stream ended early", "Walk") from None
             except grpc.RpcError:
                 self._closed = True
                 raise
+        # A refused step is raised here, and the walk stays open for the next.
+        if isinstance(result, SemmapError):
+            raise result
+        return result
 
     def close(self) -> None:
         """Half-close the stream and wait for the server to finish it."""
@@ -242,13 +261,18 @@ class Client:
         req = session_pb2.LocalizeRequest(session_id=session_id, odometry=odo, labels=list(labels))
         return Step.from_pb(self._call("Localize", self._sessions.Localize, req))
 
-    def walk(self, session_id: str, steps: Iterable[Observation]) -> Iterator[Step]:
+    def walk(self, session_id: str, steps: Iterable[Observation]) -> Iterator[Step | SemmapError]:
         """Send steps over the bidirectional Walk stream, yielding each step's result as it comes.
 
-        One stream costs one call's set-up instead of one per step. grpcio
-        sends requests from ``steps`` on its own thread as fast as it can, so
-        a step cannot wait for the previous result here: for that, use
-        ``walker()``.
+        One result per step, in order: a ``Step``, or for a step the server
+        refused (a mistyped label, bad odometry, the server busy) the
+        ``SemmapError`` that ``localize`` would have raised, yielded rather
+        than raised. A refused step changed nothing and the walk goes on.
+        An error of the stream itself (another session id, the connection
+        lost) is raised. One stream costs one call's set-up instead of one
+        per step. grpcio sends requests from ``steps`` on its own thread as
+        fast as it can, so a step cannot wait for the previous result here:
+        for that, use ``walker()``.
         """
 
         def requests() -> Iterator[session_pb2.WalkRequest]:
@@ -258,7 +282,7 @@ class Client:
         # No per-call timeout: a walk lasts as long as the walker walks.
         with _translated("Walk"):
             for response in self._sessions.Walk(requests()):
-                yield Step.from_pb(response.step)
+                yield _walk_result(response)
 
     def walker(self, session_id: str) -> Walker:
         """An interactive walk over one Walk stream: ``step()`` sends a step and waits for its result.

@@ -163,13 +163,16 @@ def test_walker_steps_interactively_over_one_stream(client: Client, session_id: 
         w.step(["bakery"])
 
 
-def test_walker_raises_the_servers_error(client: Client, session_id: str) -> None:
+def test_walker_raises_the_servers_error_and_walks_on(client: Client, session_id: str) -> None:
     client.create_session("urban", session_id=session_id)
     with client.walker(session_id) as w:
         assert w.step(["bakery"]).created
         with pytest.raises(SemmapError) as err:
             w.step(["bakrey"], legs=[(0.0, 10.0)])
+        # The same stream takes the corrected step.
+        assert w.step(["church"], legs=[(0.0, 100.0)]).step == 2
     assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert client.get_session(session_id).steps == 2
 
 
 def test_get_map_after_the_walk(client: Client, session_id: str) -> None:
@@ -391,15 +394,19 @@ def test_unknown_label_is_invalid_with_suggestions(client: Client, session_id: s
     assert client.get_session(session_id).steps == 0  # the rejected step changed nothing
 
 
-def test_unknown_label_mid_walk_ends_the_stream_with_the_error(client: Client, session_id: str) -> None:
+def test_unknown_label_mid_walk_is_answered_and_the_walk_goes_on(client: Client, session_id: str) -> None:
     client.create_session("urban", session_id=session_id)
-    steps = [Observation(labels=("bakery",)), Observation(labels=("bakrey",), legs=(Leg(0, 10),))]
-    got: list[Step] = []
-    with pytest.raises(SemmapError) as err:
-        for s in client.walk(session_id, steps):
-            got.append(s)
-    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
-    assert len(got) == 1
+    expected = walk_square(client, session_id + "-ref")
+    typo = Observation(labels=("bakrey",), legs=(Leg(0, 10),))
+    steps = [*SQUARE_WALK[:3], typo, *SQUARE_WALK[3:]]
+    got = list(client.walk(session_id, steps))
+    refused = got[3]
+    assert isinstance(refused, SemmapError)
+    assert refused.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "bakrey" in refused.message and refused.method == "Walk"
+    # The refused step changed nothing: the rest is the walk without it.
+    assert got[:3] + got[4:] == expected
+    assert client.get_session(session_id).steps == len(SQUARE_WALK)
 
 
 def test_bad_sparql_is_invalid_and_updates_are_refused(client: Client, session_id: str) -> None:

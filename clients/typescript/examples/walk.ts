@@ -21,6 +21,11 @@ try {
   const session = await client.createSession("urban", { language: "en" });
   console.log(`session ${session.id} on ${session.ontology} v${session.ontologyVersion}`);
   for await (const step of client.walk(session.id, loop)) {
+    if (step instanceof SemmapError) {
+      // A refused step (say, a mistyped label) changed nothing; the walk goes on.
+      console.log(`refused: ${step.codeName}: ${step.reason}`);
+      continue;
+    }
     const what = step.created ? "new place" : step.loopClosed ? "loop closed" : "same place";
     const posterior = step.top.map((h) => `p${h.placeId}=${h.posterior.toFixed(3)}`).join(", ") || "-";
     console.log(`step ${step.step}: place ${step.placeId} at (${step.position.x.toFixed(0)}, ${step.position.y.toFixed(0)}) m, ${what}; posterior ${posterior}`);

@@ -357,19 +357,25 @@ export class SemmapClient {
   }
 
   /**
-   * Steps over the bidirectional Walk stream, results yielded as they come.
+   * Steps over the bidirectional Walk stream, results yielded as they come:
+   * one per step, in order, a `Step` or, for a step the server refused (a
+   * mistyped label, bad odometry, the server busy), the `SemmapError` that
+   * `localize` would have thrown, yielded rather than thrown (check with
+   * `instanceof SemmapError`). A refused step changed nothing and the walk
+   * goes on; an error of the stream itself is thrown.
    * Over gRPC (HTTP/2) it is full duplex. Over Node's gRPC-Web transport it
    * is half duplex: every step is sent before the first result arrives.
    * Browsers (fetch) cannot stream a request body at all, so there Connect
    * refuses it and a page uses `localize`.
    */
-  async *walk(sessionId: string, steps: AsyncIterable<Observation> | Iterable<Observation>): AsyncGenerator<Step> {
+  async *walk(sessionId: string, steps: AsyncIterable<Observation> | Iterable<Observation>): AsyncGenerator<Step | SemmapError> {
     async function* requests() {
       for await (const obs of steps) yield { sessionId, labels: obs.labels, odometry: odometry(obs) };
     }
     try {
       for await (const r of this.sessions.walk(requests())) {
-        if (r.step) yield stepOf(r.step);
+        if (r.error) yield new SemmapError(r.error.code as Code, r.error.message, "Walk");
+        else if (r.step) yield stepOf(r.step);
       }
     } catch (err) {
       throw SemmapError.from(err, "Walk");

@@ -18,6 +18,7 @@ import {
   SemmapClient,
   SemmapError,
   type EngineParams,
+  type Observation,
   type Step,
 } from "../src/index.js";
 import { EngineParamsSchema } from "../src/gen/semmap/v1/session_pb.js";
@@ -289,20 +290,20 @@ for (const [name, makeTransport] of [
     test("walk over the Walk stream gives what localize gives", async () => {
       const expected = await walkSquare(c, id("walk-ref"));
       await c.createSession("urban", { sessionId: id("walk"), language: "en" });
-      const got: Step[] = [];
+      const got: (Step | SemmapError)[] = [];
       for await (const s of c.walk(id("walk"), SQUARE_WALK)) got.push(s);
       assert.deepEqual(got, expected);
-      // A bad label mid-stream ends it with the server's status, after the good step's result.
+      // A bad label mid-stream is answered with the server's status in its
+      // place, changes nothing, and the walk goes on.
       await c.createSession("urban", { sessionId: id("walk-bad") });
-      const seen: Step[] = [];
-      await rejectsWith(
-        (async () => {
-          for await (const s of c.walk(id("walk-bad"), [{ labels: ["bakery"] }, { labels: ["bakrey"] }])) seen.push(s);
-        })(),
-        Code.InvalidArgument,
-        "bakrey",
-      );
-      assert.equal(seen.length, 1);
+      const typo: Observation = { labels: ["bakrey"], legs: [{ headingRad: 0, distanceM: 10 }] };
+      const seen: (Step | SemmapError)[] = [];
+      for await (const s of c.walk(id("walk-bad"), [...SQUARE_WALK.slice(0, 3), typo, ...SQUARE_WALK.slice(3)])) seen.push(s);
+      const refused = seen[3];
+      assert.ok(refused instanceof SemmapError, `step 4 is refused: ${String(refused)}`);
+      assert.equal(refused.code, Code.InvalidArgument);
+      assert.match(refused.reason, /bakrey/);
+      assert.deepEqual([...seen.slice(0, 3), ...seen.slice(4)], expected);
     });
   });
 }

@@ -296,13 +296,18 @@ impl pb::session_service_server::SessionService for SessionApi {
                         .await
                         .map(|rep| {
                             session = Some((id, rep.instance));
-                            pb::WalkResponse { step: Some((&rep).into()) }
+                            pb::WalkResponse { step: Some((&rep).into()), error: None }
                         })
                     }
                     Err(e) => Err(e),
                 };
-                let failed = result.is_err();
-                if tx.send(result).await.is_err() || failed {
+                // A refused step is answered in the stream, which goes on: a
+                // typo must not end a phone's walk (the step changed nothing).
+                let response = result.unwrap_or_else(|status| pb::WalkResponse {
+                    step: None,
+                    error: Some(pb::StepError { code: status.code() as i32, message: status.message().to_string() }),
+                });
+                if tx.send(Ok(response)).await.is_err() {
                     break;
                 }
             }

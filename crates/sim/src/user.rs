@@ -36,8 +36,10 @@ impl Default for UserModel {
 }
 
 /// The classes features are drawn from: every class at depth ≥ 2 (below
-/// the root and the top-level categories, i.e. concrete things such as
-/// Bakery or BusStop), as canonical IRIs, sorted.
+/// the root and the top-level categories), as canonical IRIs, sorted.
+/// Mostly concrete things such as Bakery or BusStop, but not only: in
+/// `urban`, 13 of the 72 are categories with children (Shop, Restaurant,
+/// Education, …), so a feature may be a category.
 pub fn feature_classes(ontology: &Ontology) -> Vec<String> {
     let t = ontology.relations();
     let mut v: Vec<String> = (0..ontology.classes().len())

@@ -280,9 +280,9 @@ impl GeneratorParams {
     ///
     /// | difficulty | area | N | min spacing | clustering | cluster σ |
     /// |---|---|---|---|---|---|
-    /// | simple | 500 m | 20 | 70 m | 0.0 | — |
-    /// | medium | 450 m | 30 | 40 m | 0.3 | 60 m |
-    /// | hard   | 400 m | 40 | 20 m | 0.6 | 40 m |
+    /// | simple | 400 m | 20 | 50 m | 0.0 | — |
+    /// | medium | 340 m | 30 | 30 m | 0.3 | 45 m |
+    /// | hard   | 280 m | 40 | 18 m | 0.6 | 30 m |
     pub fn for_difficulty(d: Difficulty) -> GeneratorParams {
         let (area_m, places, min_spacing_m, clustering, cluster_radius_m) = match d {
             Difficulty::Simple | Difficulty::Custom => (400.0, 20, 50.0, 0.0, 45.0),

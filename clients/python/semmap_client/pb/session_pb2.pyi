@@ -224,10 +224,20 @@ class WalkRequest(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., odometry: _Optional[_Union[_types_pb2.Odometry, _Mapping]] = ..., labels: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class WalkResponse(_message.Message):
-    __slots__ = ("step",)
+    __slots__ = ("step", "error")
     STEP_FIELD_NUMBER: _ClassVar[int]
+    ERROR_FIELD_NUMBER: _ClassVar[int]
     step: LocalizeResponse
-    def __init__(self, step: _Optional[_Union[LocalizeResponse, _Mapping]] = ...) -> None: ...
+    error: StepError
+    def __init__(self, step: _Optional[_Union[LocalizeResponse, _Mapping]] = ..., error: _Optional[_Union[StepError, _Mapping]] = ...) -> None: ...
+
+class StepError(_message.Message):
+    __slots__ = ("code", "message")
+    CODE_FIELD_NUMBER: _ClassVar[int]
+    MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    code: int
+    message: str
+    def __init__(self, code: _Optional[int] = ..., message: _Optional[str] = ...) -> None: ...
 
 class Place(_message.Message):
     __slots__ = ("id", "position", "classes", "words", "visits", "belief")

@@ -122,8 +122,13 @@ class SessionServiceServicer:
         raise NotImplementedError('Method not implemented!')
 
     def Walk(self, request_iterator, context):
-        """A stream of steps for a walking client. Browsers cannot send client
-        streams over gRPC-Web: they call Localize instead.
+        """A stream of steps for a walking client: one response per request, in
+        order. A step the service refuses (a mistyped label, bad odometry, the
+        server busy) is answered by a response carrying its error, changes
+        nothing, and the stream goes on. The stream itself ends with an error
+        status only when a request names another session than the stream's
+        first, or the transport or the server's shutdown ends it. Browsers
+        cannot send client streams over gRPC-Web: they call Localize instead.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

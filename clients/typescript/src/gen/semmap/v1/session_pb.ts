@@ -14,7 +14,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/session.proto.
  */
 export const file_semmap_v1_session: GenFile = /*@__PURE__*/
-  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxIsEGCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXMizgEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCSJ3ChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkiQAoVQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEicKB3Nlc3Npb24YASABKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8iJwoRR2V0U2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCSI9ChJHZXRTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyI8ChNMaXN0U2Vzc2lvbnNSZXF1ZXN0EhEKCXBhZ2Vfc2l6ZRgBIAEoDRISCgpwYWdlX3Rva2VuGAIgASgJIlkKFExpc3RTZXNzaW9uc1Jlc3BvbnNlEigKCHNlc3Npb25zGAEgAygLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvEhcKD25leHRfcGFnZV90b2tlbhgCIAEoCSIqChREZWxldGVTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIhcKFURlbGV0ZVNlc3Npb25SZXNwb25zZSJcCg9Mb2NhbGl6ZVJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkingEKCkxhYmVsTWF0Y2gSKgoIb2JzZXJ2ZWQYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIpCgdtYXRjaGVkGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEgoKbGlrZWxpaG9vZBgEIAEoASKMAQoKSHlwb3RoZXNpcxIQCghwbGFjZV9pZBgBIAEoBBIRCglwb3N0ZXJpb3IYAiABKAESFQoNbW90aW9uX2ZhY3RvchgDIAEoARIaChJvYnNlcnZhdGlvbl9mYWN0b3IYBCABKAESJgoHbWF0Y2hlcxgFIAMoCzIVLnNlbW1hcC52MS5MYWJlbE1hdGNoIr8BChBMb2NhbGl6ZVJlc3BvbnNlEhAKCHBsYWNlX2lkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50Eg8KB2NyZWF0ZWQYAyABKAgSEwoLbG9vcF9jbG9zZWQYBCABKAgSHQoVbmV3X3BsYWNlX3Byb2JhYmlsaXR5GAUgASgBEiIKA3RvcBgGIAMoCzIVLnNlbW1hcC52MS5IeXBvdGhlc2lzEgwKBHN0ZXAYByABKAQiWAoLV2Fsa1JlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkiOQoMV2Fsa1Jlc3BvbnNlEikKBHN0ZXAYASABKAsyGy5zZW1tYXAudjEuTG9jYWxpemVSZXNwb25zZSKmAQoFUGxhY2USCgoCaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQSKQoHY2xhc3NlcxgDIAMoCzIYLnNlbW1hcC52MS5PYnNlcnZlZENsYXNzEiIKBXdvcmRzGAQgAygLMhMuc2VtbWFwLnYxLlNhaWRXb3JkEg4KBnZpc2l0cxgFIAEoDRIOCgZiZWxpZWYYBiABKAEiUAoNT2JzZXJ2ZWRDbGFzcxIwCg5vbnRvbG9neV9jbGFzcxgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEg0KBWNvdW50GAIgASgNIicKCFNhaWRXb3JkEgwKBHdvcmQYASABKAkSDQoFY291bnQYAiABKA0idgoKVHJhbnNpdGlvbhIVCg1mcm9tX3BsYWNlX2lkGAEgASgEEhMKC3RvX3BsYWNlX2lkGAIgASgEEi0KDGRpc3BsYWNlbWVudBgDIAEoCzIXLnNlbW1hcC52MS5EaXNwbGFjZW1lbnQSDQoFY291bnQYBCABKA0iIwoNR2V0TWFwUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIocBCg5HZXRNYXBSZXNwb25zZRIgCgZwbGFjZXMYASADKAsyEC5zZW1tYXAudjEuUGxhY2USKgoLdHJhbnNpdGlvbnMYAiADKAsyFS5zZW1tYXAudjEuVHJhbnNpdGlvbhIYChBjdXJyZW50X3BsYWNlX2lkGAMgASgEEg0KBXN0ZXBzGAQgASgEIkwKEEV4cG9ydE1hcFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIkCgZmb3JtYXQYAiABKA4yFC5zZW1tYXAudjEuTWFwRm9ybWF0IjgKEUV4cG9ydE1hcFJlc3BvbnNlEg8KB2NvbnRlbnQYASABKAwSEgoKbWVkaWFfdHlwZRgCIAEoCSKTAQoQSW1wb3J0TWFwUmVxdWVzdBIPCgdjb250ZW50GAEgASgMEiQKBmZvcm1hdBgCIAEoDjIULnNlbW1hcC52MS5NYXBGb3JtYXQSMAoHc2Vzc2lvbhgDIAEoCzIfLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVxdWVzdBIWCg5zdGFydF9wbGFjZV9pZBgEIAEoBCI8ChFJbXBvcnRNYXBSZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvKmwKDERlY2lzaW9uUnVsZRIdChlERUNJU0lPTl9SVUxFX1VOU1BFQ0lGSUVEEAASHAoYREVDSVNJT05fUlVMRV9CRVNUX1BMQUNFEAESHwobREVDSVNJT05fUlVMRV9FWElTVElOR19NQVNTEAIqbwoPTGlrZWxpaG9vZE1vZGVsEiAKHExJS0VMSUhPT0RfTU9ERUxfVU5TUEVDSUZJRUQQABIaChZMSUtFTElIT09EX01PREVMX1BBUEVSEAESHgoaTElLRUxJSE9PRF9NT0RFTF9IT1BfREVDQVkQAipuCglNYXBGb3JtYXQSGgoWTUFQX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhUKEU1BUF9GT1JNQVRfVFVSVExFEAESFgoSTUFQX0ZPUk1BVF9KU09OX0xEEAISFgoSTUFQX0ZPUk1BVF9HRU9KU09OEAMypQUKDlNlc3Npb25TZXJ2aWNlElIKDUNyZWF0ZVNlc3Npb24SHy5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEkkKCkdldFNlc3Npb24SHC5zZW1tYXAudjEuR2V0U2Vzc2lvblJlcXVlc3QaHS5zZW1tYXAudjEuR2V0U2Vzc2lvblJlc3BvbnNlEk8KDExpc3RTZXNzaW9ucxIeLnNlbW1hcC52MS5MaXN0U2Vzc2lvbnNSZXF1ZXN0Gh8uc2VtbWFwLnYxLkxpc3RTZXNzaW9uc1Jlc3BvbnNlElIKDURlbGV0ZVNlc3Npb24SHy5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlc3BvbnNlEkMKCExvY2FsaXplEhouc2VtbWFwLnYxLkxvY2FsaXplUmVxdWVzdBobLnNlbW1hcC52MS5Mb2NhbGl6ZVJlc3BvbnNlEjsKBFdhbGsSFi5zZW1tYXAudjEuV2Fsa1JlcXVlc3QaFy5zZW1tYXAudjEuV2Fsa1Jlc3BvbnNlKAEwARI9CgZHZXRNYXASGC5zZW1tYXAudjEuR2V0TWFwUmVxdWVzdBoZLnNlbW1hcC52MS5HZXRNYXBSZXNwb25zZRJGCglFeHBvcnRNYXASGy5zZW1tYXAudjEuRXhwb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5FeHBvcnRNYXBSZXNwb25zZRJGCglJbXBvcnRNYXASGy5zZW1tYXAudjEuSW1wb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5JbXBvcnRNYXBSZXNwb25zZWIGcHJvdG8z", [file_semmap_v1_types]);
+  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxIsEGCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXMizgEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCSJ3ChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkiQAoVQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEicKB3Nlc3Npb24YASABKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8iJwoRR2V0U2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCSI9ChJHZXRTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyI8ChNMaXN0U2Vzc2lvbnNSZXF1ZXN0EhEKCXBhZ2Vfc2l6ZRgBIAEoDRISCgpwYWdlX3Rva2VuGAIgASgJIlkKFExpc3RTZXNzaW9uc1Jlc3BvbnNlEigKCHNlc3Npb25zGAEgAygLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvEhcKD25leHRfcGFnZV90b2tlbhgCIAEoCSIqChREZWxldGVTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIhcKFURlbGV0ZVNlc3Npb25SZXNwb25zZSJcCg9Mb2NhbGl6ZVJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkingEKCkxhYmVsTWF0Y2gSKgoIb2JzZXJ2ZWQYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIpCgdtYXRjaGVkGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEgoKbGlrZWxpaG9vZBgEIAEoASKMAQoKSHlwb3RoZXNpcxIQCghwbGFjZV9pZBgBIAEoBBIRCglwb3N0ZXJpb3IYAiABKAESFQoNbW90aW9uX2ZhY3RvchgDIAEoARIaChJvYnNlcnZhdGlvbl9mYWN0b3IYBCABKAESJgoHbWF0Y2hlcxgFIAMoCzIVLnNlbW1hcC52MS5MYWJlbE1hdGNoIr8BChBMb2NhbGl6ZVJlc3BvbnNlEhAKCHBsYWNlX2lkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50Eg8KB2NyZWF0ZWQYAyABKAgSEwoLbG9vcF9jbG9zZWQYBCABKAgSHQoVbmV3X3BsYWNlX3Byb2JhYmlsaXR5GAUgASgBEiIKA3RvcBgGIAMoCzIVLnNlbW1hcC52MS5IeXBvdGhlc2lzEgwKBHN0ZXAYByABKAQiWAoLV2Fsa1JlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkiXgoMV2Fsa1Jlc3BvbnNlEikKBHN0ZXAYASABKAsyGy5zZW1tYXAudjEuTG9jYWxpemVSZXNwb25zZRIjCgVlcnJvchgCIAEoCzIULnNlbW1hcC52MS5TdGVwRXJyb3IiKgoJU3RlcEVycm9yEgwKBGNvZGUYASABKAUSDwoHbWVzc2FnZRgCIAEoCSKmAQoFUGxhY2USCgoCaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQSKQoHY2xhc3NlcxgDIAMoCzIYLnNlbW1hcC52MS5PYnNlcnZlZENsYXNzEiIKBXdvcmRzGAQgAygLMhMuc2VtbWFwLnYxLlNhaWRXb3JkEg4KBnZpc2l0cxgFIAEoDRIOCgZiZWxpZWYYBiABKAEiUAoNT2JzZXJ2ZWRDbGFzcxIwCg5vbnRvbG9neV9jbGFzcxgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEg0KBWNvdW50GAIgASgNIicKCFNhaWRXb3JkEgwKBHdvcmQYASABKAkSDQoFY291bnQYAiABKA0idgoKVHJhbnNpdGlvbhIVCg1mcm9tX3BsYWNlX2lkGAEgASgEEhMKC3RvX3BsYWNlX2lkGAIgASgEEi0KDGRpc3BsYWNlbWVudBgDIAEoCzIXLnNlbW1hcC52MS5EaXNwbGFjZW1lbnQSDQoFY291bnQYBCABKA0iIwoNR2V0TWFwUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIocBCg5HZXRNYXBSZXNwb25zZRIgCgZwbGFjZXMYASADKAsyEC5zZW1tYXAudjEuUGxhY2USKgoLdHJhbnNpdGlvbnMYAiADKAsyFS5zZW1tYXAudjEuVHJhbnNpdGlvbhIYChBjdXJyZW50X3BsYWNlX2lkGAMgASgEEg0KBXN0ZXBzGAQgASgEIkwKEEV4cG9ydE1hcFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIkCgZmb3JtYXQYAiABKA4yFC5zZW1tYXAudjEuTWFwRm9ybWF0IjgKEUV4cG9ydE1hcFJlc3BvbnNlEg8KB2NvbnRlbnQYASABKAwSEgoKbWVkaWFfdHlwZRgCIAEoCSKTAQoQSW1wb3J0TWFwUmVxdWVzdBIPCgdjb250ZW50GAEgASgMEiQKBmZvcm1hdBgCIAEoDjIULnNlbW1hcC52MS5NYXBGb3JtYXQSMAoHc2Vzc2lvbhgDIAEoCzIfLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVxdWVzdBIWCg5zdGFydF9wbGFjZV9pZBgEIAEoBCI8ChFJbXBvcnRNYXBSZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvKmwKDERlY2lzaW9uUnVsZRIdChlERUNJU0lPTl9SVUxFX1VOU1BFQ0lGSUVEEAASHAoYREVDSVNJT05fUlVMRV9CRVNUX1BMQUNFEAESHwobREVDSVNJT05fUlVMRV9FWElTVElOR19NQVNTEAIqbwoPTGlrZWxpaG9vZE1vZGVsEiAKHExJS0VMSUhPT0RfTU9ERUxfVU5TUEVDSUZJRUQQABIaChZMSUtFTElIT09EX01PREVMX1BBUEVSEAESHgoaTElLRUxJSE9PRF9NT0RFTF9IT1BfREVDQVkQAipuCglNYXBGb3JtYXQSGgoWTUFQX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhUKEU1BUF9GT1JNQVRfVFVSVExFEAESFgoSTUFQX0ZPUk1BVF9KU09OX0xEEAISFgoSTUFQX0ZPUk1BVF9HRU9KU09OEAMypQUKDlNlc3Npb25TZXJ2aWNlElIKDUNyZWF0ZVNlc3Npb24SHy5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEkkKCkdldFNlc3Npb24SHC5zZW1tYXAudjEuR2V0U2Vzc2lvblJlcXVlc3QaHS5zZW1tYXAudjEuR2V0U2Vzc2lvblJlc3BvbnNlEk8KDExpc3RTZXNzaW9ucxIeLnNlbW1hcC52MS5MaXN0U2Vzc2lvbnNSZXF1ZXN0Gh8uc2VtbWFwLnYxLkxpc3RTZXNzaW9uc1Jlc3BvbnNlElIKDURlbGV0ZVNlc3Npb24SHy5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlc3BvbnNlEkMKCExvY2FsaXplEhouc2VtbWFwLnYxLkxvY2FsaXplUmVxdWVzdBobLnNlbW1hcC52MS5Mb2NhbGl6ZVJlc3BvbnNlEjsKBFdhbGsSFi5zZW1tYXAudjEuV2Fsa1JlcXVlc3QaFy5zZW1tYXAudjEuV2Fsa1Jlc3BvbnNlKAEwARI9CgZHZXRNYXASGC5zZW1tYXAudjEuR2V0TWFwUmVxdWVzdBoZLnNlbW1hcC52MS5HZXRNYXBSZXNwb25zZRJGCglFeHBvcnRNYXASGy5zZW1tYXAudjEuRXhwb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5FeHBvcnRNYXBSZXNwb25zZRJGCglJbXBvcnRNYXASGy5zZW1tYXAudjEuSW1wb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5JbXBvcnRNYXBSZXNwb25zZWIGcHJvdG8z", [file_semmap_v1_types]);
 
 /**
  * Engine parameters; an unset (zero) field takes the documented default.
@@ -679,17 +679,24 @@ export const WalkRequestSchema: GenMessage<WalkRequest> = /*@__PURE__*/
   messageDesc(file_semmap_v1_session, 14);
 
 /**
- * Response of Walk: one step's result.
+ * Response of Walk: one step's result. Exactly one of step and error is set.
  *
  * @generated from message semmap.v1.WalkResponse
  */
 export type WalkResponse = Message<"semmap.v1.WalkResponse"> & {
   /**
-   * The step's result.
+   * The step's result, when the step was taken.
    *
    * @generated from field: semmap.v1.LocalizeResponse step = 1;
    */
   step?: LocalizeResponse | undefined;
+
+  /**
+   * Why the step was refused, when it was: it changed nothing.
+   *
+   * @generated from field: semmap.v1.StepError error = 2;
+   */
+  error?: StepError | undefined;
 };
 
 /**
@@ -698,6 +705,36 @@ export type WalkResponse = Message<"semmap.v1.WalkResponse"> & {
  */
 export const WalkResponseSchema: GenMessage<WalkResponse> = /*@__PURE__*/
   messageDesc(file_semmap_v1_session, 15);
+
+/**
+ * A step of a Walk stream the service refused: the status the same request
+ * to Localize would have ended with.
+ *
+ * @generated from message semmap.v1.StepError
+ */
+export type StepError = Message<"semmap.v1.StepError"> & {
+  /**
+   * The gRPC status code, by number (3 INVALID_ARGUMENT, 5 NOT_FOUND,
+   * 8 RESOURCE_EXHAUSTED, 9 FAILED_PRECONDITION, 14 UNAVAILABLE, ...).
+   *
+   * @generated from field: int32 code = 1;
+   */
+  code: number;
+
+  /**
+   * What was wrong, naming the field and the value.
+   *
+   * @generated from field: string message = 2;
+   */
+  message: string;
+};
+
+/**
+ * Describes the message semmap.v1.StepError.
+ * Use `create(StepErrorSchema)` to create a new message.
+ */
+export const StepErrorSchema: GenMessage<StepError> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_session, 16);
 
 /**
  * A place of a map.
@@ -753,7 +790,7 @@ export type Place = Message<"semmap.v1.Place"> & {
  * Use `create(PlaceSchema)` to create a new message.
  */
 export const PlaceSchema: GenMessage<Place> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 16);
+  messageDesc(file_semmap_v1_session, 17);
 
 /**
  * A class observed at a place, with its count.
@@ -781,7 +818,7 @@ export type ObservedClass = Message<"semmap.v1.ObservedClass"> & {
  * Use `create(ObservedClassSchema)` to create a new message.
  */
 export const ObservedClassSchema: GenMessage<ObservedClass> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 17);
+  messageDesc(file_semmap_v1_session, 18);
 
 /**
  * A word said at a place, with its count.
@@ -809,7 +846,7 @@ export type SaidWord = Message<"semmap.v1.SaidWord"> & {
  * Use `create(SaidWordSchema)` to create a new message.
  */
 export const SaidWordSchema: GenMessage<SaidWord> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 18);
+  messageDesc(file_semmap_v1_session, 19);
 
 /**
  * A walked transition.
@@ -851,7 +888,7 @@ export type Transition = Message<"semmap.v1.Transition"> & {
  * Use `create(TransitionSchema)` to create a new message.
  */
 export const TransitionSchema: GenMessage<Transition> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 19);
+  messageDesc(file_semmap_v1_session, 20);
 
 /**
  * Request of GetMap.
@@ -872,7 +909,7 @@ export type GetMapRequest = Message<"semmap.v1.GetMapRequest"> & {
  * Use `create(GetMapRequestSchema)` to create a new message.
  */
 export const GetMapRequestSchema: GenMessage<GetMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 20);
+  messageDesc(file_semmap_v1_session, 21);
 
 /**
  * Response of GetMap.
@@ -914,7 +951,7 @@ export type GetMapResponse = Message<"semmap.v1.GetMapResponse"> & {
  * Use `create(GetMapResponseSchema)` to create a new message.
  */
 export const GetMapResponseSchema: GenMessage<GetMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 21);
+  messageDesc(file_semmap_v1_session, 22);
 
 /**
  * Request of ExportMap.
@@ -942,7 +979,7 @@ export type ExportMapRequest = Message<"semmap.v1.ExportMapRequest"> & {
  * Use `create(ExportMapRequestSchema)` to create a new message.
  */
 export const ExportMapRequestSchema: GenMessage<ExportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 22);
+  messageDesc(file_semmap_v1_session, 23);
 
 /**
  * Response of ExportMap.
@@ -970,7 +1007,7 @@ export type ExportMapResponse = Message<"semmap.v1.ExportMapResponse"> & {
  * Use `create(ExportMapResponseSchema)` to create a new message.
  */
 export const ExportMapResponseSchema: GenMessage<ExportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 23);
+  messageDesc(file_semmap_v1_session, 24);
 
 /**
  * Request of ImportMap.
@@ -1012,7 +1049,7 @@ export type ImportMapRequest = Message<"semmap.v1.ImportMapRequest"> & {
  * Use `create(ImportMapRequestSchema)` to create a new message.
  */
 export const ImportMapRequestSchema: GenMessage<ImportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 24);
+  messageDesc(file_semmap_v1_session, 25);
 
 /**
  * Response of ImportMap.
@@ -1033,7 +1070,7 @@ export type ImportMapResponse = Message<"semmap.v1.ImportMapResponse"> & {
  * Use `create(ImportMapResponseSchema)` to create a new message.
  */
 export const ImportMapResponseSchema: GenMessage<ImportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 25);
+  messageDesc(file_semmap_v1_session, 26);
 
 /**
  * The decision rule for new places.
@@ -1202,8 +1239,13 @@ export const SessionService: GenService<{
     output: typeof LocalizeResponseSchema;
   },
   /**
-   * A stream of steps for a walking client. Browsers cannot send client
-   * streams over gRPC-Web: they call Localize instead.
+   * A stream of steps for a walking client: one response per request, in
+   * order. A step the service refuses (a mistyped label, bad odometry, the
+   * server busy) is answered by a response carrying its error, changes
+   * nothing, and the stream goes on. The stream itself ends with an error
+   * status only when a request names another session than the stream's
+   * first, or the transport or the server's shutdown ends it. Browsers
+   * cannot send client streams over gRPC-Web: they call Localize instead.
    *
    * @generated from rpc semmap.v1.SessionService.Walk
    */
