@@ -732,6 +732,10 @@ async fn table(t: &mut Table) {
         "SELECT (<http://example.org/f>(1) AS ?x) WHERE {}".into(),
         F::Json
     ));
+    row!(t, "query naming no graph", Code::InvalidArgument, "name at least one", |c| run_query(
+        &mut c.query,
+        pb::QueryRequest { ontologies: vec![], ..sparql("SELECT * WHERE { ?s ?p ?o }", &[], F::Json) }
+    ));
     row!(t, "query format 99", Code::InvalidArgument, "format: 99", |c| run_query(
         &mut c.query,
         pb::QueryRequest { format: 99, ..sparql("ASK {}", &["probe"], F::Json) }

@@ -417,6 +417,8 @@ class Client:
     ) -> QueryAnswer:
         """Run a SPARQL query and parse the answer by its form.
 
+        The query sees only the graphs it names: give at least one of
+        ``sessions`` and ``ontologies`` (naming neither is INVALID_ARGUMENT).
         SELECT gives a list of rows (dicts of rdflib terms), ASK a bool,
         CONSTRUCT / DESCRIBE an rdflib ``Graph``. The server picks the form's
         default serialisation (SPARQL JSON or Turtle), which tells them apart.

@@ -412,6 +412,10 @@ def test_unknown_label_mid_walk_is_answered_and_the_walk_goes_on(client: Client,
 def test_bad_sparql_is_invalid_and_updates_are_refused(client: Client, session_id: str) -> None:
     client.create_session("urban", session_id=session_id)
     with pytest.raises(SemmapError) as err:
+        client.query("SELECT * WHERE { ?s ?p ?o }")
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "name at least one" in err.value.message
+    with pytest.raises(SemmapError) as err:
         client.query("SELEKT * WHERE {}", sessions=[session_id])
     assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
     assert "SPARQL" in err.value.message

@@ -116,7 +116,10 @@ async function main(): Promise<void> {
     document.body.dataset.state = "done";
   } catch (err) {
     status.className = "error";
-    status.textContent = err instanceof SemmapError ? `${err.codeName}: ${err.reason}` : String(err);
+    // Name the server that was tried: "Failed to fetch" alone does not say
+    // which address, or how to point the page elsewhere.
+    const why = err instanceof SemmapError ? `${err.codeName}: ${err.reason}` : String(err);
+    status.textContent = `${why} (semmap server ${server}; is \`semmap serve\` running there? Choose another with ?server=http://host:port)`;
     document.body.dataset.state = "error";
   }
 }

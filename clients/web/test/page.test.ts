@@ -117,3 +117,14 @@ test("the page walks a loop over gRPC-Web and draws the places", async () => {
   await tab.screenshot({ path: join(outDir, "walk.png"), fullPage: true });
   assert.ok(existsSync(join(outDir, "walk.png")));
 });
+
+test("with no server at the address, the page says which address it tried and how to change it", async () => {
+  const tab = await context.newPage();
+  // Port 9 (discard) on loopback: nothing listens there.
+  const nowhere = "http://127.0.0.1:9";
+  await tab.goto(`${page.origin}/index.html?server=${encodeURIComponent(nowhere)}`);
+  await tab.waitForSelector("body[data-state=done], body[data-state=error]", { timeout: 30_000 });
+  assert.equal(await tab.getAttribute("body", "data-state"), "error");
+  const status = (await tab.textContent("#status")) ?? "";
+  assert.ok(status.includes(nowhere) && status.includes("?server="), status);
+});

@@ -32,6 +32,15 @@ impl Hub {
             Ok(set)
         };
         let (sessions, ontologies) = (unique("sessions", sessions)?, unique("ontologies", ontologies)?);
+        // Naming nothing would run over the vocabulary alone and answer an
+        // empty result that looks like "no data": say what to name instead.
+        if sessions.is_empty() && ontologies.is_empty() {
+            return Err(invalid(
+                "sessions",
+                "and ontologies are both empty: a query sees only the graphs it names, so name at least one \
+                 session (its map) or ontology (its latest version)",
+            ));
+        }
         let mut graphs = QueryGraphs::default();
         for id in &sessions {
             let (_, slot) = self.session(caller, id)?;

@@ -28,7 +28,9 @@ export type QueryRequest = Message<"semmap.v1.QueryRequest"> & {
   query: string;
 
   /**
-   * Sessions whose maps the query may see.
+   * Sessions whose maps the query may see. A query must name at least one
+   * session or ontology (INVALID_ARGUMENT otherwise): it sees only the
+   * graphs it names, plus the semmap vocabulary.
    *
    * @generated from field: repeated string sessions = 2;
    */
