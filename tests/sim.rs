@@ -318,7 +318,7 @@ fn cells_pair_each_variant_with_the_reference() {
                 let p = c.vs_reference.as_ref().unwrap();
                 assert_eq!(p.against, "default");
                 assert_eq!(p.f1.n, c.runs);
-                for d in [p.ratio, p.purity, p.f1, p.ari, p.split_rate, p.merge_rate] {
+                for d in p.diffs() {
                     assert_eq!((d.mean, d.half_width_95), (0.0, Some(0.0)), "{c:?}");
                 }
             }

@@ -268,6 +268,16 @@ pub struct Cell {
     pub vs_reference: Option<VsReference>,
 }
 
+impl VsReference {
+    /// The metrics compared, in the order of [`VsReference::diffs`].
+    pub const METRICS: [&'static str; 6] = ["ratio", "purity", "f1", "ari", "split_rate", "merge_rate"];
+
+    /// The differences, in the order of [`VsReference::METRICS`].
+    pub fn diffs(&self) -> [PairedDiff; 6] {
+        [self.ratio, self.purity, self.f1, self.ari, self.split_rate, self.merge_rate]
+    }
+}
+
 /// One cell against the reference variant's same cell, run by run: each
 /// metric's mean paired difference (this − reference) with its 95 %
 /// interval ([`PairedDiff`]).

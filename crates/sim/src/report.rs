@@ -64,7 +64,7 @@ pub fn table(o: &Outcome, variant: &str) -> String {
         }
         s.push('\n');
     }
-    let sub = |s: &mut String, title: &str, f: fn(&Cell) -> String| {
+    let sub = |s: &mut String, title: &str, f: &dyn Fn(&Cell) -> String| {
         let _ = writeln!(s, "{title}, semantic / non-semantic:");
         for &e in levels {
             let _ = write!(s, "{:<8}", shape.level_label(e));
@@ -81,15 +81,15 @@ pub fn table(o: &Outcome, variant: &str) -> String {
             s.push('\n');
         }
     };
-    sub(&mut s, "Purity", |c| format!("{}", c.purity));
-    sub(&mut s, "Pairwise precision, recall, F1", |c| {
+    sub(&mut s, "Purity", &|c| format!("{}", c.purity));
+    sub(&mut s, "Pairwise precision, recall, F1", &|c| {
         format!("{:.2},{:.2},{:.2}", c.precision.mean, c.recall.mean, c.f1.mean)
     });
-    sub(&mut s, "Adjusted Rand index", |c| format!("{}", c.ari));
-    sub(&mut s, "Split rate (nodes per true place), merge rate (true places per node)", |c| {
+    sub(&mut s, "Adjusted Rand index", &|c| format!("{}", c.ari));
+    sub(&mut s, "Split rate (nodes per true place), merge rate (true places per node)", &|c| {
         format!("{:.2},{:.2}", c.split_rate.mean, c.merge_rate.mean)
     });
-    sub(&mut s, "Final position error, m", |c| format!("{:.0}", c.final_error_m.mean));
+    sub(&mut s, "Final position error, m", &|c| format!("{:.0}", c.final_error_m.mean));
     if let Some(against) = o.reference.as_deref().filter(|&r| r != variant) {
         type Pick = fn(&crate::VsReference) -> &crate::PairedDiff;
         let picks: [(&str, Pick); 3] = [("F1", |p| &p.f1), ("purity", |p| &p.purity), ("ratio", |p| &p.ratio)];
@@ -97,21 +97,9 @@ pub fn table(o: &Outcome, variant: &str) -> String {
             let title = format!(
                 "Δ {name} against {against:?}, paired by walk (mean ± 95 % half-width; * the interval excludes 0)"
             );
-            // `sub` takes plain functions; the pick is applied here instead.
-            let _ = writeln!(s, "{title}, semantic / non-semantic:");
-            for &e in levels {
-                let _ = write!(s, "{:<8}", shape.level_label(e));
-                for &d in &ds {
-                    let show = |semantic| {
-                        o.cell(variant, d, e, semantic)
-                            .and_then(|c| c.vs_reference.as_ref())
-                            .map(|p| diff_short(pick(p)))
-                            .unwrap_or_else(|| "-".into())
-                    };
-                    let _ = write!(s, "| {:<w$}", format!("{} / {}", show(true), show(false)));
-                }
-                s.push('\n');
-            }
+            sub(&mut s, &title, &|c| {
+                c.vs_reference.as_ref().map(|p| diff_short(pick(p))).unwrap_or_else(|| "-".into())
+            });
         }
     }
     s
@@ -308,7 +296,7 @@ pub fn cells_csv(o: &Outcome) -> String {
          precision_mean,recall_mean,f1_mean,f1_std,ari_mean,ari_std,split_rate_mean,merge_rate_mean,\
          final_error_m_mean,reference",
     );
-    for m in ["ratio", "purity", "f1", "ari", "split_rate", "merge_rate"] {
+    for m in crate::VsReference::METRICS {
         let _ = write!(s, ",d_{m},d_{m}_lo,d_{m}_hi");
     }
     s.push('\n');
@@ -316,7 +304,7 @@ pub fn cells_csv(o: &Outcome) -> String {
         let paper = paper_figure(c.difficulty, c.error_deg)
             .map(|(a, b)| format!("{}", if c.semantic { a } else { b }))
             .unwrap_or_default();
-        let _ = writeln!(
+        let _ = write!(
             s,
             "{},{},{},{},{},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.2},{}",
             c.variant,
@@ -340,11 +328,9 @@ pub fn cells_csv(o: &Outcome) -> String {
             c.final_error_m.mean,
             c.vs_reference.as_ref().map(|p| p.against.as_str()).unwrap_or("")
         );
-        // The differences follow on the same line: drop its newline first.
-        s.pop();
         match &c.vs_reference {
             Some(p) => {
-                for d in [p.ratio, p.purity, p.f1, p.ari, p.split_rate, p.merge_rate] {
+                for d in p.diffs() {
                     let (lo, hi) =
                         d.interval().map(|(l, h)| (format!("{l:.4}"), format!("{h:.4}"))).unwrap_or_default();
                     let _ = write!(s, ",{:.4},{lo},{hi}", d.mean);
