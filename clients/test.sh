@@ -43,7 +43,7 @@ fi
 echo "== python: pytest (stubs current, every wrapper call, errors, example)"
 (cd python && "$VENV/bin/python" -m pytest -q -p no:cacheprovider)
 
-echo "== npm ci (workspace: typescript, web)"
+echo "== npm ci (workspace: typescript, web, console)"
 npm ci --no-audit --no-fund --loglevel=error
 
 echo "== typescript: node --test over gRPC and gRPC-Web (generated code current)"
@@ -51,3 +51,6 @@ npm run --silent -w @semmap/client test
 
 echo "== web: the page in headless Chromium at 390x844 (screenshot: web/test-output/walk.png)"
 npm run --silent -w @semmap/web test
+
+echo "== console: the bundle in crates/http/console/ is current; the console in headless Chromium at 390x844 and 1280x800 (screenshots: console/test-output/)"
+npm run --silent -w @semmap/console test

@@ -124,6 +124,10 @@ struct ServeArgs {
     /// Calls in progress on one connection; more are shed with RESOURCE_EXHAUSTED.
     #[arg(long, env = "SEMMAP_MAX_INFLIGHT_PER_CONNECTION", default_value_t = service_default().max_inflight_per_connection)]
     max_inflight_per_connection: usize,
+    /// WatchSession streams open at once (the web console holds one per
+    /// open session view); more are refused with RESOURCE_EXHAUSTED.
+    #[arg(long, env = "SEMMAP_MAX_WATCHERS", default_value_t = service_default().max_watchers)]
+    max_watchers: usize,
     /// TLS certificate chain (PEM); with --tls-key, serve over TLS.
     #[arg(long, env = "SEMMAP_TLS_CERT", requires = "tls_key")]
     tls_cert: Option<PathBuf>,
@@ -393,6 +397,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
             max_message_bytes: args.max_message_bytes,
             max_inflight: args.max_inflight,
             max_inflight_per_connection: args.max_inflight_per_connection,
+            max_watchers: args.max_watchers,
             tls,
             tokens,
         };

@@ -75,6 +75,7 @@ const LAYERS: &[&[&str]] = &[
     &["semmap-ontology"],
     &["semmap-store", "semmap-sim"],
     &["semmap-app"],
+    &["semmap-http"],
     &["semmap-grpc"],
     &["semmap"],
 ];
@@ -120,7 +121,9 @@ fn outward_facing_crates_are_used_only_where_they_belong() {
         assert!(u.is_subset(&set(&["semmap-grpc", "semmap-sim", "semmap"])), "{rpc} is used by {u:?}");
     }
     let u = users("tokio");
-    assert!(u.is_subset(&set(&["semmap-grpc", "semmap-sim", "semmap"])), "tokio is used by {u:?}");
+    assert!(u.is_subset(&set(&["semmap-http", "semmap-grpc", "semmap-sim", "semmap"])), "tokio is used by {u:?}");
+    // HTTP routing: the HTTP face, and nothing else names axum.
+    assert_eq!(users("axum"), set(&["semmap-http"]), "axum");
 }
 
 #[test]
@@ -137,6 +140,11 @@ fn the_core_and_the_ontology_build_without_rpc_async_or_rocksdb() {
     let t = tree("semmap-app");
     for f in ["tonic", "tokio", "prost"] {
         assert!(!t.contains(f), "semmap-app's dependency tree holds {f}");
+    }
+    // The HTTP face knows no protobuf and no gRPC.
+    let t = tree("semmap-http");
+    for f in ["tonic", "prost"] {
+        assert!(!t.contains(f), "semmap-http's dependency tree holds {f}");
     }
     // And the check can see what it looks for: the server has them all.
     let t = tree("semmap-grpc");

@@ -51,7 +51,7 @@ fn limits(timeout: Duration) -> Limits {
 
 fn run_with(text: &str, limits: Limits, cancel: CancellationToken) -> Result<QueryOutput, QueryError> {
     let graphs = [NamedNode::new(GRAPH).unwrap()];
-    query::run(semmap_store::graph::QueryDataset::new(store(), &graphs, &[]), text, None, limits, cancel)
+    query::run(semmap_store::graph::QueryDataset::new(store(), &graphs, &[]), text, None.into(), limits, cancel)
 }
 
 fn run(text: &str) -> Result<QueryOutput, QueryError> {

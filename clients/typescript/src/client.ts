@@ -386,6 +386,24 @@ export class SemmapClient {
     return mapOf(await translated("GetMap", () => this.sessions.getMap({ sessionId })));
   }
 
+  /**
+   * Watch a session (WatchSession, server streaming: works over gRPC-Web in
+   * browsers too): its map at once, then again after each step, at most
+   * once per `minIntervalMs` (default 100; a watcher that falls behind gets
+   * the latest map, not every step). Ends when `signal` aborts or the server
+   * shuts down; throws `SemmapError` NOT_FOUND once the session is deleted.
+   */
+  async *watch(sessionId: string, opts: { minIntervalMs?: number; signal?: AbortSignal } = {}): AsyncGenerator<SemMap> {
+    try {
+      const stream = this.sessions.watchSession({ sessionId, minIntervalMs: opts.minIntervalMs ?? 0 }, { signal: opts.signal });
+      for await (const r of stream) if (r.map) yield mapOf(r.map);
+    } catch (err) {
+      // An abort the caller asked for is the end of the watch, not an error.
+      if (opts.signal?.aborted) return;
+      throw SemmapError.from(err, "WatchSession");
+    }
+  }
+
   /** The map as Turtle (default), JSON-LD or GeoJSON. */
   async exportMap(sessionId: string, format: MapFormat = MapFormat.TURTLE): Promise<{ content: Uint8Array; mediaType: string; text: string }> {
     const r = await translated("ExportMap", () => this.sessions.exportMap({ sessionId, format }));

@@ -6,12 +6,18 @@ import { createGrpcWebTransport } from "@connectrpc/connect-web";
 import type { Transport } from "@connectrpc/connect";
 
 import { SemmapClient } from "./client.js";
+import { bearer, type ConnectOptions } from "./auth.js";
 
-export function webTransport(baseUrl: string): Transport {
-  return createGrpcWebTransport({ baseUrl });
+export type { ConnectOptions } from "./auth.js";
+
+export function webTransport(baseUrl: string, opts: ConnectOptions = {}): Transport {
+  return createGrpcWebTransport({ baseUrl, interceptors: bearer(opts.token) });
 }
 
-/** A client over gRPC-Web, e.g. `connectWeb("http://127.0.0.1:50051")`. Walk is not available; use localize. */
-export function connectWeb(baseUrl: string): SemmapClient {
-  return new SemmapClient(webTransport(baseUrl));
+/**
+ * A client over gRPC-Web, e.g. `connectWeb("http://127.0.0.1:50051", { token })`.
+ * Walk is not available (browsers cannot stream a request); use localize.
+ */
+export function connectWeb(baseUrl: string, opts: ConnectOptions = {}): SemmapClient {
+  return new SemmapClient(webTransport(baseUrl, opts));
 }

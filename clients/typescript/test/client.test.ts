@@ -287,6 +287,33 @@ for (const [name, makeTransport] of [
     // duplex (every request is sent before the first response is read), which
     // tonic-web still serves; browsers' fetch cannot stream a request body, so
     // there the page uses localize.
+    test("watch: the map at once, after each step, then NOT_FOUND once deleted", async () => {
+      const sid = id("watched");
+      await c.createSession("urban", { sessionId: sid });
+      const seen = c.watch(sid, { minIntervalMs: 1 });
+      const first = await seen.next();
+      assert.deepEqual([first.value?.steps, first.value?.places.length], [0, 0]);
+      for (const [i, obs] of SQUARE_WALK.slice(0, 3).entries()) {
+        const s = await c.localize(sid, obs);
+        const m = (await seen.next()).value;
+        assert.deepEqual([m?.steps, m?.places.length, m?.currentPlaceId], [i + 1, i + 1, s.placeId]);
+      }
+      await c.deleteSession(sid);
+      await rejectsWith(seen.next(), Code.NotFound, sid);
+    });
+
+    test("watch: aborting ends the iteration quietly", async () => {
+      const sid = id("aborted");
+      await c.createSession("urban", { sessionId: sid });
+      const stop = new AbortController();
+      const maps: number[] = [];
+      for await (const m of c.watch(sid, { signal: stop.signal })) {
+        maps.push(m.steps);
+        stop.abort();
+      }
+      assert.deepEqual(maps, [0]);
+    });
+
     test("walk over the Walk stream gives what localize gives", async () => {
       const expected = await walkSquare(c, id("walk-ref"));
       await c.createSession("urban", { sessionId: id("walk"), language: "en" });
@@ -307,3 +334,26 @@ for (const [name, makeTransport] of [
     });
   });
 }
+
+describe("with API tokens", () => {
+  const TOKEN = "ts-client-token-0123456789";
+  let secured: RunningServer;
+  before(async () => {
+    secured = await startServer({ tokens: `${TOKEN} tsuser` });
+  });
+  after(async () => {
+    await secured?.stop();
+  });
+  for (const [name, makeTransport] of [
+    ["grpc", grpcTransport],
+    ["grpc-web", grpcWebTransport],
+  ] as const) {
+    test(`over ${name}: the token is sent as Bearer; none is UNAUTHENTICATED`, async () => {
+      await rejectsWith(new SemmapClient(makeTransport(secured.baseUrl)).listOntologies(), Code.Unauthenticated, "Bearer");
+      const c = new SemmapClient(makeTransport(secured.baseUrl, { token: TOKEN }));
+      const s = await c.createSession("urban", { sessionId: `tok-${name}` });
+      assert.equal(s.id, `tok-${name}`);
+      await rejectsWith(new SemmapClient(makeTransport(secured.baseUrl, { token: "wrong-token-0123456789" })).listOntologies(), Code.Unauthenticated, "unknown API token");
+    });
+  }
+});

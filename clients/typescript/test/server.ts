@@ -24,12 +24,14 @@ export function semmapBin(): string {
   return join(target, "debug", "semmap");
 }
 
-export async function startServer(): Promise<RunningServer> {
+/** `tokens`: `TOKEN TENANT [admin]` lines, as SEMMAP_TOKENS takes them (authentication on). */
+export async function startServer(opts: { tokens?: string } = {}): Promise<RunningServer> {
   const bin = semmapBin();
   if (!existsSync(bin)) throw new Error(`semmap binary not found at ${bin}: cargo build --bin semmap, or set SEMMAP_BIN`);
   const dataDir = mkdtempSync(join(tmpdir(), "semmap-ts-"));
   const child: ChildProcess = spawn(bin, ["serve", "--listen", "127.0.0.1:0", "--data-dir", dataDir], {
     stdio: ["ignore", "pipe", "ignore"],
+    env: opts.tokens ? { ...process.env, SEMMAP_TOKENS: opts.tokens } : process.env,
   });
   const exited = new Promise<void>((resolve) => child.once("exit", () => resolve()));
   const addr = await new Promise<string>((resolve, reject) => {

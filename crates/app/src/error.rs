@@ -75,6 +75,88 @@ pub enum HubError {
     Internal(String),
 }
 
+/// The canonical kind of a [`HubError`] (the gRPC status codes' names,
+/// which are not tonic's: they are the common vocabulary of RPC errors).
+/// Each face maps it once: the gRPC layer to a status code, the HTTP layer
+/// to an HTTP status, so the two never disagree on what an error is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorCode {
+    /// The request is wrong: a field, a label, a query's text.
+    InvalidArgument,
+    /// No such session or ontology.
+    NotFound,
+    /// The name is taken.
+    AlreadyExists,
+    /// The request is valid but does not fit the current state (an update
+    /// sent to the read-only query service, an ontology still in use).
+    FailedPrecondition,
+    /// The caller may not do this.
+    PermissionDenied,
+    /// A limit was reached (rows, bytes, places, calls in flight).
+    ResourceExhausted,
+    /// A query ran out of time.
+    DeadlineExceeded,
+    /// The store or the step log cannot serve now; retry later.
+    Unavailable,
+    /// A bug or corrupt data.
+    Internal,
+}
+
+impl HubError {
+    /// This error's kind. Every variant is matched here, once.
+    pub fn code(&self) -> ErrorCode {
+        use semmap_store::query::QueryError as Q;
+        match self {
+            HubError::InvalidArgument { .. } => ErrorCode::InvalidArgument,
+            HubError::Ontology { source, .. } => match source {
+                OntologyError::Syntax { .. }
+                | OntologyError::UnknownFormat { .. }
+                | OntologyError::NoClasses
+                | OntologyError::Cycle { .. }
+                | OntologyError::UnknownLabel { .. }
+                | OntologyError::EmptyLabel { .. }
+                | OntologyError::Unsafe { .. }
+                | OntologyError::TooLarge(_)
+                | OntologyError::TooDeep { .. } => ErrorCode::InvalidArgument,
+                OntologyError::Io { .. } | OntologyError::Query(_) => ErrorCode::Internal,
+                OntologyError::Storage(_) | OntologyError::Thread(_) => ErrorCode::Unavailable,
+            },
+            HubError::Step(s) => match s {
+                StepError::Params(_)
+                | StepError::Odometry(_)
+                | StepError::NoLabels
+                | StepError::UnknownClass { .. }
+                | StepError::NotFinite { .. } => ErrorCode::InvalidArgument,
+                // The map is full in one of its counters: a limit, as a full map.
+                StepError::CountOverflow { .. } => ErrorCode::ResourceExhausted,
+            },
+            HubError::NotFound { .. } => ErrorCode::NotFound,
+            HubError::AlreadyExists { .. } => ErrorCode::AlreadyExists,
+            HubError::FailedPrecondition(_) => ErrorCode::FailedPrecondition,
+            HubError::Query(q) => match q {
+                Q::Syntax(_) | Q::Format { .. } | Q::Unsupported(_) | Q::TooComplex { .. } => {
+                    ErrorCode::InvalidArgument
+                }
+                Q::Update | Q::Service => ErrorCode::FailedPrecondition,
+                Q::Timeout(_) => ErrorCode::DeadlineExceeded,
+                Q::TooManyRows(_) | Q::TooLarge(_) => ErrorCode::ResourceExhausted,
+                Q::Eval(_) => ErrorCode::Internal,
+            },
+            HubError::ResourceExhausted(_) => ErrorCode::ResourceExhausted,
+            HubError::PermissionDenied(_) => ErrorCode::PermissionDenied,
+            HubError::Map(_) => ErrorCode::InvalidArgument,
+            HubError::Internal(_) => ErrorCode::Internal,
+            HubError::Journal(_) | HubError::Unavailable(_) => ErrorCode::Unavailable,
+            HubError::Storage(s) => match s {
+                StorageError::Store(_) | StorageError::Serialize(_) | StorageError::Dir { .. } => {
+                    ErrorCode::Unavailable
+                }
+                StorageError::Ontology { .. } | StorageError::Corrupt(_) => ErrorCode::Internal,
+            },
+        }
+    }
+}
+
 /// An [`HubError::InvalidArgument`] naming `field`.
 pub(crate) fn invalid(field: &str, message: impl Into<String>) -> HubError {
     HubError::InvalidArgument { field: field.to_string(), message: message.into() }

@@ -29,14 +29,14 @@ mod sessions;
 mod tenants;
 
 pub use config::HubConfig;
-pub use error::HubError;
 pub(crate) use error::invalid;
+pub use error::{ErrorCode, HubError};
 pub use maps::{MapFormat, MapSnapshot};
 pub use ontologies::{BestMatch, LoadedOntology, ObservationFactor, OntologySummary, Relatedness};
 pub use semmap_core::shown;
 pub use sessions::{SessionSpec, SessionSummary, Step, StepDone, StepReport};
 pub(crate) use tenants::tenant_of;
-pub use tenants::{Caller, DEFAULT_TENANT, public_id};
+pub use tenants::{Caller, DEFAULT_TENANT, Tokens, TokensError, authenticate, public_id};
 
 use std::collections::BTreeMap;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, RwLock, Weak};
@@ -209,7 +209,15 @@ pub struct Hub {
     snapshotter: Mutex<Option<std::thread::JoinHandle<()>>>,
     /// Sessions deleted since the hub opened (see [`Hub::deletions`]).
     deletions: std::sync::atomic::AtomicU64,
+    /// Told of every change to a session (see [`Hub::observe_changes`]).
+    observer: RwLock<Option<ChangeObserver>>,
 }
+
+/// Told the key of a session (as [`Caller::session_key`] makes it) each
+/// time the session changed: a step was taken (durable), or it was
+/// deleted. It runs on the thread that made the change — for a step, the
+/// step log's committer — so it must be quick and must not call the hub.
+pub type ChangeObserver = Arc<dyn Fn(&str) + Send + Sync>;
 
 /// A session whose snapshot is due: its key and its slot (if it still is).
 type DueSnapshot = (String, Weak<SessionSlot>);
@@ -330,6 +338,7 @@ impl Hub {
             snapshots: Arc::new(SnapshotQueue { due: Mutex::new(Some(Default::default())), wanted: Condvar::new() }),
             snapshotter: Mutex::new(None),
             deletions: std::sync::atomic::AtomicU64::new(0),
+            observer: RwLock::new(None),
         };
         if let Some(log) = hub.log.clone() {
             let (queue, every) = (hub.snapshots.clone(), hub.config.snapshot_every);
@@ -540,6 +549,22 @@ impl Hub {
         let g = Arc::new(SessionGraph::new(&s.meta, &s.state, &s.ontology.ontology));
         s.graph = Some(g.clone());
         g
+    }
+
+    /// Install the hub's change observer, replacing any before (one per
+    /// hub: the serving face fans the changes out to its watchers).
+    pub fn observe_changes(&self, observer: ChangeObserver) {
+        *self.observer.write().unwrap_or_else(|p| p.into_inner()) = Some(observer);
+    }
+
+    pub(crate) fn observer(&self) -> Option<ChangeObserver> {
+        self.observer.read().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    pub(crate) fn changed(&self, key: &str) {
+        if let Some(observe) = self.observer() {
+            observe(key);
+        }
     }
 
     /// How many sessions were deleted since the hub opened: a process that

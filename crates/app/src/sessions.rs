@@ -280,6 +280,7 @@ impl Hub {
             reg.sessions.remove(&key);
         }
         drop(reg);
+        self.changed(&key);
         Ok(())
     }
 
@@ -334,10 +335,27 @@ impl Hub {
         match self.begin_step(&step, may_wait) {
             Err(e) => done(Err(e)),
             Ok(Begun::Busy) => return Err(done),
-            Ok(Begun::Done(report)) => done(Ok(report)),
+            Ok(Begun::Done { key, report }) => {
+                self.changed(&key);
+                done(Ok(report))
+            }
             Ok(Begun::Logging { key, record, finish }) => {
                 let log = self.log.as_ref().expect("logging without a log");
-                log.append_then(&key, record, Box::new(move |r| done(finish.finish(r))));
+                let observer = self.observer();
+                let changed = key.clone();
+                log.append_then(
+                    &key,
+                    record,
+                    Box::new(move |r| {
+                        let result = finish.finish(r);
+                        // Watchers are told once the step is taken (durable and
+                        // visible), before the caller hears of it.
+                        if let (Ok(_), Some(observe)) = (&result, observer) {
+                            observe(&changed);
+                        }
+                        done(result)
+                    }),
+                );
             }
         }
         Ok(())
@@ -426,7 +444,7 @@ impl Hub {
             if let Some(t) = taken.trial {
                 session.state = t;
             }
-            return Ok(Begun::Done(report));
+            return Ok(Begun::Done { key, report });
         };
         // Until the log has it (or refuses it), nobody sees the session.
         session.stepping = true;
@@ -511,7 +529,7 @@ enum Begun {
     /// The step would have to wait for its session first.
     Busy,
     /// Taken (a hub without a log).
-    Done(StepReport),
+    Done { key: String, report: StepReport },
     /// Waiting for the log to make `record` durable; then `finish`.
     Logging { key: String, record: Vec<u8>, finish: Box<Finish> },
 }

@@ -218,6 +218,7 @@ pub fn result_format(format: i32) -> Result<Option<ResultFormat>, Status> {
         Ok(pb::ResultFormat::Turtle) => ResultFormat::Turtle,
         Ok(pb::ResultFormat::NTriples) => ResultFormat::NTriples,
         Ok(pb::ResultFormat::JsonLd) => ResultFormat::JsonLd,
+        Ok(pb::ResultFormat::RdfXml) => ResultFormat::RdfXml,
         Err(_) => return Err(invalid("format", format!("{format} is not a ResultFormat"))),
     }))
 }

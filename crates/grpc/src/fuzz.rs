@@ -91,6 +91,7 @@ impl Fixture {
                 admit: admit.clone(),
                 shutdown: CancellationToken::new(),
                 max_response_bytes: 16 << 20,
+                watchers: crate::watch::Watchers::new(4),
             },
             query: QueryApi { hub: hub.clone(), admit },
             hub,
@@ -256,6 +257,7 @@ async fn restart_oracle(f: &Fixture, rpc: &str, after: &(Vec<String>, Option<pb:
         admit: Arc::new(tokio::sync::Semaphore::new(4)),
         shutdown: CancellationToken::new(),
         max_response_bytes: 16 << 20,
+        watchers: crate::watch::Watchers::new(4),
     };
     let map = session.get_map(Request::new(pb::GetMapRequest { session_id: "walk".into() })).await;
     assert!(map.ok().map(|m| m.into_inner()) == after.1, "after an accepted {rpc}, a restart shows another walk map");

@@ -11,6 +11,7 @@ use tonic::{Request, Response, Status, Streaming};
 use super::convert::{self, class};
 use super::pb;
 use super::status::{invalid, to_status};
+use super::watch::Watchers;
 use semmap_app::{Caller, Hub, HubError, SessionSpec, Step, StepDone};
 use semmap_core::mapping::PlaceId;
 
@@ -148,6 +149,8 @@ pub struct SessionApi {
     /// The largest response, bytes of the encoded (uncompressed) message:
     /// one limit whatever the compression, checked here before sending.
     pub max_response_bytes: usize,
+    /// WatchSession's fan-out (the hub's change observer feeds it).
+    pub watchers: Arc<Watchers>,
 }
 
 /// Refuse a response larger than `max` bytes encoded, naming its size.
@@ -163,6 +166,7 @@ fn bounded<M: prost::Message>(what: &str, msg: M, max: usize) -> Result<Response
 }
 
 type WalkStream = Pin<Box<dyn Stream<Item = Result<pb::WalkResponse, Status>> + Send>>;
+type WatchStream = Pin<Box<dyn Stream<Item = Result<pb::WatchSessionResponse, Status>> + Send>>;
 
 #[tonic::async_trait]
 impl pb::session_service_server::SessionService for SessionApi {
@@ -309,6 +313,75 @@ impl pb::session_service_server::SessionService for SessionApi {
                 });
                 if tx.send(Ok(response)).await.is_err() {
                     break;
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+    }
+
+    type WatchSessionStream = WatchStream;
+
+    async fn watch_session(&self, req: Request<pb::WatchSessionRequest>) -> Result<Response<WatchStream>, Status> {
+        let who = caller(&req);
+        let r = req.into_inner();
+        let every = match r.min_interval_ms {
+            0 => std::time::Duration::from_millis(100),
+            n @ 1..=60_000 => std::time::Duration::from_millis(n.into()),
+            n => return Err(invalid("min_interval_ms", format!("{n} is not in 0..=60000"))),
+        };
+        let key = who.session_key(&r.session_id).map_err(to_status)?;
+        // Subscribed before the first map is read, so no step falls between.
+        let mut watch = self.watchers.subscribe(&key).ok_or_else(|| {
+            Status::resource_exhausted("every WatchSession slot of this server is taken; retry later")
+        })?;
+        let (hub, admit, max) = (self.hub.clone(), self.admit.clone(), self.max_response_bytes);
+        let (id, shutdown) = (r.session_id, self.shutdown.clone());
+        let map_now = move || {
+            let (who, id) = (who.clone(), id.clone());
+            let (hub, admit) = (hub.clone(), admit.clone());
+            async move {
+                let m = blocking(&hub, &admit, move |h| h.get_map(&who, &id)).await?;
+                let msg = pb::WatchSessionResponse { map: Some(pb::GetMapResponse::from(&m)) };
+                bounded("WatchSession", msg, max).map(Response::into_inner)
+            }
+        };
+        let first = map_now().await?;
+        let (tx, rx) = tokio::sync::mpsc::channel(2);
+        tokio::spawn(async move {
+            let mut sent_steps = first.map.as_ref().map(|m| m.steps);
+            if tx.send(Ok(first)).await.is_err() {
+                return;
+            }
+            loop {
+                tokio::select! {
+                    _ = shutdown.cancelled() => return,
+                    _ = tx.closed() => return,
+                    changed = watch.changes.changed() => if changed.is_err() { return },
+                }
+                // Coalesce: whatever else changes during the pause is in the
+                // one map read after it.
+                tokio::select! {
+                    _ = shutdown.cancelled() => return,
+                    _ = tokio::time::sleep(every) => {}
+                }
+                watch.changes.borrow_and_update();
+                let next = match map_now().await {
+                    // Busy is not the end of a watch: try again next change.
+                    Err(s) if s.code() == tonic::Code::ResourceExhausted && s.message().starts_with("server busy") => {
+                        continue;
+                    }
+                    other => other,
+                };
+                let end = next.is_err();
+                if let Ok(m) = &next {
+                    let steps = m.map.as_ref().map(|m| m.steps);
+                    if steps == sent_steps {
+                        continue;
+                    }
+                    sent_steps = steps;
+                }
+                if tx.send(next).await.is_err() || end {
+                    return;
                 }
             }
         });

@@ -3,11 +3,13 @@
 
 #![warn(missing_docs)]
 
+pub mod auth;
 pub mod convert;
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
 pub mod handlers;
 pub mod status;
+pub mod watch;
 
 use std::future::Future;
 use std::net::SocketAddr;
@@ -47,6 +49,9 @@ pub struct ServiceConfig {
     pub tls: Option<(Vec<u8>, Vec<u8>)>,
     /// API tokens; `None` turns authentication off (one local tenant).
     pub tokens: Option<Tokens>,
+    /// WatchSession streams open at once; more are refused with
+    /// RESOURCE_EXHAUSTED.
+    pub max_watchers: usize,
 }
 
 impl Default for ServiceConfig {
@@ -57,102 +62,12 @@ impl Default for ServiceConfig {
             max_inflight_per_connection: 64,
             tls: None,
             tokens: None,
+            max_watchers: 1024,
         }
     }
 }
 
-/// API tokens → callers. Only SHA-256 digests of the tokens are kept, so
-/// the tokens themselves are never in memory after loading, nor in logs.
-#[derive(Clone, Default)]
-pub struct Tokens {
-    by_digest: std::collections::HashMap<[u8; 32], Caller>,
-}
-
-impl std::fmt::Debug for Tokens {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Tokens({} tokens)", self.by_digest.len())
-    }
-}
-
-/// A malformed tokens file.
-#[derive(Debug, thiserror::Error)]
-pub enum TokensError {
-    /// A line is not `TOKEN TENANT [admin]`.
-    #[error("tokens line {line}: {problem}")]
-    Line {
-        /// 1-based line number.
-        line: usize,
-        /// What is wrong (never the token itself).
-        problem: String,
-    },
-    /// No token at all.
-    #[error("the tokens file has no tokens")]
-    Empty,
-}
-
-fn digest(token: &str) -> [u8; 32] {
-    use sha2::Digest;
-    sha2::Sha256::digest(token.as_bytes()).into()
-}
-
-impl Tokens {
-    /// Parse `TOKEN TENANT [admin]` lines (`#` comments, blank lines and
-    /// `;` as a line separator allowed). Tokens are at least 16 characters;
-    /// tenants are names of `[A-Za-z0-9_.-]`.
-    pub fn parse(text: &str) -> Result<Tokens, TokensError> {
-        let mut by_digest = std::collections::HashMap::new();
-        for (i, line) in text.split(['\n', ';']).enumerate() {
-            let line = line.split('#').next().unwrap_or("").trim();
-            if line.is_empty() {
-                continue;
-            }
-            let bad = |problem: &str| TokensError::Line { line: i + 1, problem: problem.to_string() };
-            let parts: Vec<&str> = line.split_whitespace().collect();
-            let (token, tenant, admin) = match parts.as_slice() {
-                [t, n] => (*t, *n, false),
-                [t, n, "admin"] => (*t, *n, true),
-                _ => return Err(bad("expected TOKEN TENANT [admin]")),
-            };
-            if token.len() < 16 {
-                return Err(bad("token shorter than 16 characters"));
-            }
-            semmap_app::validate_name("tenant", tenant).map_err(|e| bad(&e.to_string()))?;
-            by_digest.insert(digest(token), Caller { tenant: tenant.to_string(), admin });
-        }
-        if by_digest.is_empty() {
-            return Err(TokensError::Empty);
-        }
-        Ok(Tokens { by_digest })
-    }
-
-    fn caller(&self, token: &str) -> Option<Caller> {
-        self.by_digest.get(&digest(token)).cloned()
-    }
-}
-
-/// The interceptor: `authorization: Bearer TOKEN` → the caller, attached to
-/// the request; a missing or unknown token is UNAUTHENTICATED.
-#[derive(Clone)]
-pub struct Auth(Option<Arc<Tokens>>);
-
-impl tonic::service::Interceptor for Auth {
-    fn call(&mut self, mut req: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
-        let caller = match &self.0 {
-            None => Caller::local(),
-            Some(tokens) => {
-                let token = req
-                    .metadata()
-                    .get("authorization")
-                    .and_then(|v| v.to_str().ok())
-                    .and_then(|v| v.strip_prefix("Bearer "))
-                    .ok_or_else(|| tonic::Status::unauthenticated("missing authorization: Bearer <token>"))?;
-                tokens.caller(token.trim()).ok_or_else(|| tonic::Status::unauthenticated("unknown API token"))?
-            }
-        };
-        req.extensions_mut().insert(caller);
-        Ok(req)
-    }
-}
+pub use semmap_app::{Tokens, TokensError};
 
 /// Load the bundled ontologies that are not loaded yet (same name and
 /// content hash: nothing to do).
@@ -182,19 +97,24 @@ pub async fn serve(
 
     let stop = CancellationToken::new();
     let max = config.max_message_bytes;
-    let auth = Auth(config.tokens.clone().map(Arc::new));
+    let tokens = config.tokens.clone().map(Arc::new);
     let admit: handlers::Admission = Arc::new(tokio::sync::Semaphore::new(config.max_inflight.max(1)));
+    let http_admit = admit.clone();
     let gzip = CompressionEncoding::Gzip;
     let ontology = OntologyServiceServer::new(handlers::OntologyApi { hub: hub.clone(), admit: admit.clone() })
         .accept_compressed(gzip)
         .send_compressed(gzip)
         .max_decoding_message_size(max)
         .max_encoding_message_size(max);
+    let watchers = watch::Watchers::new(config.max_watchers.max(1));
+    let fan_out = watchers.clone();
+    hub.observe_changes(Arc::new(move |key: &str| fan_out.changed(key)));
     let session = SessionServiceServer::new(handlers::SessionApi {
         hub: hub.clone(),
         admit: admit.clone(),
         shutdown: stop.clone(),
         max_response_bytes: max,
+        watchers,
     })
     .accept_compressed(gzip)
     .send_compressed(gzip)
@@ -261,9 +181,10 @@ pub async fn serve(
     let header = HeaderName::from_static;
     let cors = CorsLayer::new()
         .allow_origin(AllowOrigin::mirror_request())
-        .allow_methods([http::Method::POST, http::Method::OPTIONS])
+        .allow_methods([http::Method::GET, http::Method::POST, http::Method::OPTIONS])
         .allow_headers([
             header("content-type"),
+            header("accept"),
             header("authorization"),
             header("x-grpc-web"),
             header("x-user-agent"),
@@ -271,6 +192,22 @@ pub async fn serve(
         ])
         .expose_headers([header("grpc-status"), header("grpc-message"), header("grpc-status-details-bin")])
         .max_age(Duration::from_secs(3600));
+
+    // One port, two faces: the HTTP face's paths (/sparql,
+    // /rdf-graph-store, the console) and, for every other path, the gRPC
+    // services behind the gRPC-Web translation (which answers any HTTP/1.1
+    // request that is not gRPC-Web with 400, so it must not see the HTTP
+    // face's).
+    let mut grpc = tonic::service::Routes::builder();
+    grpc.add_service(health_service)
+        .add_service(reflection_v1)
+        .add_service(reflection_v1alpha)
+        .add_service(auth::Authenticated::new(ontology, tokens.clone()))
+        .add_service(auth::Authenticated::new(session, tokens.clone()))
+        .add_service(auth::Authenticated::new(query, tokens.clone()));
+    let grpc = grpc.routes().into_axum_router().layer(tonic_web::GrpcWebLayer::new());
+    let face = semmap_http::HttpFace { hub: hub.clone(), tokens: tokens.clone(), admit: http_admit };
+    let routes = tonic::service::Routes::from(semmap_http::router(face).fallback_service(grpc));
 
     // No Nagle: a response leaves as several small writes (headers, data,
     // trailers), and with Nagle on the later ones waited for the client's
@@ -294,13 +231,7 @@ pub async fn serve(
         .load_shed(true)
         .accept_http1(true)
         .layer(cors)
-        .layer(tonic_web::GrpcWebLayer::new())
-        .add_service(health_service)
-        .add_service(reflection_v1)
-        .add_service(reflection_v1alpha)
-        .add_service(tonic::service::interceptor::InterceptedService::new(ontology, auth.clone()))
-        .add_service(tonic::service::interceptor::InterceptedService::new(session, auth.clone()))
-        .add_service(tonic::service::interceptor::InterceptedService::new(query, auth))
+        .add_routes(routes)
         .serve_with_incoming_shutdown(incoming, async move {
             shutdown.await;
             // End the streams so the graceful shutdown does not wait on them.

@@ -123,7 +123,7 @@ fn outcome(store: &Store, text: &str, format: Option<ResultFormat>) -> Outcome {
         max_total: super::query::DEFAULT_MAX_TOTAL,
         max_parse_work: super::query::DEFAULT_MAX_PARSE_WORK,
     };
-    match run(crate::graph::QueryDataset::new(store, &graphs, &[]), text, format, limits, token) {
+    match run(crate::graph::QueryDataset::new(store, &graphs, &[]), text, format.into(), limits, token) {
         Ok(out) => {
             let text = String::from_utf8(out.data).expect("results are UTF-8");
             let mut lines: Vec<String> = text.lines().map(str::to_string).collect();

@@ -188,12 +188,12 @@ impl Storage {
         &self,
         text: &str,
         graphs: &QueryGraphs,
-        format: Option<query::ResultFormat>,
+        formats: impl Into<query::Formats>,
         limits: query::Limits,
         cancel: query::CancellationToken,
     ) -> Result<query::QueryOutput, query::QueryError> {
         let dataset = graph::QueryDataset::new(&self.store, &graphs.stored, &graphs.sessions);
-        query::run(dataset, text, format, limits, cancel)
+        query::run(dataset, text, formats.into(), limits, cancel)
     }
 
     fn write_vocabulary(&self) -> Result<(), StorageError> {

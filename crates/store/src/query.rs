@@ -127,6 +127,29 @@ pub enum ResultFormat {
     NTriples,
     /// JSON-LD (graphs).
     JsonLd,
+    /// RDF/XML (graphs).
+    RdfXml,
+}
+
+/// The result format for each form of query: solutions and booleans
+/// (SELECT, ASK) in `solutions`, graphs (CONSTRUCT, DESCRIBE) in `graph`;
+/// `None` for that form's default (SPARQL JSON, Turtle). The query's form
+/// is known only once it is parsed, so a caller that negotiates (HTTP
+/// `Accept`) says what it wants for both.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Formats {
+    /// For SELECT and ASK.
+    pub solutions: Option<ResultFormat>,
+    /// For CONSTRUCT and DESCRIBE.
+    pub graph: Option<ResultFormat>,
+}
+
+impl From<Option<ResultFormat>> for Formats {
+    /// One format asked for whatever the form: a form it does not fit is
+    /// refused ([`QueryError::Format`]).
+    fn from(format: Option<ResultFormat>) -> Formats {
+        Formats { solutions: format, graph: format }
+    }
 }
 
 /// Why a query was refused or failed.
@@ -1274,7 +1297,7 @@ fn eval_err(e: QueryEvaluationError, timeout: Duration, deadline: &Deadline) -> 
 pub fn run(
     dataset: crate::graph::QueryDataset<'_>,
     text: &str,
-    format: Option<ResultFormat>,
+    formats: Formats,
     limits: Limits,
     cancel: CancellationToken,
 ) -> Result<QueryOutput, QueryError> {
@@ -1284,7 +1307,7 @@ pub fn run(
         let prepared = prepare_here(text, &graphs, &limits, &deadline)?;
         let results =
             prepared.on_queryable_dataset(dataset).execute().map_err(|e| eval_err(e, limits.timeout, &deadline))?;
-        let out = serialise(results, format, limits, &deadline)?;
+        let out = serialise(results, formats, limits, &deadline)?;
         // Past the deadline the VALUES filters drop every row, so a result
         // completed after it may be truncated: report the timeout instead.
         if deadline.expired() {
@@ -1330,7 +1353,7 @@ impl std::io::Write for Capped {
 
 fn serialise(
     results: QueryResults<'_>,
-    format: Option<ResultFormat>,
+    formats: Formats,
     limits: Limits,
     deadline: &Deadline,
 ) -> Result<QueryOutput, QueryError> {
@@ -1345,7 +1368,7 @@ fn serialise(
     let out = || Capped { buf: Vec::new(), cap: limits.bytes };
     match results {
         QueryResults::Solutions(solutions) => {
-            let (rf, media_type) = results_format(format, "SELECT")?;
+            let (rf, media_type) = results_format(formats.solutions, "SELECT")?;
             let mut ser = QueryResultsSerializer::from_format(rf)
                 .serialize_solutions_to_writer(out(), solutions.variables().to_vec())
                 .map_err(io)?;
@@ -1366,17 +1389,18 @@ fn serialise(
             Ok(QueryOutput { data: ser.finish().map_err(io)?.buf, media_type, rows })
         }
         QueryResults::Boolean(b) => {
-            let (rf, media_type) = results_format(format, "ASK")?;
+            let (rf, media_type) = results_format(formats.solutions, "ASK")?;
             let data = QueryResultsSerializer::from_format(rf).serialize_boolean_to_writer(out(), b).map_err(io)?.buf;
             Ok(QueryOutput { data, media_type, rows: 1 })
         }
         QueryResults::Graph(triples) => {
-            let (rf, media_type) = match format.unwrap_or(ResultFormat::Turtle) {
+            let (rf, media_type) = match formats.graph.unwrap_or(ResultFormat::Turtle) {
                 ResultFormat::Turtle => (RdfFormat::Turtle, "text/turtle"),
                 ResultFormat::NTriples => (RdfFormat::NTriples, "application/n-triples"),
                 ResultFormat::JsonLd => {
                     (RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }, "application/ld+json")
                 }
+                ResultFormat::RdfXml => (RdfFormat::RdfXml, "application/rdf+xml"),
                 f => return Err(QueryError::Format { format: f, form: "CONSTRUCT/DESCRIBE" }),
             };
             let mut ser = RdfSerializer::from_format(rf).for_writer(out());

@@ -17,6 +17,7 @@ class ResultFormat(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     RESULT_FORMAT_TURTLE: _ClassVar[ResultFormat]
     RESULT_FORMAT_N_TRIPLES: _ClassVar[ResultFormat]
     RESULT_FORMAT_JSON_LD: _ClassVar[ResultFormat]
+    RESULT_FORMAT_RDF_XML: _ClassVar[ResultFormat]
 RESULT_FORMAT_UNSPECIFIED: ResultFormat
 RESULT_FORMAT_JSON: ResultFormat
 RESULT_FORMAT_XML: ResultFormat
@@ -25,6 +26,7 @@ RESULT_FORMAT_TSV: ResultFormat
 RESULT_FORMAT_TURTLE: ResultFormat
 RESULT_FORMAT_N_TRIPLES: ResultFormat
 RESULT_FORMAT_JSON_LD: ResultFormat
+RESULT_FORMAT_RDF_XML: ResultFormat
 
 class QueryRequest(_message.Message):
     __slots__ = ("query", "sessions", "ontologies", "format", "timeout_ms", "row_limit")

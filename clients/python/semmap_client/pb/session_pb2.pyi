@@ -301,6 +301,20 @@ class GetMapResponse(_message.Message):
     steps: int
     def __init__(self, places: _Optional[_Iterable[_Union[Place, _Mapping]]] = ..., transitions: _Optional[_Iterable[_Union[Transition, _Mapping]]] = ..., current_place_id: _Optional[int] = ..., steps: _Optional[int] = ...) -> None: ...
 
+class WatchSessionRequest(_message.Message):
+    __slots__ = ("session_id", "min_interval_ms")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    MIN_INTERVAL_MS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    min_interval_ms: int
+    def __init__(self, session_id: _Optional[str] = ..., min_interval_ms: _Optional[int] = ...) -> None: ...
+
+class WatchSessionResponse(_message.Message):
+    __slots__ = ("map",)
+    MAP_FIELD_NUMBER: _ClassVar[int]
+    map: GetMapResponse
+    def __init__(self, map: _Optional[_Union[GetMapResponse, _Mapping]] = ...) -> None: ...
+
 class ExportMapRequest(_message.Message):
     __slots__ = ("session_id", "format")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]

@@ -80,6 +80,11 @@ class SessionServiceStub:
                 request_serializer=semmap_dot_v1_dot_session__pb2.ImportMapRequest.SerializeToString,
                 response_deserializer=semmap_dot_v1_dot_session__pb2.ImportMapResponse.FromString,
                 _registered_method=True)
+        self.WatchSession = channel.unary_stream(
+                '/semmap.v1.SessionService/WatchSession',
+                request_serializer=semmap_dot_v1_dot_session__pb2.WatchSessionRequest.SerializeToString,
+                response_deserializer=semmap_dot_v1_dot_session__pb2.WatchSessionResponse.FromString,
+                _registered_method=True)
 
 
 class SessionServiceServicer:
@@ -155,6 +160,18 @@ class SessionServiceServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def WatchSession(self, request, context):
+        """Watch a session: its whole map at once, then again after each step
+        (once the step is durable) until the caller cancels, the server shuts
+        down (the stream ends OK) or the session is deleted (the stream ends
+        NOT_FOUND). A watcher that falls behind gets the latest map, not each
+        step in turn: `map.steps` says how far a map is. Server streaming, so
+        browsers can watch over gRPC-Web.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_SessionServiceServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -202,6 +219,11 @@ def add_SessionServiceServicer_to_server(servicer, server):
                     servicer.ImportMap,
                     request_deserializer=semmap_dot_v1_dot_session__pb2.ImportMapRequest.FromString,
                     response_serializer=semmap_dot_v1_dot_session__pb2.ImportMapResponse.SerializeToString,
+            ),
+            'WatchSession': grpc.unary_stream_rpc_method_handler(
+                    servicer.WatchSession,
+                    request_deserializer=semmap_dot_v1_dot_session__pb2.WatchSessionRequest.FromString,
+                    response_serializer=semmap_dot_v1_dot_session__pb2.WatchSessionResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -448,6 +470,33 @@ class SessionService:
             '/semmap.v1.SessionService/ImportMap',
             semmap_dot_v1_dot_session__pb2.ImportMapRequest.SerializeToString,
             semmap_dot_v1_dot_session__pb2.ImportMapResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def WatchSession(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_stream(
+            request,
+            target,
+            '/semmap.v1.SessionService/WatchSession',
+            semmap_dot_v1_dot_session__pb2.WatchSessionRequest.SerializeToString,
+            semmap_dot_v1_dot_session__pb2.WatchSessionResponse.FromString,
             options,
             channel_credentials,
             insecure,
