@@ -10,7 +10,7 @@ Results are the dataclasses of ``semmap_client.models``; failures raise
 protobuf/gRPC stubs are in ``semmap_client.pb``.
 """
 
-from .client import Client, QueryAnswer, Row, Walker
+from .client import Client, MapWatch, QueryAnswer, Row, Walker
 from .errors import SemmapError
 from .models import (
     DecisionRule,
@@ -43,6 +43,7 @@ from .models import (
 
 __all__ = [
     "Client",
+    "MapWatch",
     "DecisionRule",
     "EngineParams",
     "ExportedMap",

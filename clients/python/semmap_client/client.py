@@ -12,7 +12,7 @@ import queue
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from types import TracebackType
-from typing import TypeVar, Union
+from typing import Any, TypeVar, Union
 
 import grpc
 from rdflib import Graph
@@ -156,11 +156,94 @@ class Walker:
                 cancel()
 
 
+class _Bearer(
+    grpc.UnaryUnaryClientInterceptor,  # type: ignore[misc]
+    grpc.UnaryStreamClientInterceptor,  # type: ignore[misc]
+    grpc.StreamUnaryClientInterceptor,  # type: ignore[misc]
+    grpc.StreamStreamClientInterceptor,  # type: ignore[misc]
+):
+    """Adds ``authorization: Bearer TOKEN`` to every call of a channel."""
+
+    def __init__(self, token: str) -> None:
+        self._header = ("authorization", f"Bearer {token}")
+
+    def _details(self, d: grpc.ClientCallDetails) -> grpc.ClientCallDetails:
+        metadata = [*(d.metadata or ()), self._header]
+        return _CallDetails(d.method, d.timeout, metadata, d.credentials, d.wait_for_ready, d.compression)
+
+    def intercept_unary_unary(self, cont: Any, details: grpc.ClientCallDetails, request: Any) -> Any:
+        return cont(self._details(details), request)
+
+    def intercept_unary_stream(self, cont: Any, details: grpc.ClientCallDetails, request: Any) -> Any:
+        return cont(self._details(details), request)
+
+    def intercept_stream_unary(self, cont: Any, details: grpc.ClientCallDetails, requests: Any) -> Any:
+        return cont(self._details(details), requests)
+
+    def intercept_stream_stream(self, cont: Any, details: grpc.ClientCallDetails, requests: Any) -> Any:
+        return cont(self._details(details), requests)
+
+
+class _CallDetails(grpc.ClientCallDetails):  # type: ignore[misc]
+    def __init__(
+        self,
+        method: str,
+        timeout: float | None,
+        metadata: Sequence[tuple[str, str]],
+        credentials: grpc.CallCredentials | None,
+        wait_for_ready: bool | None,
+        compression: grpc.Compression | None,
+    ) -> None:
+        self.method = method
+        self.timeout = timeout
+        self.metadata = metadata
+        self.credentials = credentials
+        self.wait_for_ready = wait_for_ready
+        self.compression = compression
+
+
+class MapWatch:
+    """The maps of a watched session (``Client.watch``): iterate to get each ``Map`` as it comes.
+
+    Iteration ends when ``cancel()`` is called or the server shuts down; it
+    raises ``SemmapError`` (NOT_FOUND) once the session is deleted. Use as a
+    context manager so the stream is cancelled when the block ends.
+    """
+
+    def __init__(self, call: Any) -> None:
+        self._call = call
+
+    def __iter__(self) -> Iterator[Map]:
+        try:
+            for response in self._call:
+                if response.HasField("map"):
+                    yield Map.from_pb(response.map)
+        except grpc.RpcError as err:
+            if err.code() == grpc.StatusCode.CANCELLED:
+                return
+            raise SemmapError.from_rpc_error(err, "WatchSession") from None
+
+    def cancel(self) -> None:
+        """End the watch (a blocked iteration returns)."""
+        self._call.cancel()
+
+    def __enter__(self) -> MapWatch:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.cancel()
+
+
 class Client:
     """A connection to ``semmap serve``.
 
     ``target`` is ``host:port`` (e.g. ``"127.0.0.1:50051"``). Without
-    ``credentials`` the channel is plaintext, as ``semmap serve`` listens.
+    ``credentials`` the channel is plaintext, as ``semmap serve`` listens
+    (``grpc.ssl_channel_credentials(root_certificates=...)`` for a server
+    with ``--tls-cert``). ``token`` is the API token of a server started
+    with tokens, sent as ``authorization: Bearer`` on every call.
     ``timeout`` (seconds) applies to every call so a dead server fails a call
     instead of hanging it. Use as a context manager, or call ``close()``.
     """
@@ -170,6 +253,7 @@ class Client:
         target: str,
         *,
         credentials: grpc.ChannelCredentials | None = None,
+        token: str | None = None,
         timeout: float | None = 30.0,
         channel: grpc.Channel | None = None,
     ) -> None:
@@ -177,6 +261,9 @@ class Client:
             channel = (
                 grpc.secure_channel(target, credentials) if credentials is not None else grpc.insecure_channel(target)
             )
+        self._raw_channel = channel
+        if token:
+            channel = grpc.intercept_channel(channel, _Bearer(token))
         self._channel = channel
         self._timeout = timeout
         # grpcio-tools generates untyped *_grpc.py; the message types are typed (.pyi).
@@ -188,7 +275,7 @@ class Client:
 
     def close(self) -> None:
         """Close the channel; calls after this fail."""
-        self._channel.close()
+        self._raw_channel.close()
 
     def __enter__(self) -> Client:
         return self
@@ -201,7 +288,7 @@ class Client:
     def wait_ready(self, timeout: float = 10.0) -> None:
         """Block until the channel is connected (``SemmapError(UNAVAILABLE)`` after ``timeout``)."""
         try:
-            grpc.channel_ready_future(self._channel).result(timeout=timeout)
+            grpc.channel_ready_future(self._raw_channel).result(timeout=timeout)
         except grpc.FutureTimeoutError:
             raise SemmapError(grpc.StatusCode.UNAVAILABLE, f"not connected after {timeout} s", "wait_ready") from None
 
@@ -295,6 +382,16 @@ class Client:
         """The whole map of a session and the current belief."""
         req = session_pb2.GetMapRequest(session_id=session_id)
         return Map.from_pb(self._call("GetMap", self._sessions.GetMap, req))
+
+    def watch(self, session_id: str, *, min_interval_ms: int = 0) -> MapWatch:
+        """Watch a session (WatchSession): its map at once, then again after each step.
+
+        At most one map per ``min_interval_ms`` (0: the server's 100 ms); a
+        watcher that falls behind gets the latest map, not every step. The
+        call has no timeout: it lasts until cancelled.
+        """
+        req = session_pb2.WatchSessionRequest(session_id=session_id, min_interval_ms=min_interval_ms)
+        return MapWatch(self._sessions.WatchSession(req))
 
     def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
         """The map as Turtle, JSON-LD or GeoJSON (metres in the local frame)."""

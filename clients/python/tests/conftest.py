@@ -42,6 +42,22 @@ class Server:
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    yield from _serve(tmp_path_factory, None)
+
+
+# Two tenants' tokens for the secured server (`TOKEN TENANT` lines, as
+# SEMMAP_TOKENS takes them).
+ALICE_TOKEN = "alice-python-token-0123456789"
+BOB_TOKEN = "bob-python-token-0123456789ab"
+
+
+@pytest.fixture(scope="session")
+def secured_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """A server with API tokens: alice and bob are two tenants."""
+    yield from _serve(tmp_path_factory, f"{ALICE_TOKEN} alice\n{BOB_TOKEN} bob\n")
+
+
+def _serve(tmp_path_factory: pytest.TempPathFactory, tokens: str | None) -> Iterator[Server]:
     binary = semmap_bin()
     if not binary.is_file():
         pytest.fail(f"semmap binary not found at {binary}: build it (cargo build --bin semmap) or set SEMMAP_BIN")
@@ -51,6 +67,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        env={**os.environ, "SEMMAP_TOKENS": tokens} if tokens else None,
     )
     assert proc.stdout is not None
     # Read the first line on a thread so a server that never prints it fails
