@@ -7,7 +7,7 @@
  * ontology's classes show as a tree. Screenshots: console/test-output/.
  */
 import assert from "node:assert/strict";
-import { mkdirSync, mkdtempSync, rmSync } from "node:fs";
+import { mkdirSync, mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { dirname, join } from "node:path";
 import { after, before, test } from "node:test";
@@ -36,6 +36,7 @@ before(async () => {
   profile = mkdtempSync(join(tmpdir(), "semmap-console-chromium-"));
   context = await chromium.launchPersistentContext(profile, {
     executablePath: CHROMIUM,
+    acceptDownloads: true,
     headless: true,
     args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"],
   });
@@ -106,6 +107,15 @@ async function walkQueryBrowse(page: Page, name: string, id: string, width: numb
     assert.equal(await page.evaluate(() => (window as unknown as { marker?: number }).marker), 42, "updated without a reload");
     assert.match((await page.textContent("#live")) ?? "", /live · step 5 · 4 places/);
     await page.screenshot({ path: join(outDir, `${name}-session.png`), fullPage: true });
+
+    // The export buttons download the map as ExportMap gives it.
+    const [download] = await Promise.all([page.waitForEvent("download"), page.click('[data-export="geojson"]')]);
+    assert.equal(download.suggestedFilename(), `${id}.geojson`);
+    const saved = join(outDir, `${name}-export.geojson`);
+    await download.saveAs(saved);
+    const geo = JSON.parse(readFileSync(saved, "utf8")) as { type: string; features: unknown[] };
+    assert.equal(geo.type, "FeatureCollection");
+    assert.ok(geo.features.length >= 4, `${geo.features.length} features`);
 
     await page.click('nav [data-tab="query"]');
     await page.waitForSelector(".yasqe .CodeMirror");

@@ -239,11 +239,14 @@ class MapWatch:
 class Client:
     """A connection to ``semmap serve``.
 
-    ``target`` is ``host:port`` (e.g. ``"127.0.0.1:50051"``). Without
-    ``credentials`` the channel is plaintext, as ``semmap serve`` listens
-    (``grpc.ssl_channel_credentials(root_certificates=...)`` for a server
-    with ``--tls-cert``). ``token`` is the API token of a server started
-    with tokens, sent as ``authorization: Bearer`` on every call.
+    ``target`` is ``host:port`` (e.g. ``"127.0.0.1:50051"``). ``token`` is
+    the API token of a server started with tokens (``--tokens-file``), sent
+    as ``authorization: Bearer`` on every call. TLS (a server started with
+    ``--tls-cert``): ``root_certificates`` (PEM bytes of the CA or the
+    self-signed certificate to trust; the system's roots with
+    ``credentials=grpc.ssl_channel_credentials()``), and ``server_name``
+    when the certificate names a host other than ``target``'s. Without
+    either the channel is plaintext, as ``semmap serve`` listens by default.
     ``timeout`` (seconds) applies to every call so a dead server fails a call
     instead of hanging it. Use as a context manager, or call ``close()``.
     """
@@ -252,14 +255,26 @@ class Client:
         self,
         target: str,
         *,
-        credentials: grpc.ChannelCredentials | None = None,
         token: str | None = None,
+        root_certificates: bytes | None = None,
+        server_name: str | None = None,
+        credentials: grpc.ChannelCredentials | None = None,
         timeout: float | None = 30.0,
         channel: grpc.Channel | None = None,
     ) -> None:
+        if root_certificates is not None:
+            if credentials is not None:
+                raise ValueError("give root_certificates or credentials, not both")
+            credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates)
         if channel is None:
+            # server_name: the name the certificate was issued for, when the
+            # target is an address (a certificate for "localhost" reached at
+            # 127.0.0.1, say).
+            options = [("grpc.ssl_target_name_override", server_name)] if server_name else []
             channel = (
-                grpc.secure_channel(target, credentials) if credentials is not None else grpc.insecure_channel(target)
+                grpc.secure_channel(target, credentials, options=options)
+                if credentials is not None
+                else grpc.insecure_channel(target)
             )
         self._raw_channel = channel
         if token:

@@ -57,13 +57,23 @@ def secured_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]
     yield from _serve(tmp_path_factory, f"{ALICE_TOKEN} alice\n{BOB_TOKEN} bob\n")
 
 
-def _serve(tmp_path_factory: pytest.TempPathFactory, tokens: str | None) -> Iterator[Server]:
+TESTDATA = Path(__file__).resolve().parents[2] / "testdata"
+
+
+@pytest.fixture(scope="session")
+def tls_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """A server over TLS with clients/testdata's certificate (for localhost and 127.0.0.1), and tokens."""
+    tls = ["--tls-cert", str(TESTDATA / "server.crt"), "--tls-key", str(TESTDATA / "server.key")]
+    yield from _serve(tmp_path_factory, f"{ALICE_TOKEN} alice\n", tls)
+
+
+def _serve(tmp_path_factory: pytest.TempPathFactory, tokens: str | None, extra: list[str] | None = None) -> Iterator[Server]:
     binary = semmap_bin()
     if not binary.is_file():
         pytest.fail(f"semmap binary not found at {binary}: build it (cargo build --bin semmap) or set SEMMAP_BIN")
     data_dir = tmp_path_factory.mktemp("semmap-data")
     proc = subprocess.Popen(
-        [str(binary), "serve", "--listen", "127.0.0.1:0", "--data-dir", str(data_dir)],
+        [str(binary), "serve", "--listen", "127.0.0.1:0", "--data-dir", str(data_dir), *(extra or [])],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

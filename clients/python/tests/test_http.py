@@ -185,3 +185,31 @@ def test_the_console_page_is_served(secured_server: Server, alice: Client) -> No
     with urllib.request.urlopen(req, timeout=10) as r:
         assert r.headers.get_content_type() == "application/sparql-results+json"
         assert len(json.load(r)["results"]["bindings"]) == 4
+
+
+def test_tls_with_a_token_and_the_servers_certificate(tls_server: Server) -> None:
+    from .conftest import TESTDATA
+
+    cert = (TESTDATA / "server.crt").read_bytes()
+    with Client(tls_server.address, token=ALICE_TOKEN, root_certificates=cert) as c:
+        assert "urban" in [o.name for o in c.list_ontologies()]
+    # The certificate names localhost too: reached by that name.
+    port = tls_server.address.rsplit(":", 1)[1]
+    with Client(f"localhost:{port}", token=ALICE_TOKEN, root_certificates=cert, server_name="localhost") as c:
+        c.create_session("urban", session_id="over-tls")
+        assert c.localize("over-tls", ["bakery"]).created
+    # Without trusting it, the handshake fails: UNAVAILABLE, not a hang.
+    with Client(tls_server.address, token=ALICE_TOKEN, credentials=grpc.ssl_channel_credentials(), timeout=5) as c:
+        with pytest.raises(SemmapError) as e:
+            c.list_ontologies()
+        assert e.value.code == grpc.StatusCode.UNAVAILABLE
+    # /sparql is served over the same TLS.
+    import ssl
+
+    ctx = ssl.create_default_context(cadata=cert.decode())
+    req = urllib.request.Request(
+        f"https://{tls_server.address}/sparql?session=over-tls&query={urllib.parse.quote(PLACES)}",
+        headers={"Authorization": f"Bearer {ALICE_TOKEN}", "Accept": "text/csv"},
+    )
+    with urllib.request.urlopen(req, timeout=10, context=ctx) as r:
+        assert r.read().decode().split() == ["id", "1"]

@@ -10,6 +10,17 @@ export interface ConnectOptions {
   token?: string;
 }
 
+/** Options of the Node transports: a token, and TLS for an `https://` base URL. */
+export interface NodeConnectOptions extends ConnectOptions {
+  /**
+   * PEM certificate(s) to trust for a server started with `--tls-cert`
+   * (its CA, or its self-signed certificate); Node's own roots when unset.
+   */
+  ca?: string | Uint8Array;
+  /** The name the server's certificate was issued for, when the URL's host is another (an address). */
+  serverName?: string;
+}
+
 /** The interceptors that send `token` (none without one). */
 export function bearer(token: string | undefined): Interceptor[] {
   if (!token) return [];

@@ -3,6 +3,8 @@
  * (HTTP/2) and gRPC-Web (HTTP/1.1). Every test runs on each.
  */
 import assert from "node:assert/strict";
+import { readFileSync } from "node:fs";
+import { join } from "node:path";
 import { after, before, describe, test } from "node:test";
 
 import { create, fromBinary, isFieldSet, toBinary } from "@bufbuild/protobuf";
@@ -23,7 +25,7 @@ import {
 } from "../src/index.js";
 import { EngineParamsSchema } from "../src/gen/semmap/v1/session_pb.js";
 import { grpcTransport, grpcWebTransport } from "../src/node.js";
-import { SQUARE_WALK, startServer, type RunningServer } from "./server.js";
+import { SQUARE_WALK, TESTDATA, startServer, type RunningServer } from "./server.js";
 
 const SMM = "PREFIX smm: <https://w3id.org/semmap/vocab#>\n";
 
@@ -354,6 +356,32 @@ describe("with API tokens", () => {
       const s = await c.createSession("urban", { sessionId: `tok-${name}` });
       assert.equal(s.id, `tok-${name}`);
       await rejectsWith(new SemmapClient(makeTransport(secured.baseUrl, { token: "wrong-token-0123456789" })).listOntologies(), Code.Unauthenticated, "unknown API token");
+    });
+  }
+});
+
+describe("over TLS", () => {
+  const TOKEN = "ts-tls-token-0123456789ab";
+  let secure: RunningServer;
+  before(async () => {
+    secure = await startServer({ tokens: `${TOKEN} tlsuser`, tls: true });
+  });
+  after(async () => {
+    await secure?.stop();
+  });
+  for (const [name, makeTransport] of [
+    ["grpc", grpcTransport],
+    ["grpc-web", grpcWebTransport],
+  ] as const) {
+    test(`over ${name}: trusting the server's certificate, with a token`, async () => {
+      const ca = readFileSync(join(TESTDATA, "server.crt"), "utf8");
+      const c = new SemmapClient(makeTransport(secure.baseUrl, { token: TOKEN, ca }));
+      assert.ok((await c.listOntologies()).some((o) => o.name === "urban"));
+      const byName = new SemmapClient(makeTransport(secure.baseUrl.replace("127.0.0.1", "localhost"), { token: TOKEN, ca, serverName: "localhost" }));
+      await byName.createSession("urban", { sessionId: `tls-${name}` });
+      // Not trusting it: the handshake fails, named (Connect reports Node's
+      // TLS errors as INTERNAL), never silently plaintext.
+      await rejectsWith(new SemmapClient(makeTransport(secure.baseUrl, { token: TOKEN })).listOntologies(), Code.Internal, "self-signed certificate");
     });
   }
 });

@@ -9,7 +9,8 @@
 import { spawn, type ChildProcess } from "node:child_process";
 import { existsSync, mkdtempSync, rmSync } from "node:fs";
 import { homedir, tmpdir } from "node:os";
-import { join } from "node:path";
+import { dirname, join } from "node:path";
+import { fileURLToPath } from "node:url";
 import { createInterface } from "node:readline";
 
 export interface RunningServer {
@@ -18,18 +19,26 @@ export interface RunningServer {
   stop(): Promise<void>;
 }
 
+/** clients/testdata: the TLS test certificate and key. */
+export const TESTDATA = join(dirname(fileURLToPath(import.meta.url)), "..", "..", "..", "testdata");
+
 export function semmapBin(): string {
   if (process.env.SEMMAP_BIN) return process.env.SEMMAP_BIN;
   const target = process.env.CARGO_TARGET_DIR || join(homedir(), ".cache", "semmap-target");
   return join(target, "debug", "semmap");
 }
 
-/** `tokens`: `TOKEN TENANT [admin]` lines, as SEMMAP_TOKENS takes them (authentication on). */
-export async function startServer(opts: { tokens?: string } = {}): Promise<RunningServer> {
+/**
+ * `tokens`: `TOKEN TENANT [admin]` lines, as SEMMAP_TOKENS takes them
+ * (authentication on); `tls`: serve over TLS with clients/testdata's
+ * certificate (for localhost and 127.0.0.1), and an `https://` base URL.
+ */
+export async function startServer(opts: { tokens?: string; tls?: boolean } = {}): Promise<RunningServer> {
   const bin = semmapBin();
   if (!existsSync(bin)) throw new Error(`semmap binary not found at ${bin}: cargo build --bin semmap, or set SEMMAP_BIN`);
   const dataDir = mkdtempSync(join(tmpdir(), "semmap-ts-"));
-  const child: ChildProcess = spawn(bin, ["serve", "--listen", "127.0.0.1:0", "--data-dir", dataDir], {
+  const tlsArgs = opts.tls ? ["--tls-cert", join(TESTDATA, "server.crt"), "--tls-key", join(TESTDATA, "server.key")] : [];
+  const child: ChildProcess = spawn(bin, ["serve", "--listen", "127.0.0.1:0", "--data-dir", dataDir, ...tlsArgs], {
     stdio: ["ignore", "pipe", "ignore"],
     env: opts.tokens ? { ...process.env, SEMMAP_TOKENS: opts.tokens } : process.env,
   });
@@ -48,7 +57,7 @@ export async function startServer(opts: { tokens?: string } = {}): Promise<Runni
     });
   });
   return {
-    baseUrl: `http://${addr}`,
+    baseUrl: `${opts.tls ? "https" : "http"}://${addr}`,
     async stop() {
       child.kill("SIGTERM");
       const killer = setTimeout(() => child.kill("SIGKILL"), 20_000);
