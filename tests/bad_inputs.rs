@@ -586,23 +586,11 @@ async fn table(t: &mut Table) {
         Vec::new(),
         pb::RdfFormat::Turtle
     )));
-    row!(t, "load ontology 3-cycle", Code::InvalidArgument, "cycle", |c| c.ontology.load_ontology(load(
-        "x",
-        fixture("cycle.ttl"),
-        pb::RdfFormat::Turtle
-    )));
-    row!(t, "load ontology 5-cycle", Code::InvalidArgument, "cycle", |c| c.ontology.load_ontology(load(
-        "x",
-        fixture("bad/cycle_long.ttl"),
-        pb::RdfFormat::Turtle
-    )));
+    // Subclass cycles are not bad input: they load as equivalences (tests/service.rs).
     // 5,000 levels: 12.5 million (class, ancestor) pairs, over the index limit.
     row!(t, "load ontology 5000-level subclass chain", Code::InvalidArgument, "too large to index", |c| c
         .ontology
         .load_ontology(load("x", deep_chain(5000), pb::RdfFormat::Turtle)));
-    row!(t, "load ontology cycle through owl:equivalentClass", Code::InvalidArgument, "cycle", |c| c
-        .ontology
-        .load_ontology(load("x", fixture("bad/cycle_equivalent.ttl"), pb::RdfFormat::Turtle)));
 
     // ----- LoadOntology: XML entities -----
     // Entity declarations are refused before parsing: expansion ("billion

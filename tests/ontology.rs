@@ -113,16 +113,46 @@ fn unknown_and_empty_labels_are_typed_errors_with_suggestions() {
 }
 
 #[test]
-fn cycles_empty_files_and_non_rdf_are_typed_errors() {
+fn a_subclass_cycle_is_one_class_with_a_warning_not_a_refusal() {
+    // A ⊑ C ⊑ B ⊑ A: in OWL the three are equivalent; Root stays above them.
     let store = Store::new().unwrap();
-    match Ontology::load_file(&store, graph("c"), &path("tests/data/cycle.ttl"), None) {
-        Err(OntologyError::Cycle { classes }) => {
-            let mut names: Vec<&str> = classes.iter().map(|c| c.rsplit('#').next().unwrap()).collect();
-            names.sort();
-            assert_eq!(names, ["A", "B", "C"]);
-        }
-        other => panic!("expected Cycle, got {other:?}"),
-    }
+    let o = Ontology::load_file(&store, graph("c"), &path("tests/data/cycle.ttl"), None).unwrap();
+    let merged: Vec<&OntologyWarning> =
+        o.warnings().iter().filter(|w| matches!(w, OntologyWarning::CycleMerged { .. })).collect();
+    let [OntologyWarning::CycleMerged { classes, count }] = merged.as_slice() else { panic!("{:?}", o.warnings()) };
+    let names: Vec<&str> = classes.iter().map(|c| c.rsplit('#').next().unwrap()).collect();
+    assert_eq!((names, *count), (vec!["A", "B", "C"], 3));
+    assert!(merged[0].to_string().contains("taken as one class"), "{}", merged[0]);
+    let id = |n: &str| o.resolve_one(n, None).unwrap();
+    assert_eq!(id("A"), id("B"));
+    assert_eq!(id("B"), id("C"));
+    assert_eq!(o.relations().relate(id("A"), id("C")), Relation::Same);
+    assert_eq!(o.relations().relate(id("Root"), id("B")), Relation::Parent);
+    assert_eq!(o.classes().len(), 2, "Root and the merged class");
+    // A cycle that closes through owl:equivalentClass: one class too.
+    let o = Ontology::load_file(&store, graph("ce"), &path("tests/data/bad/cycle_equivalent.ttl"), None).unwrap();
+    assert_eq!(o.classes().len(), 1, "{:?}", o.classes());
+    // DBpedia's own: dbo:Case ⊑ dbo:LegalCase ⊑ dbo:Case, under dbo:UnitOfWork.
+    let dbo = "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+               @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n\
+               @prefix dbo: <http://dbpedia.org/ontology/> .\n\
+               dbo:UnitOfWork a owl:Class .\n\
+               dbo:Case a owl:Class ; rdfs:subClassOf dbo:UnitOfWork , dbo:LegalCase .\n\
+               dbo:LegalCase a owl:Class ; rdfs:subClassOf dbo:Case .\n\
+               dbo:SupremeCourtOfTheUnitedStatesCase a owl:Class ; rdfs:subClassOf dbo:LegalCase .\n";
+    let o = Ontology::read(dbo.as_bytes(), RdfFormat::Turtle).unwrap();
+    let id = |n: &str| o.resolve_one(n, None).unwrap();
+    assert_eq!(o.relations().relate(id("Case"), id("LegalCase")), Relation::Same);
+    assert_eq!(o.relations().relate(id("Case"), id("SupremeCourtOfTheUnitedStatesCase")), Relation::Parent);
+    assert_eq!(
+        o.relations().relate(id("UnitOfWork"), id("SupremeCourtOfTheUnitedStatesCase")),
+        Relation::Ancestor { hops: 2 }
+    );
+}
+
+#[test]
+fn empty_files_and_non_rdf_are_typed_errors() {
+    let store = Store::new().unwrap();
     assert!(matches!(
         Ontology::load_file(&store, graph("e"), &path("tests/data/empty.ttl"), None),
         Err(OntologyError::NoClasses)
@@ -145,7 +175,7 @@ fn a_rejected_reload_leaves_the_previous_ontology_in_place() {
     let g = graph("keep");
     Ontology::load_file(&store, g.clone(), &path("tests/data/small.ttl"), None).unwrap();
     let before = store.len().unwrap();
-    assert!(Ontology::load_file(&store, g.clone(), &path("tests/data/cycle.ttl"), None).is_err());
+    assert!(Ontology::load_file(&store, g.clone(), &path("tests/data/not_rdf.ttl"), None).is_err());
     assert_eq!(store.len().unwrap(), before);
     let again = Ontology::from_store(&store, g).unwrap();
     assert!(again.resolve("Bakery", None).is_ok());
@@ -216,4 +246,28 @@ fn relation_index_equals_per_pair_sparql_on_both_bundled_ontologies() {
         }
         assert_eq!(checked, iris.len() * iris.len());
     }
+}
+
+#[test]
+fn words_people_say_name_schema_org_style_classes() {
+    // schema.org's labels are the CamelCase names; its "Or" names are two
+    // things people say.
+    let ttl = "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n\
+               @prefix schema: <https://schema.org/> .\n\
+               schema:LocalBusiness a rdfs:Class ; rdfs:label \"LocalBusiness\" .\n\
+               schema:FoodEstablishment a rdfs:Class ; rdfs:label \"FoodEstablishment\" ; rdfs:subClassOf schema:LocalBusiness .\n\
+               schema:CafeOrCoffeeShop a rdfs:Class ; rdfs:label \"CafeOrCoffeeShop\" ; rdfs:subClassOf schema:FoodEstablishment .\n\
+               schema:BarOrPub a rdfs:Class ; rdfs:label \"BarOrPub\" ; rdfs:subClassOf schema:FoodEstablishment .\n\
+               schema:Bakery a rdfs:Class ; rdfs:label \"Bakery\" ; rdfs:subClassOf schema:FoodEstablishment .\n";
+    let o = Ontology::read(ttl.as_bytes(), RdfFormat::Turtle).unwrap();
+    let iri = |said: &str| o.class_iri(o.resolve_one(said, Some("en")).unwrap()).to_string();
+    assert_eq!(iri("coffee shop"), "https://schema.org/CafeOrCoffeeShop");
+    assert_eq!(iri("Cafe"), "https://schema.org/CafeOrCoffeeShop");
+    assert_eq!(iri("cafe or coffee shop"), "https://schema.org/CafeOrCoffeeShop");
+    assert_eq!(iri("pub"), "https://schema.org/BarOrPub");
+    assert_eq!(iri("food establishment"), "https://schema.org/FoodEstablishment");
+    let id = |said: &str| o.resolve_one(said, None).unwrap();
+    // Under FoodEstablishment (itself under the root LocalBusiness): siblings.
+    assert_eq!(o.relations().relate(id("pub"), id("coffee shop")), Relation::Sibling);
+    assert!(o.warnings().is_empty(), "{:?}", o.warnings());
 }

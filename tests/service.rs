@@ -493,7 +493,26 @@ async fn every_error_has_its_status_and_changes_nothing() {
         format: 0,
         file_name: "cycle.ttl".into(),
     };
-    assert_status(c.ontology.load_ontology(cyclic).await, Code::InvalidArgument, "cycle");
+    // A subclass cycle is an equivalence in OWL: it loads, with a warning.
+    let loaded = c.ontology.load_ontology(cyclic).await.unwrap().into_inner().ontology.unwrap();
+    assert_eq!(loaded.class_count, 2, "Root, and A ≡ B ≡ C");
+    assert!(
+        loaded.warnings.iter().any(|w| w.contains("cycle through") && w.contains("taken as one class")),
+        "{:?}",
+        loaded.warnings
+    );
+    let five = pb::LoadOntologyRequest {
+        name: "cyclic-5".into(),
+        content: std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bad/cycle_long.ttl")).unwrap(),
+        format: 0,
+        file_name: "cycle_long.ttl".into(),
+    };
+    let loaded = c.ontology.load_ontology(five).await.unwrap().into_inner().ontology.unwrap();
+    assert!(
+        loaded.warnings.iter().any(|w| w.contains("and 2 more")),
+        "five classes, three named: {:?}",
+        loaded.warnings
+    );
     assert_status(
         c.ontology.get_ontology(pb::GetOntologyRequest { name: "broken".into(), version: 0 }).await,
         Code::NotFound,

@@ -130,6 +130,16 @@ pub enum OntologyWarning {
         /// How many classes it names in all.
         count: usize,
     },
+    /// Classes that are subclasses of each other (an `rdfs:subClassOf`
+    /// cycle): in OWL they are equivalent, so they were taken as one class,
+    /// as `owl:equivalentClass` makes them.
+    CycleMerged {
+        /// IRIs of the first [`MAX_WARNING_CLASSES`] of them (by IRI), each
+        /// cut to a fifth of [`MAX_WARNING_BYTES`].
+        classes: Vec<String>,
+        /// How many classes the cycle has.
+        count: usize,
+    },
     /// Further warnings beyond [`MAX_WARNINGS`], not kept.
     More {
         /// How many.
@@ -147,6 +157,14 @@ impl OntologyWarning {
         let part = MAX_WARNING_BYTES / (MAX_WARNING_CLASSES + 2);
         let classes = iris.take(MAX_WARNING_CLASSES).map(|iri| shorten(iri, part)).collect();
         OntologyWarning::AmbiguousLabel { label: shorten(label, part), classes, count }
+    }
+
+    /// An [`OntologyWarning::CycleMerged`] for the classes with these IRIs.
+    pub fn cycle_merged<'a>(iris: impl ExactSizeIterator<Item = &'a str>) -> Self {
+        let count = iris.len();
+        let part = MAX_WARNING_BYTES / (MAX_WARNING_CLASSES + 2);
+        let classes = iris.take(MAX_WARNING_CLASSES).map(|iri| shorten(iri, part)).collect();
+        OntologyWarning::CycleMerged { classes, count }
     }
 
     /// Keep the first [`MAX_WARNINGS`] of `warnings`, then one
@@ -189,6 +207,15 @@ impl std::fmt::Display for OntologyWarning {
                 let rest = count.saturating_sub(classes.len());
                 let more = if rest > 0 { format!(" and {rest} more") } else { String::new() };
                 format!("label {label:?} names {count} classes: {}{more}", classes.join(", "))
+            }
+            OntologyWarning::CycleMerged { classes, count } => {
+                let rest = count.saturating_sub(classes.len());
+                let more = if rest > 0 { format!(" and {rest} more") } else { String::new() };
+                format!(
+                    "rdfs:subClassOf cycle through {}{more}: taken as one class (in OWL, classes that are \
+                     subclasses of each other are equivalent)",
+                    classes.join(", ")
+                )
             }
             OntologyWarning::More { count } => format!("... and {count} more warnings"),
         };

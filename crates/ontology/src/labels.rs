@@ -17,6 +17,52 @@ pub enum LabelKind {
     LocalName,
     /// `skos:altLabel` (synonyms).
     AltLabel,
+    /// One alternative of a local name that joins them with "Or"
+    /// (schema.org's `CafeOrCoffeeShop`: "Cafe", "Coffee Shop"), so the
+    /// words people say name the class; ranked last, so a class labelled
+    /// so itself comes first.
+    LocalNamePart,
+}
+
+/// The words of a CamelCase or snake_case name: "CafeOrCoffeeShop" →
+/// Cafe, Or, Coffee, Shop; "traffic_lights" → traffic, lights; a run of
+/// capitals stays one word ("HTTPServer" → HTTP, Server).
+pub fn words(name: &str) -> Vec<String> {
+    let chars: Vec<char> = name.chars().collect();
+    let mut out = Vec::new();
+    let mut word = String::new();
+    for (i, &c) in chars.iter().enumerate() {
+        if c == '_' || c == '-' || c.is_whitespace() {
+            if !word.is_empty() {
+                out.push(std::mem::take(&mut word));
+            }
+            continue;
+        }
+        let prev = i.checked_sub(1).map(|j| chars[j]);
+        let next = chars.get(i + 1).copied();
+        let boundary = c.is_uppercase()
+            && !word.is_empty()
+            && (prev.is_some_and(|p| p.is_lowercase() || p.is_ascii_digit())
+                || next.is_some_and(char::is_lowercase) && prev.is_some_and(char::is_uppercase));
+        if boundary {
+            out.push(std::mem::take(&mut word));
+        }
+        word.push(c);
+    }
+    if !word.is_empty() {
+        out.push(word);
+    }
+    out
+}
+
+/// The alternatives of a name that joins them with the word "or"
+/// ("CafeOrCoffeeShop" → "Cafe", "Coffee Shop"); none when it has no "or"
+/// between two words.
+pub fn or_alternatives(name: &str) -> Vec<String> {
+    let w = words(name);
+    let parts: Vec<String> =
+        w.split(|x| x.eq_ignore_ascii_case("or")).filter(|p| !p.is_empty()).map(|p| p.join(" ")).collect();
+    if parts.len() < 2 { Vec::new() } else { parts }
 }
 
 /// One label of one class.
@@ -92,12 +138,16 @@ impl LabelIndex {
         out
     }
 
-    /// Keys that name more than one class, with those classes.
+    /// Keys that name more than one class, with those classes. A local
+    /// name's alternative ([`LabelKind::LocalNamePart`]) that another
+    /// class has as a label is not ambiguous: the label ranks first.
     pub fn ambiguous(&self) -> Vec<(String, Vec<ClassId>)> {
         self.by_key
             .iter()
             .filter_map(|(k, v)| {
-                let mut classes: Vec<ClassId> = v.iter().map(|e| e.class).collect();
+                let only_parts = v.iter().all(|e| e.kind == LabelKind::LocalNamePart);
+                let mut classes: Vec<ClassId> =
+                    v.iter().filter(|e| only_parts || e.kind != LabelKind::LocalNamePart).map(|e| e.class).collect();
                 classes.sort_unstable();
                 classes.dedup();
                 (classes.len() > 1).then(|| (k.clone(), classes))
@@ -160,6 +210,28 @@ mod tests {
         assert_eq!(idx.lookup("bar", Some("en")), vec![ClassId(1), ClassId(2)]);
         assert_eq!(idx.ambiguous().len(), 1);
         assert!(idx.lookup("pub", None).is_empty());
+    }
+
+    #[test]
+    fn camel_and_snake_case_names_split_into_words_and_or_alternatives() {
+        assert_eq!(words("CafeOrCoffeeShop"), ["Cafe", "Or", "Coffee", "Shop"]);
+        assert_eq!(words("traffic_lights"), ["traffic", "lights"]);
+        assert_eq!(words("HTTPServer2Go"), ["HTTP", "Server2", "Go"]);
+        assert_eq!(or_alternatives("CafeOrCoffeeShop"), ["Cafe", "Coffee Shop"]);
+        assert_eq!(or_alternatives("bar_or_pub"), ["bar", "pub"]);
+        assert!(or_alternatives("Orchard").is_empty(), "\"Or\" inside a word is not a word");
+        assert!(or_alternatives("OrOr").is_empty());
+        // A part another class is labelled with ranks after that label, and
+        // is no ambiguity.
+        let idx = LabelIndex::new([
+            e(1, "CafeOrCoffeeShop", "", LabelKind::LocalName),
+            e(1, "Coffee Shop", "", LabelKind::LocalNamePart),
+            e(1, "Cafe", "", LabelKind::LocalNamePart),
+            e(2, "Cafe", "en", LabelKind::Label),
+        ]);
+        assert_eq!(idx.lookup("coffee shop", None), vec![ClassId(1)]);
+        assert_eq!(idx.lookup("cafe", None), vec![ClassId(2), ClassId(1)]);
+        assert!(idx.ambiguous().is_empty(), "{:?}", idx.ambiguous());
     }
 
     #[test]

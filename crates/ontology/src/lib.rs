@@ -204,6 +204,33 @@ pub fn local_name(iri: &str) -> &str {
     iri.rsplit(['#', '/']).next().unwrap_or(iri)
 }
 
+/// The union-find's groups as classes (ids in order of their smallest
+/// IRI's position) and each IRI's class.
+fn equivalence_groups(names: &[String], uf: &mut [usize]) -> (Vec<ClassInfo>, HashMap<String, ClassId>) {
+    let mut groups: BTreeMap<usize, Vec<String>> = BTreeMap::new();
+    for (i, n) in names.iter().enumerate() {
+        groups.entry(find(uf, i)).or_default().push(n.clone());
+    }
+    let mut classes = Vec::with_capacity(groups.len());
+    let mut by_iri = HashMap::with_capacity(names.len());
+    for (id, (_, group)) in groups.into_iter().enumerate() {
+        for iri in &group {
+            by_iri.insert(iri.clone(), ClassId(id as u32));
+        }
+        classes.push(ClassInfo { iris: group, labels: Vec::new(), synonyms: Vec::new() });
+    }
+    (classes, by_iri)
+}
+
+/// The representative of `x`'s group, halving the path on the way.
+fn find(uf: &mut [usize], mut x: usize) -> usize {
+    while uf[x] != x {
+        uf[x] = uf[uf[x]];
+        x = uf[x];
+    }
+    x
+}
+
 impl Ontology {
     /// Parse, validate and store an ontology in `graph` of `store`, replacing
     /// what the graph held. Validation runs on a scratch in-memory store
@@ -296,48 +323,53 @@ impl Ontology {
         let names: Vec<String> = all.into_iter().collect();
         let pos: HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
         let mut uf: Vec<usize> = (0..names.len()).collect();
-        fn find(uf: &mut [usize], mut x: usize) -> usize {
-            while uf[x] != x {
-                uf[x] = uf[uf[x]];
-                x = uf[x];
-            }
-            x
-        }
         for (a, b) in &same {
             let (ra, rb) = (find(&mut uf, pos[a.as_str()]), find(&mut uf, pos[b.as_str()]));
             // The smaller index (the smaller IRI) stays the representative.
             uf[ra.max(rb)] = ra.min(rb);
         }
-        let mut groups: BTreeMap<usize, Vec<String>> = BTreeMap::new();
-        for (i, n) in names.iter().enumerate() {
-            groups.entry(find(&mut uf, i)).or_default().push(n.clone());
-        }
-        let mut classes = Vec::with_capacity(groups.len());
-        let mut by_iri = HashMap::with_capacity(names.len());
-        for (id, (_, group)) in groups.into_iter().enumerate() {
-            for iri in &group {
-                by_iri.insert(iri.clone(), ClassId(id as u32));
+        // Groups of equivalent classes, then the direct-parent edges between
+        // them. A subclass cycle means its classes are equivalent (A ⊑ B and
+        // B ⊑ A give A ≡ B): its members are merged like owl:equivalentClass
+        // ones and the edges made again, so published ontologies with such
+        // cycles (DBpedia's) load. Contracting every strongly connected
+        // component leaves a DAG, so one round does; the check stays.
+        let parents = iris(sparql::PARENT)?;
+        let mut cycle_warnings = Vec::new();
+        let mut round = 0;
+        let (classes, by_iri, parent_edges) = loop {
+            let (classes, by_iri) = equivalence_groups(&names, &mut uf);
+            let id_of = |iri: &str| by_iri.get(iri).copied();
+            // Queries give (a, b) = (parent/ancestor, child/descendant).
+            let mut edges: Vec<(ClassId, ClassId)> =
+                parents.iter().filter_map(|(a, b)| Some((id_of(b)?, id_of(a)?))).filter(|(c, p)| c != p).collect();
+            edges.sort_unstable();
+            edges.dedup();
+            let cycles = find_cycles(classes.len(), &edges);
+            if cycles.is_empty() {
+                break (classes, by_iri, edges);
             }
-            classes.push(ClassInfo { iris: group, labels: Vec::new(), synonyms: Vec::new() });
-        }
+            if round > 0 {
+                return Err(OntologyError::Cycle {
+                    classes: cycles[0].iter().map(|c| classes[c.index()].iris[0].clone()).collect(),
+                });
+            }
+            round += 1;
+            for cycle in &cycles {
+                let mut members: Vec<&str> =
+                    cycle.iter().flat_map(|c| classes[c.index()].iris.iter().map(String::as_str)).collect();
+                members.sort_unstable();
+                cycle_warnings.push(OntologyWarning::cycle_merged(members.iter().copied()));
+                let first = pos[members[0]];
+                for m in &members[1..] {
+                    let (ra, rb) = (find(&mut uf, first), find(&mut uf, pos[*m]));
+                    uf[ra.max(rb)] = ra.min(rb);
+                }
+            }
+        };
+        let mut classes = classes;
         let id_of = |iri: &str| by_iri.get(iri).copied();
 
-        // Direct parents and the closure, on class ids.
-        let to_ids = |pairs: Vec<(String, String)>| -> Vec<(ClassId, ClassId)> {
-            // Queries give (a, b) = (parent/ancestor, child/descendant).
-            let mut v: Vec<(ClassId, ClassId)> =
-                pairs.iter().filter_map(|(a, b)| Some((id_of(b)?, id_of(a)?))).filter(|(c, p)| c != p).collect();
-            v.sort_unstable();
-            v.dedup();
-            v
-        };
-        let parent_edges = to_ids(iris(sparql::PARENT)?);
-        let cycles = find_cycles(classes.len(), &parent_edges);
-        if let Some(cycle) = cycles.first() {
-            return Err(OntologyError::Cycle {
-                classes: cycle.iter().map(|c| classes[c.index()].iris[0].clone()).collect(),
-            });
-        }
         // The closure by breadth-first search over the parent edges, which is
         // what ancestor.rq defines; the property-path query itself costs about
         // the cube of the depth (2,000 levels: 28 s), the search O(pairs).
@@ -375,20 +407,31 @@ impl Ontology {
             c.synonyms.sort();
             c.synonyms.dedup();
             for iri in &c.iris {
+                let local = local_name(iri);
                 entries.push(LabelEntry {
                     class: ClassId(id as u32),
-                    text: local_name(iri).to_string(),
+                    text: local.to_string(),
                     lang: String::new(),
                     kind: LabelKind::LocalName,
                 });
+                for part in labels::or_alternatives(local) {
+                    entries.push(LabelEntry {
+                        class: ClassId(id as u32),
+                        text: part,
+                        lang: String::new(),
+                        kind: LabelKind::LocalNamePart,
+                    });
+                }
             }
         }
         let labels = LabelIndex::new(entries);
         // Capped: one label shared by 10⁴ classes, or 10⁴ shared labels,
         // would otherwise make a list too large for every ListOntologies.
-        let warnings = OntologyWarning::capped(labels.ambiguous().into_iter().map(|(label, ids)| {
-            OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))
-        }));
+        let warnings = OntologyWarning::capped(cycle_warnings.into_iter().chain(labels.ambiguous().into_iter().map(
+            |(label, ids)| {
+                OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))
+            },
+        )));
 
         let header = sparql::select(store, &graph, sparql::HEADER, &[], &["ontology", "version"])?;
         let (iri, version) = match header.first() {
