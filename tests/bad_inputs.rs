@@ -78,6 +78,7 @@ fn load(name: &str, content: impl Into<Vec<u8>>, format: pb::RdfFormat) -> pb::L
         content: content.into(),
         format: format as i32,
         file_name: String::new(),
+        graphs: Vec::new(),
     }
 }
 
@@ -587,6 +588,33 @@ async fn table(t: &mut Table) {
         pb::RdfFormat::Turtle
     )));
     // Subclass cycles are not bad input: they load as equivalences (tests/service.rs).
+    let nq = "<http://e/A> <http://www.w3.org/1999/02/22-rdf-syntax-ns#type> <http://www.w3.org/2002/07/owl#Class> <http://e/g1> .\n";
+    row!(
+        t,
+        "load ontology N-Quads graph it does not have",
+        Code::InvalidArgument,
+        "graphs: graph \"http://e/nope\" is not in the document; it has [\"http://e/g1\"]",
+        |c| c.ontology.load_ontology(pb::LoadOntologyRequest {
+            graphs: vec!["http://e/nope".into()],
+            ..load("x", nq, pb::RdfFormat::NQuads)
+        })
+    );
+    row!(
+        t,
+        "load ontology graphs of Turtle",
+        Code::InvalidArgument,
+        "graphs: graphs can be chosen only from an N-Quads or TriG document",
+        |c| c.ontology.load_ontology(pb::LoadOntologyRequest {
+            graphs: vec![String::new()],
+            ..load("x", fixture("small.ttl"), pb::RdfFormat::Turtle)
+        })
+    );
+    row!(t, "load ontology 101 graphs", Code::InvalidArgument, "graphs: names 101 graphs; at most 100", |c| c
+        .ontology
+        .load_ontology(pb::LoadOntologyRequest {
+            graphs: vec![String::new(); 101],
+            ..load("x", nq, pb::RdfFormat::NQuads)
+        }));
     // 5,000 levels: 12.5 million (class, ancestor) pairs, over the index limit.
     row!(t, "load ontology 5000-level subclass chain", Code::InvalidArgument, "too large to index", |c| c
         .ontology

@@ -242,13 +242,13 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
         (
             "load",
             8,
-            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 0, file_name: "t.ttl".into() }
+            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 0, file_name: "t.ttl".into(), graphs: Vec::new() }
                 .encode_to_vec(),
         ),
         (
             "load-non-admin",
             0x88,
-            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 1, file_name: String::new() }
+            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 1, file_name: String::new(), graphs: Vec::new() }
                 .encode_to_vec(),
         ),
         (
@@ -259,6 +259,7 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
                 content: b"<urn:a> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <urn:b> . <urn:b> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <urn:a> .".to_vec(),
                 format: pb::RdfFormat::NTriples as i32,
                 file_name: String::new(),
+                graphs: Vec::new(),
             }
             .encode_to_vec(),
         ),

@@ -271,3 +271,49 @@ fn words_people_say_name_schema_org_style_classes() {
     assert_eq!(o.relations().relate(id("pub"), id("coffee shop")), Relation::Sibling);
     assert!(o.warnings().is_empty(), "{:?}", o.warnings());
 }
+
+#[test]
+fn n_quads_and_trig_load_every_graph_or_the_chosen_ones_as_one_ontology() {
+    // Two graphs and the default graph, as a vocabulary package ships them.
+    let nq = "<http://e/A> <http://www.w3.org/1999/02/22-rdf-syntax-ns#type> <http://www.w3.org/2002/07/owl#Class> <http://e/g1> .\n\
+              <http://e/B> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <http://e/A> <http://e/g1> .\n\
+              <http://e/C> <http://www.w3.org/2000/01/rdf-schema#subClassOf> <http://e/A> <http://e/g2> .\n\
+              <http://e/D> <http://www.w3.org/1999/02/22-rdf-syntax-ns#type> <http://www.w3.org/2002/07/owl#Class> .\n";
+    let g = graph("q");
+    let (all, quads) = Ontology::prepare_selected(nq.as_bytes(), RdfFormat::NQuads, g.clone(), 100, &[]).unwrap();
+    assert_eq!(all.classes().len(), 4, "A, B, C from both graphs and D from the default graph");
+    assert!(quads.iter().all(|q| q.graph_name == g.clone().into()), "one ontology, in its own graph");
+    let id = |o: &Ontology, n: &str| o.resolve_one(n, None).unwrap();
+    assert_eq!(all.relations().relate(id(&all, "B"), id(&all, "C")), Relation::Unrelated, "children of the root A");
+    let (one, _) =
+        Ontology::prepare_selected(nq.as_bytes(), RdfFormat::NQuads, g.clone(), 100, &["http://e/g1".into()]).unwrap();
+    assert_eq!(one.classes().len(), 2, "A and B only");
+    let (dflt, _) =
+        Ontology::prepare_selected(nq.as_bytes(), RdfFormat::NQuads, g.clone(), 100, &[String::new()]).unwrap();
+    assert_eq!(dflt.classes().len(), 1, "D, the default graph's");
+    match Ontology::prepare_selected(nq.as_bytes(), RdfFormat::NQuads, g.clone(), 100, &["http://e/nope".into()]) {
+        Err(e @ OntologyError::UnknownGraph { .. }) => {
+            let text = e.to_string();
+            assert!(text.contains("http://e/nope") && text.contains("http://e/g2"), "{text}");
+        }
+        other => panic!("expected UnknownGraph, got {other:?}"),
+    }
+    assert!(matches!(
+        Ontology::prepare_selected(
+            b"<http://e/A> a <http://www.w3.org/2002/07/owl#Class> .",
+            RdfFormat::Turtle,
+            g.clone(),
+            100,
+            &["x".into()]
+        ),
+        Err(OntologyError::GraphsOfTriples { .. })
+    ));
+    let trig = "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+                @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n\
+                <http://e/g1> { <http://e/A> a owl:Class . <http://e/B> rdfs:subClassOf <http://e/A> . }\n\
+                <http://e/g2> { <http://e/C> rdfs:subClassOf <http://e/B> . }\n";
+    let (t, _) = Ontology::prepare_selected(trig.as_bytes(), RdfFormat::TriG, g, 100, &[]).unwrap();
+    assert_eq!(t.relations().relate(id(&t, "A"), id(&t, "C")), Relation::Ancestor { hops: 2 }, "across the graphs");
+    assert_eq!(format_from_name("dbo.nq").unwrap(), RdfFormat::NQuads);
+    assert_eq!(format_from_name("vocab.trig").unwrap(), RdfFormat::TriG);
+}

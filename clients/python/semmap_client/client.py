@@ -443,12 +443,18 @@ class Client:
         *,
         format: RdfFormat = RdfFormat.UNSPECIFIED,
         file_name: str = "",
+        graphs: Sequence[str] = (),
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (a new version if the name exists).
 
-        With ``format`` unspecified the server takes it from ``file_name``'s extension.
+        With ``format`` unspecified the server takes it from ``file_name``'s
+        extension. From N-Quads or TriG, ``graphs`` chooses the graphs to take
+        (IRIs, ``""`` for the default graph; every graph when empty), as one
+        ontology. A subclass cycle loads as an equivalence, with a warning.
         """
-        req = ontology_pb2.LoadOntologyRequest(name=name, content=content, format=pb_enum(format), file_name=file_name)
+        req = ontology_pb2.LoadOntologyRequest(
+            name=name, content=content, format=pb_enum(format), file_name=file_name, graphs=list(graphs)
+        )
         return OntologyInfo.from_pb(self._call("LoadOntology", self._ontologies.LoadOntology, req).ontology)
 
     def list_ontologies(self) -> list[OntologyInfo]:

@@ -55,6 +55,8 @@ class RdfFormat(enum.IntEnum):
     RDF_XML = ontology_pb2.RDF_FORMAT_RDF_XML
     N_TRIPLES = ontology_pb2.RDF_FORMAT_N_TRIPLES
     JSON_LD = ontology_pb2.RDF_FORMAT_JSON_LD
+    N_QUADS = ontology_pb2.RDF_FORMAT_N_QUADS
+    TRIG = ontology_pb2.RDF_FORMAT_TRIG
 
 
 class ResultFormat(enum.IntEnum):

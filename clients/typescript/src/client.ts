@@ -429,15 +429,25 @@ export class SemmapClient {
 
   // -- ontologies ------------------------------------------------------------
 
-  /** Load a document under `name`; with no `format` the server takes it from `fileName`. */
+  /**
+   * Load a document under `name`; with no `format` the server takes it from
+   * `fileName`. From N-Quads or TriG, `graphs` chooses the graphs to take
+   * ("" for the default graph; all when empty), as one ontology.
+   */
   async loadOntology(
     name: string,
     content: Uint8Array | string,
-    opts: { format?: RdfFormat; fileName?: string } = {},
+    opts: { format?: RdfFormat; fileName?: string; graphs?: string[] } = {},
   ): Promise<OntologyInfo> {
     const bytes = typeof content === "string" ? new TextEncoder().encode(content) : content;
     const r = await translated("LoadOntology", () =>
-      this.ontologies.loadOntology({ name, content: bytes, format: opts.format ?? RdfFormat.UNSPECIFIED, fileName: opts.fileName ?? "" }),
+      this.ontologies.loadOntology({
+        name,
+        content: bytes,
+        format: opts.format ?? RdfFormat.UNSPECIFIED,
+        fileName: opts.fileName ?? "",
+        graphs: opts.graphs ?? [],
+      }),
     );
     return ontologyInfo(r.ontology);
   }

@@ -117,7 +117,9 @@ impl HubError {
                 | OntologyError::EmptyLabel { .. }
                 | OntologyError::Unsafe { .. }
                 | OntologyError::TooLarge(_)
-                | OntologyError::TooDeep { .. } => ErrorCode::InvalidArgument,
+                | OntologyError::TooDeep { .. }
+                | OntologyError::GraphsOfTriples { .. }
+                | OntologyError::UnknownGraph { .. } => ErrorCode::InvalidArgument,
                 OntologyError::Io { .. } | OntologyError::Query(_) => ErrorCode::Internal,
                 OntologyError::Storage(_) | OntologyError::Thread(_) => ErrorCode::Unavailable,
             },

@@ -75,6 +75,9 @@ pub struct ObservationFactor {
     pub each: Vec<f64>,
 }
 
+/// Most graphs one LoadOntology may choose from a quad document.
+pub const MAX_LOAD_GRAPHS: usize = 100;
+
 impl Hub {
     pub(crate) fn ontology_version(&self, name: &str, version: u32) -> Result<Arc<LoadedOntology>, HubError> {
         validate_name("ontology", name)?;
@@ -99,9 +102,39 @@ impl Hub {
         content: &[u8],
         format: RdfFormat,
     ) -> Result<OntologySummary, HubError> {
+        self.load_ontology_graphs(caller, name, content, format, &[])
+    }
+
+    /// [`Hub::load_ontology`] from an N-Quads or TriG document, taking the
+    /// quads of `graphs` (IRIs, `""` for the default graph; every graph
+    /// when empty) as one ontology. The version's hash covers the choice.
+    pub fn load_ontology_graphs(
+        &self,
+        caller: &Caller,
+        name: &str,
+        content: &[u8],
+        format: RdfFormat,
+        graphs: &[String],
+    ) -> Result<OntologySummary, HubError> {
         caller.require_admin("LoadOntology")?;
         validate_name("name", name)?;
-        let hash = hex(&Sha256::digest(content));
+        if graphs.len() > MAX_LOAD_GRAPHS {
+            return Err(crate::invalid("graphs", format!("names {} graphs; at most {MAX_LOAD_GRAPHS}", graphs.len())));
+        }
+        if let Some(long) = graphs.iter().find(|g| g.len() > 4096) {
+            return Err(crate::invalid("graphs", format!("an IRI of {} bytes; at most 4096", long.len())));
+        }
+        let mut digest = Sha256::new();
+        digest.update(content);
+        // Another choice of graphs from the same bytes is another ontology.
+        let mut chosen: Vec<&String> = graphs.iter().collect();
+        chosen.sort();
+        chosen.dedup();
+        for g in &chosen {
+            digest.update(b"\0graph\0");
+            digest.update(g.as_bytes());
+        }
+        let hash = hex(&digest.finalize());
         // Loads are serialised by `loading` (so versions are numbered in
         // order); the registry is locked only to read the latest version and
         // to publish the new one, never while parsing or storing, so a large
@@ -114,8 +147,15 @@ impl Hub {
         }
         let version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
         let graph = rdf::ontology_iri(name, version);
-        let (ontology, quads) = Ontology::prepare_with_limit(content, format, graph, self.config.rdf_max_depth)
-            .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        let (ontology, quads) = Ontology::prepare_selected(content, format, graph, self.config.rdf_max_depth, graphs)
+            .map_err(|source| {
+            use semmap_ontology::OntologyError as E;
+            let field = match source {
+                E::UnknownGraph { .. } | E::GraphsOfTriples { .. } => "graphs",
+                _ => "content",
+            };
+            HubError::Ontology { field: field.into(), source }
+        })?;
         let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
         self.storage.save_ontology(&record, &quads)?;
         if self.log.is_some() {

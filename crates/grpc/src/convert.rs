@@ -189,6 +189,8 @@ pub fn rdf_format(format: i32, file_name: &str) -> Result<RdfFormat, Status> {
         Ok(pb::RdfFormat::RdfXml) => Ok(RdfFormat::RdfXml),
         Ok(pb::RdfFormat::NTriples) => Ok(RdfFormat::NTriples),
         Ok(pb::RdfFormat::JsonLd) => Ok(json_ld()),
+        Ok(pb::RdfFormat::NQuads) => Ok(RdfFormat::NQuads),
+        Ok(pb::RdfFormat::Trig) => Ok(RdfFormat::TriG),
         Ok(pb::RdfFormat::Unspecified) if !file_name.is_empty() => {
             semmap_ontology::format_from_name(file_name).map_err(|e| invalid("file_name", e))
         }

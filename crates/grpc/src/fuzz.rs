@@ -102,6 +102,7 @@ impl Fixture {
             content: TINY_ONTOLOGY.as_bytes().to_vec(),
             format: pb::RdfFormat::Turtle as i32,
             file_name: String::new(),
+            graphs: Vec::new(),
         };
         f.ontology.load_ontology(Request::new(load)).await.expect("fixture ontology");
         let create =

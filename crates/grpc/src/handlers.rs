@@ -66,7 +66,10 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         let who = caller(&req);
         let r = req.into_inner();
         let format = convert::rdf_format(r.format, &r.file_name)?;
-        let s = blocking(&self.hub, &self.admit, move |h| h.load_ontology(&who, &r.name, &r.content, format)).await?;
+        let s = blocking(&self.hub, &self.admit, move |h| {
+            h.load_ontology_graphs(&who, &r.name, &r.content, format, &r.graphs)
+        })
+        .await?;
         Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()) }))
     }
 

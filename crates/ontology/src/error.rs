@@ -4,6 +4,20 @@
 /// wrong so that a caller (CLI, gRPC) can show it as it is.
 #[derive(Debug, thiserror::Error)]
 pub enum OntologyError {
+    /// `graphs` were given for a format that has no graphs.
+    #[error("graphs can be chosen only from an N-Quads or TriG document, not from {format}")]
+    GraphsOfTriples {
+        /// The document's format.
+        format: String,
+    },
+    /// A graph to take is not in the document.
+    #[error("graph {graph:?} is not in the document; it has {found:?} (\"\" is the default graph)")]
+    UnknownGraph {
+        /// The graph asked for.
+        graph: String,
+        /// The first graphs the document has.
+        found: Vec<String>,
+    },
     /// The bytes are not RDF in the given format.
     #[error("not valid {format}: {}{message}", position(*line, *column))]
     Syntax {

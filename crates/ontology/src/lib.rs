@@ -25,7 +25,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
 use oxigraph::io::{JsonLdProfileSet, RdfParser};
-use oxigraph::model::{GraphNameRef, NamedNode, Quad, Term};
+use oxigraph::model::{GraphName, GraphNameRef, NamedNode, Quad, Term};
 use oxigraph::store::Store;
 
 pub use depth::{
@@ -90,7 +90,7 @@ pub struct Ontology {
 }
 
 /// The RDF format for a format name (`turtle`, `rdfxml`, `ntriples`,
-/// `jsonld`, or a media type) or a file name (by its extension; `.owl` is
+/// `jsonld`, `nquads`, `trig`, or a media type) or a file name (by its extension; `.owl` is
 /// RDF/XML).
 pub fn format_from_name(name: &str) -> Result<RdfFormat, OntologyError> {
     let lower = name.to_ascii_lowercase();
@@ -100,6 +100,8 @@ pub fn format_from_name(name: &str) -> Result<RdfFormat, OntologyError> {
         "rdfxml" | "rdf/xml" | "rdf" | "owl" | "xml" => Some(RdfFormat::RdfXml),
         "ntriples" | "n-triples" | "nt" => Some(RdfFormat::NTriples),
         "jsonld" | "json-ld" | "json" => Some(RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }),
+        "nquads" | "n-quads" | "nq" => Some(RdfFormat::NQuads),
+        "trig" => Some(RdfFormat::TriG),
         _ => RdfFormat::from_media_type(&lower),
     };
     format.ok_or(OntologyError::UnknownFormat { name: name.to_string() })
@@ -135,6 +137,25 @@ pub fn parse_with_limit(
     graph: &NamedNode,
     max_depth: usize,
 ) -> Result<Vec<Quad>, OntologyError> {
+    parse_selected(data, format, graph, max_depth, &[])
+}
+
+/// [`parse_with_limit`] for any format, N-Quads and TriG included: their
+/// quads are taken from the graphs named in `graphs` (IRIs; `""` for the
+/// default graph), or from every graph when it is empty, and all put in
+/// `graph` (one ontology, however the document split it). A graph named
+/// that the document does not have is refused, with the ones it has;
+/// `graphs` for a triples format is refused.
+pub fn parse_selected(
+    data: &[u8],
+    format: RdfFormat,
+    graph: &NamedNode,
+    max_depth: usize,
+    graphs: &[String],
+) -> Result<Vec<Quad>, OntologyError> {
+    if !graphs.is_empty() && !format.supports_datasets() {
+        return Err(OntologyError::GraphsOfTriples { format: format.name().to_string() });
+    }
     // XML entity declarations are how "billion laughs" expansion and external
     // entities get in; RDF/XML has no need of them, so refuse them outright.
     if matches!(format, RdfFormat::RdfXml) && data.windows(8).any(|w| w == b"<!ENTITY") {
@@ -145,13 +166,13 @@ pub fn parse_with_limit(
     check_depth(data, format, max_depth)?;
     if !matches!(format, RdfFormat::JsonLd { .. }) {
         // oxttl and oxrdfxml keep their state on the heap: no recursion.
-        return parse_here(data, format, graph);
+        return parse_here(data, format, graph, graphs);
     }
     std::thread::scope(|scope| {
         let worker = std::thread::Builder::new()
             .name("semmap-jsonld".into())
             .stack_size(jsonld_stack_bytes(max_depth))
-            .spawn_scoped(scope, || parse_here(data, format, graph))
+            .spawn_scoped(scope, || parse_here(data, format, graph, graphs))
             // Out of threads or memory: a transient shortage (UNAVAILABLE),
             // not a fault of the document.
             .map_err(OntologyError::Thread)?;
@@ -162,11 +183,37 @@ pub fn parse_with_limit(
 }
 
 /// The parse itself, on the calling thread.
-fn parse_here(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
-    let parser = RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone());
+fn parse_here(
+    data: &[u8],
+    format: RdfFormat,
+    graph: &NamedNode,
+    graphs: &[String],
+) -> Result<Vec<Quad>, OntologyError> {
+    let datasets = format.supports_datasets();
+    let parser = if datasets {
+        RdfParser::from_format(format)
+    } else {
+        RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone())
+    };
     let mut quads = Vec::new();
+    // The graphs the document has, for the message when one asked for is not.
+    let mut found: BTreeSet<String> = BTreeSet::new();
+    let into: GraphName = graph.clone().into();
     for quad in parser.for_slice(data) {
         match quad {
+            Ok(mut q) if datasets => {
+                let name = match &q.graph_name {
+                    GraphName::DefaultGraph => String::new(),
+                    GraphName::NamedNode(n) => n.as_str().to_string(),
+                    GraphName::BlankNode(b) => b.to_string(),
+                };
+                let take = graphs.is_empty() || graphs.contains(&name);
+                found.insert(name);
+                if take {
+                    q.graph_name = into.clone();
+                    quads.push(q);
+                }
+            }
             Ok(q) => quads.push(q),
             Err(e) => {
                 let (line, column) = e.location().map(|r| (r.start.line + 1, r.start.column + 1)).unwrap_or((0, 0));
@@ -178,6 +225,12 @@ fn parse_here(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Q
                 });
             }
         }
+    }
+    if let Some(missing) = graphs.iter().find(|g| !found.contains(*g)) {
+        return Err(OntologyError::UnknownGraph {
+            graph: missing.clone(),
+            found: found.into_iter().take(10).collect(),
+        });
     }
     Ok(quads)
 }
@@ -259,7 +312,19 @@ impl Ontology {
         graph: NamedNode,
         max_depth: usize,
     ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
-        let quads = parse_with_limit(data, format, &graph, max_depth)?;
+        Ontology::prepare_selected(data, format, graph, max_depth, &[])
+    }
+
+    /// [`Ontology::prepare_with_limit`] taking a quad document's `graphs`
+    /// as [`parse_selected`] does.
+    pub fn prepare_selected(
+        data: &[u8],
+        format: RdfFormat,
+        graph: NamedNode,
+        max_depth: usize,
+        graphs: &[String],
+    ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
+        let quads = parse_selected(data, format, &graph, max_depth, graphs)?;
         let staging = Store::new()?;
         let mut loader = staging.bulk_loader();
         loader.load_quads(quads.iter().cloned())?;

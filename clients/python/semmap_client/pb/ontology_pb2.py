@@ -25,45 +25,45 @@ _sym_db = _symbol_database.Default()
 from . import types_pb2 as semmap_dot_v1_dot_types__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18semmap/v1/ontology.proto\x12\tsemmap.v1\x1a\x15semmap/v1/types.proto\"\xe9\x01\n\x0cOntologyInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\x12\x14\n\x0contology_iri\x18\x03 \x01(\t\x12\x14\n\x0cversion_info\x18\x04 \x01(\t\x12\x13\n\x0b\x63lass_count\x18\x05 \x01(\r\x12\x14\n\x0ctriple_count\x18\x06 \x01(\x04\x12\x11\n\tmax_depth\x18\x07 \x01(\r\x12\x14\n\x0c\x63ontent_hash\x18\x08 \x01(\t\x12\x10\n\x08warnings\x18\t \x03(\t\x12\x11\n\tgraph_iri\x18\n \x01(\t\x12\x15\n\rsession_count\x18\x0b \x01(\r\"m\n\x13LoadOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x02 \x01(\x0c\x12$\n\x06\x66ormat\x18\x03 \x01(\x0e\x32\x14.semmap.v1.RdfFormat\x12\x11\n\tfile_name\x18\x04 \x01(\t\"A\n\x14LoadOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"\x17\n\x15ListOntologiesRequest\"E\n\x16ListOntologiesResponse\x12+\n\nontologies\x18\x01 \x03(\x0b\x32\x17.semmap.v1.OntologyInfo\"3\n\x12GetOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"@\n\x13GetOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"%\n\x15\x44\x65leteOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\"2\n\x16\x44\x65leteOntologyResponse\x12\x18\n\x10versions_deleted\x18\x01 \x01(\r\"H\n\x13ResolveLabelRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t\x12\x10\n\x08language\x18\x03 \x01(\t\"A\n\x14ResolveLabelResponse\x12)\n\x07\x63lasses\x18\x01 \x03(\x0b\x32\x18.semmap.v1.OntologyClass\"I\n\rRelateRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\t\n\x01\x61\x18\x02 \x01(\t\x12\t\n\x01\x62\x18\x03 \x01(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x95\x01\n\x0eRelateResponse\x12#\n\x01\x61\x18\x01 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12#\n\x01\x62\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x12\n\nlikelihood\x18\x04 \x01(\x01\"W\n\x11LikelihoodRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\x10\n\x08observed\x18\x02 \x01(\t\x12\x0c\n\x04seen\x18\x03 \x03(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x8d\x01\n\x12LikelihoodResponse\x12\x12\n\nlikelihood\x18\x01 \x01(\x01\x12)\n\x07matched\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x11\n\tper_class\x18\x04 \x03(\x01*\x88\x01\n\tRdfFormat\x12\x1a\n\x16RDF_FORMAT_UNSPECIFIED\x10\x00\x12\x15\n\x11RDF_FORMAT_TURTLE\x10\x01\x12\x16\n\x12RDF_FORMAT_RDF_XML\x10\x02\x12\x18\n\x14RDF_FORMAT_N_TRIPLES\x10\x03\x12\x16\n\x12RDF_FORMAT_JSON_LD\x10\x04\x32\xb9\x04\n\x0fOntologyService\x12O\n\x0cLoadOntology\x12\x1e.semmap.v1.LoadOntologyRequest\x1a\x1f.semmap.v1.LoadOntologyResponse\x12U\n\x0eListOntologies\x12 .semmap.v1.ListOntologiesRequest\x1a!.semmap.v1.ListOntologiesResponse\x12L\n\x0bGetOntology\x12\x1d.semmap.v1.GetOntologyRequest\x1a\x1e.semmap.v1.GetOntologyResponse\x12U\n\x0e\x44\x65leteOntology\x12 .semmap.v1.DeleteOntologyRequest\x1a!.semmap.v1.DeleteOntologyResponse\x12O\n\x0cResolveLabel\x12\x1e.semmap.v1.ResolveLabelRequest\x1a\x1f.semmap.v1.ResolveLabelResponse\x12=\n\x06Relate\x12\x18.semmap.v1.RelateRequest\x1a\x19.semmap.v1.RelateResponse\x12I\n\nLikelihood\x12\x1c.semmap.v1.LikelihoodRequest\x1a\x1d.semmap.v1.LikelihoodResponseb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18semmap/v1/ontology.proto\x12\tsemmap.v1\x1a\x15semmap/v1/types.proto\"\xe9\x01\n\x0cOntologyInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\x12\x14\n\x0contology_iri\x18\x03 \x01(\t\x12\x14\n\x0cversion_info\x18\x04 \x01(\t\x12\x13\n\x0b\x63lass_count\x18\x05 \x01(\r\x12\x14\n\x0ctriple_count\x18\x06 \x01(\x04\x12\x11\n\tmax_depth\x18\x07 \x01(\r\x12\x14\n\x0c\x63ontent_hash\x18\x08 \x01(\t\x12\x10\n\x08warnings\x18\t \x03(\t\x12\x11\n\tgraph_iri\x18\n \x01(\t\x12\x15\n\rsession_count\x18\x0b \x01(\r\"}\n\x13LoadOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x02 \x01(\x0c\x12$\n\x06\x66ormat\x18\x03 \x01(\x0e\x32\x14.semmap.v1.RdfFormat\x12\x11\n\tfile_name\x18\x04 \x01(\t\x12\x0e\n\x06graphs\x18\x05 \x03(\t\"A\n\x14LoadOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"\x17\n\x15ListOntologiesRequest\"E\n\x16ListOntologiesResponse\x12+\n\nontologies\x18\x01 \x03(\x0b\x32\x17.semmap.v1.OntologyInfo\"3\n\x12GetOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"@\n\x13GetOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"%\n\x15\x44\x65leteOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\"2\n\x16\x44\x65leteOntologyResponse\x12\x18\n\x10versions_deleted\x18\x01 \x01(\r\"H\n\x13ResolveLabelRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t\x12\x10\n\x08language\x18\x03 \x01(\t\"A\n\x14ResolveLabelResponse\x12)\n\x07\x63lasses\x18\x01 \x03(\x0b\x32\x18.semmap.v1.OntologyClass\"I\n\rRelateRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\t\n\x01\x61\x18\x02 \x01(\t\x12\t\n\x01\x62\x18\x03 \x01(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x95\x01\n\x0eRelateResponse\x12#\n\x01\x61\x18\x01 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12#\n\x01\x62\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x12\n\nlikelihood\x18\x04 \x01(\x01\"W\n\x11LikelihoodRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\x10\n\x08observed\x18\x02 \x01(\t\x12\x0c\n\x04seen\x18\x03 \x03(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x8d\x01\n\x12LikelihoodResponse\x12\x12\n\nlikelihood\x18\x01 \x01(\x01\x12)\n\x07matched\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x11\n\tper_class\x18\x04 \x03(\x01*\xb5\x01\n\tRdfFormat\x12\x1a\n\x16RDF_FORMAT_UNSPECIFIED\x10\x00\x12\x15\n\x11RDF_FORMAT_TURTLE\x10\x01\x12\x16\n\x12RDF_FORMAT_RDF_XML\x10\x02\x12\x18\n\x14RDF_FORMAT_N_TRIPLES\x10\x03\x12\x16\n\x12RDF_FORMAT_JSON_LD\x10\x04\x12\x16\n\x12RDF_FORMAT_N_QUADS\x10\x05\x12\x13\n\x0fRDF_FORMAT_TRIG\x10\x06\x32\xb9\x04\n\x0fOntologyService\x12O\n\x0cLoadOntology\x12\x1e.semmap.v1.LoadOntologyRequest\x1a\x1f.semmap.v1.LoadOntologyResponse\x12U\n\x0eListOntologies\x12 .semmap.v1.ListOntologiesRequest\x1a!.semmap.v1.ListOntologiesResponse\x12L\n\x0bGetOntology\x12\x1d.semmap.v1.GetOntologyRequest\x1a\x1e.semmap.v1.GetOntologyResponse\x12U\n\x0e\x44\x65leteOntology\x12 .semmap.v1.DeleteOntologyRequest\x1a!.semmap.v1.DeleteOntologyResponse\x12O\n\x0cResolveLabel\x12\x1e.semmap.v1.ResolveLabelRequest\x1a\x1f.semmap.v1.ResolveLabelResponse\x12=\n\x06Relate\x12\x18.semmap.v1.RelateRequest\x1a\x19.semmap.v1.RelateResponse\x12I\n\nLikelihood\x12\x1c.semmap.v1.LikelihoodRequest\x1a\x1d.semmap.v1.LikelihoodResponseb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'semmap.v1.ontology_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_RDFFORMAT']._serialized_start=1384
-  _globals['_RDFFORMAT']._serialized_end=1520
+  _globals['_RDFFORMAT']._serialized_start=1400
+  _globals['_RDFFORMAT']._serialized_end=1581
   _globals['_ONTOLOGYINFO']._serialized_start=63
   _globals['_ONTOLOGYINFO']._serialized_end=296
   _globals['_LOADONTOLOGYREQUEST']._serialized_start=298
-  _globals['_LOADONTOLOGYREQUEST']._serialized_end=407
-  _globals['_LOADONTOLOGYRESPONSE']._serialized_start=409
-  _globals['_LOADONTOLOGYRESPONSE']._serialized_end=474
-  _globals['_LISTONTOLOGIESREQUEST']._serialized_start=476
-  _globals['_LISTONTOLOGIESREQUEST']._serialized_end=499
-  _globals['_LISTONTOLOGIESRESPONSE']._serialized_start=501
-  _globals['_LISTONTOLOGIESRESPONSE']._serialized_end=570
-  _globals['_GETONTOLOGYREQUEST']._serialized_start=572
-  _globals['_GETONTOLOGYREQUEST']._serialized_end=623
-  _globals['_GETONTOLOGYRESPONSE']._serialized_start=625
-  _globals['_GETONTOLOGYRESPONSE']._serialized_end=689
-  _globals['_DELETEONTOLOGYREQUEST']._serialized_start=691
-  _globals['_DELETEONTOLOGYREQUEST']._serialized_end=728
-  _globals['_DELETEONTOLOGYRESPONSE']._serialized_start=730
-  _globals['_DELETEONTOLOGYRESPONSE']._serialized_end=780
-  _globals['_RESOLVELABELREQUEST']._serialized_start=782
-  _globals['_RESOLVELABELREQUEST']._serialized_end=854
-  _globals['_RESOLVELABELRESPONSE']._serialized_start=856
-  _globals['_RESOLVELABELRESPONSE']._serialized_end=921
-  _globals['_RELATEREQUEST']._serialized_start=923
-  _globals['_RELATEREQUEST']._serialized_end=996
-  _globals['_RELATERESPONSE']._serialized_start=999
-  _globals['_RELATERESPONSE']._serialized_end=1148
-  _globals['_LIKELIHOODREQUEST']._serialized_start=1150
-  _globals['_LIKELIHOODREQUEST']._serialized_end=1237
-  _globals['_LIKELIHOODRESPONSE']._serialized_start=1240
-  _globals['_LIKELIHOODRESPONSE']._serialized_end=1381
-  _globals['_ONTOLOGYSERVICE']._serialized_start=1523
-  _globals['_ONTOLOGYSERVICE']._serialized_end=2092
+  _globals['_LOADONTOLOGYREQUEST']._serialized_end=423
+  _globals['_LOADONTOLOGYRESPONSE']._serialized_start=425
+  _globals['_LOADONTOLOGYRESPONSE']._serialized_end=490
+  _globals['_LISTONTOLOGIESREQUEST']._serialized_start=492
+  _globals['_LISTONTOLOGIESREQUEST']._serialized_end=515
+  _globals['_LISTONTOLOGIESRESPONSE']._serialized_start=517
+  _globals['_LISTONTOLOGIESRESPONSE']._serialized_end=586
+  _globals['_GETONTOLOGYREQUEST']._serialized_start=588
+  _globals['_GETONTOLOGYREQUEST']._serialized_end=639
+  _globals['_GETONTOLOGYRESPONSE']._serialized_start=641
+  _globals['_GETONTOLOGYRESPONSE']._serialized_end=705
+  _globals['_DELETEONTOLOGYREQUEST']._serialized_start=707
+  _globals['_DELETEONTOLOGYREQUEST']._serialized_end=744
+  _globals['_DELETEONTOLOGYRESPONSE']._serialized_start=746
+  _globals['_DELETEONTOLOGYRESPONSE']._serialized_end=796
+  _globals['_RESOLVELABELREQUEST']._serialized_start=798
+  _globals['_RESOLVELABELREQUEST']._serialized_end=870
+  _globals['_RESOLVELABELRESPONSE']._serialized_start=872
+  _globals['_RESOLVELABELRESPONSE']._serialized_end=937
+  _globals['_RELATEREQUEST']._serialized_start=939
+  _globals['_RELATEREQUEST']._serialized_end=1012
+  _globals['_RELATERESPONSE']._serialized_start=1015
+  _globals['_RELATERESPONSE']._serialized_end=1164
+  _globals['_LIKELIHOODREQUEST']._serialized_start=1166
+  _globals['_LIKELIHOODREQUEST']._serialized_end=1253
+  _globals['_LIKELIHOODRESPONSE']._serialized_start=1256
+  _globals['_LIKELIHOODRESPONSE']._serialized_end=1397
+  _globals['_ONTOLOGYSERVICE']._serialized_start=1584
+  _globals['_ONTOLOGYSERVICE']._serialized_end=2153
 # @@protoc_insertion_point(module_scope)

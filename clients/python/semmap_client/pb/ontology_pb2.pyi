@@ -15,11 +15,15 @@ class RdfFormat(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     RDF_FORMAT_RDF_XML: _ClassVar[RdfFormat]
     RDF_FORMAT_N_TRIPLES: _ClassVar[RdfFormat]
     RDF_FORMAT_JSON_LD: _ClassVar[RdfFormat]
+    RDF_FORMAT_N_QUADS: _ClassVar[RdfFormat]
+    RDF_FORMAT_TRIG: _ClassVar[RdfFormat]
 RDF_FORMAT_UNSPECIFIED: RdfFormat
 RDF_FORMAT_TURTLE: RdfFormat
 RDF_FORMAT_RDF_XML: RdfFormat
 RDF_FORMAT_N_TRIPLES: RdfFormat
 RDF_FORMAT_JSON_LD: RdfFormat
+RDF_FORMAT_N_QUADS: RdfFormat
+RDF_FORMAT_TRIG: RdfFormat
 
 class OntologyInfo(_message.Message):
     __slots__ = ("name", "version", "ontology_iri", "version_info", "class_count", "triple_count", "max_depth", "content_hash", "warnings", "graph_iri", "session_count")
@@ -48,16 +52,18 @@ class OntologyInfo(_message.Message):
     def __init__(self, name: _Optional[str] = ..., version: _Optional[int] = ..., ontology_iri: _Optional[str] = ..., version_info: _Optional[str] = ..., class_count: _Optional[int] = ..., triple_count: _Optional[int] = ..., max_depth: _Optional[int] = ..., content_hash: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ..., graph_iri: _Optional[str] = ..., session_count: _Optional[int] = ...) -> None: ...
 
 class LoadOntologyRequest(_message.Message):
-    __slots__ = ("name", "content", "format", "file_name")
+    __slots__ = ("name", "content", "format", "file_name", "graphs")
     NAME_FIELD_NUMBER: _ClassVar[int]
     CONTENT_FIELD_NUMBER: _ClassVar[int]
     FORMAT_FIELD_NUMBER: _ClassVar[int]
     FILE_NAME_FIELD_NUMBER: _ClassVar[int]
+    GRAPHS_FIELD_NUMBER: _ClassVar[int]
     name: str
     content: bytes
     format: RdfFormat
     file_name: str
-    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ...) -> None: ...
+    graphs: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ..., graphs: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class LoadOntologyResponse(_message.Message):
     __slots__ = ("ontology",)
