@@ -191,6 +191,14 @@ fn equivalence_anonymous_superclasses_and_ambiguity_in_a_small_ontology() {
     // owl:Thing and the restriction are not parents.
     let restricted = o.resolve_one("Restricted", None).unwrap();
     assert_eq!(o.relations().parents(restricted).len(), 1);
+    // ... and the load says what it left out.
+    let kinds = o.warnings().iter().find_map(|w| match w {
+        OntologyWarning::Expressions { kinds } => Some(kinds.clone()),
+        _ => None,
+    });
+    assert_eq!(kinds, Some(vec![("owl:Restriction".to_string(), 1)]));
+    let text = o.warnings().iter().find(|w| matches!(w, OntologyWarning::Expressions { .. })).unwrap().to_string();
+    assert!(text.starts_with("1 superclasses are class expressions (1 owl:Restriction)"), "{text}");
     // "shop"@fr names another class: a warning, and English wins for en.
     assert!(o.warnings().iter().any(|w| matches!(w, OntologyWarning::AmbiguousLabel { label, .. } if label == "shop")));
     assert_eq!(o.class_iri(o.resolve_one("shop", Some("en")).unwrap()), "http://example.org/small#Shop");

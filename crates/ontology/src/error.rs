@@ -154,6 +154,12 @@ pub enum OntologyWarning {
         /// How many classes the cycle has.
         count: usize,
     },
+    /// Superclasses that are class expressions (blank nodes: restrictions,
+    /// unions, ...): not classes of the index, so not relations either.
+    Expressions {
+        /// `(kind, how many)`: "owl:Restriction", "owl:unionOf", ...
+        kinds: Vec<(String, usize)>,
+    },
     /// Further warnings beyond [`MAX_WARNINGS`], not kept.
     More {
         /// How many.
@@ -229,6 +235,15 @@ impl std::fmt::Display for OntologyWarning {
                     "rdfs:subClassOf cycle through {}{more}: taken as one class (in OWL, classes that are \
                      subclasses of each other are equivalent)",
                     classes.join(", ")
+                )
+            }
+            OntologyWarning::Expressions { kinds } => {
+                let total: usize = kinds.iter().map(|(_, n)| n).sum();
+                let each: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+                format!(
+                    "{total} superclasses are class expressions ({}), not named classes: they are not in the \
+                     relation index",
+                    each.join(", ")
                 )
             }
             OntologyWarning::More { count } => format!("... and {count} more warnings"),

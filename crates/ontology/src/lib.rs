@@ -492,6 +492,15 @@ impl Ontology {
         let labels = LabelIndex::new(entries);
         // Capped: one label shared by 10⁴ classes, or 10⁴ shared labels,
         // would otherwise make a list too large for every ListOntologies.
+        let mut kinds = Vec::new();
+        for row in sparql::select(store, &graph, sparql::EXPRESSIONS, &[], &["kind", "n"])? {
+            if let (Some(Term::Literal(k)), Some(Term::Literal(n))) = (&row[0], &row[1]) {
+                kinds.push((k.value().to_string(), n.value().parse::<usize>().unwrap_or(0)));
+            }
+        }
+        if !kinds.is_empty() {
+            cycle_warnings.push(OntologyWarning::Expressions { kinds });
+        }
         let warnings = OntologyWarning::capped(cycle_warnings.into_iter().chain(labels.ambiguous().into_iter().map(
             |(label, ids)| {
                 OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))

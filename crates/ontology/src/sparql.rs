@@ -21,6 +21,8 @@ pub const ANCESTOR: &str = include_str!("queries/ancestor.rq");
 pub const ANCESTOR_AT_HOPS: &str = include_str!("queries/ancestor_at_hops.rq");
 /// Labels of classes.
 pub const LABELS: &str = include_str!("queries/labels.rq");
+/// Blank-node superclasses (class expressions), counted by kind.
+pub const EXPRESSIONS: &str = include_str!("queries/expressions.rq");
 /// The ontology header.
 pub const HEADER: &str = include_str!("queries/header.rq");
 
