@@ -43,6 +43,9 @@ fi
 echo "== python: pytest (stubs current, every wrapper call, errors, example)"
 (cd python && "$VENV/bin/python" -m pytest -q -p no:cacheprovider)
 
+echo "== python: mypy --strict on the package (with grpcio's and protobuf's stubs)"
+(cd python && "$VENV/bin/python" -m mypy --strict --no-incremental semmap_client)
+
 echo "== npm ci (workspace: typescript, web, console)"
 npm ci --no-audit --no-fund --loglevel=error
 

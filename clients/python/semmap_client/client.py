@@ -157,10 +157,10 @@ class Walker:
 
 
 class _Bearer(
-    grpc.UnaryUnaryClientInterceptor,  # type: ignore[misc]
-    grpc.UnaryStreamClientInterceptor,  # type: ignore[misc]
-    grpc.StreamUnaryClientInterceptor,  # type: ignore[misc]
-    grpc.StreamStreamClientInterceptor,  # type: ignore[misc]
+    grpc.UnaryUnaryClientInterceptor,
+    grpc.UnaryStreamClientInterceptor,
+    grpc.StreamUnaryClientInterceptor,
+    grpc.StreamStreamClientInterceptor,
 ):
     """Adds ``authorization: Bearer TOKEN`` to every call of a channel."""
 
@@ -168,7 +168,7 @@ class _Bearer(
         self._header = ("authorization", f"Bearer {token}")
 
     def _details(self, d: grpc.ClientCallDetails) -> grpc.ClientCallDetails:
-        metadata = [*(d.metadata or ()), self._header]
+        metadata: list[tuple[str, str | bytes]] = [*(d.metadata or ()), self._header]
         return _CallDetails(d.method, d.timeout, metadata, d.credentials, d.wait_for_ready, d.compression)
 
     def intercept_unary_unary(self, cont: Any, details: grpc.ClientCallDetails, request: Any) -> Any:
@@ -184,19 +184,19 @@ class _Bearer(
         return cont(self._details(details), requests)
 
 
-class _CallDetails(grpc.ClientCallDetails):  # type: ignore[misc]
+class _CallDetails(grpc.ClientCallDetails):
     def __init__(
         self,
         method: str,
         timeout: float | None,
-        metadata: Sequence[tuple[str, str]],
+        metadata: Sequence[tuple[str, str | bytes]],
         credentials: grpc.CallCredentials | None,
         wait_for_ready: bool | None,
         compression: grpc.Compression | None,
     ) -> None:
         self.method = method
         self.timeout = timeout
-        self.metadata = metadata
+        self.metadata = tuple(metadata)
         self.credentials = credentials
         self.wait_for_ready = wait_for_ready
         self.compression = compression
