@@ -3,7 +3,6 @@
 //! SPARQL golden queries and isolation, every error status, health,
 //! reflection and gRPC-Web over HTTP/1.1.
 
-use std::net::SocketAddr;
 use std::path::Path;
 
 use semmap_app::HubConfig;
@@ -11,10 +10,9 @@ use semmap_grpc::pb;
 use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
 use semmap_grpc::pb::query_service_client::QueryServiceClient;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 mod common;
-use common::Server;
+use common::{Server, http1};
 use tonic::Code;
 use tonic::transport::Channel;
 
@@ -619,32 +617,6 @@ async fn health_and_reflection_answer() {
         assert!(names.iter().any(|n| n == s), "{s} missing from {names:?}");
     }
     server.stop().await;
-}
-
-fn dechunk(body: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    let mut rest = body;
-    while let Some(eol) = rest.windows(2).position(|w| w == b"\r\n") {
-        let size = usize::from_str_radix(std::str::from_utf8(&rest[..eol]).unwrap().trim(), 16).unwrap();
-        if size == 0 {
-            break;
-        }
-        out.extend_from_slice(&rest[eol + 2..eol + 2 + size]);
-        rest = &rest[eol + 2 + size + 2..];
-    }
-    out
-}
-
-async fn http1(addr: SocketAddr, request: Vec<u8>) -> (String, Vec<u8>) {
-    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
-    tcp.write_all(&request).await.unwrap();
-    let mut raw = Vec::new();
-    tcp.read_to_end(&mut raw).await.unwrap();
-    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
-    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
-    let body = raw[split + 4..].to_vec();
-    let body = if head.contains("transfer-encoding: chunked") { dechunk(&body) } else { body };
-    (head, body)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

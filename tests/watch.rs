@@ -8,11 +8,10 @@ use std::time::Duration;
 
 use semmap_grpc::pb;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tonic::Code;
 
 mod common;
-use common::Server;
+use common::{Server, http1};
 
 fn displacement(dx: f64, dy: f64) -> Option<pb::Odometry> {
     Some(pb::Odometry { motion: Some(pb::odometry::Motion::Displacement(pb::Displacement { dx_m: dx, dy_m: dy })) })
@@ -85,17 +84,6 @@ async fn a_slow_watcher_gets_the_latest_map_not_every_step() {
     server.stop().await;
 }
 
-/// One HTTP/1.1 request on a fresh connection; (status line and headers, body).
-async fn http1(addr: std::net::SocketAddr, request: String) -> (String, String) {
-    let mut c = tokio::net::TcpStream::connect(addr).await.unwrap();
-    c.write_all(request.as_bytes()).await.unwrap();
-    let mut out = Vec::new();
-    c.read_to_end(&mut out).await.unwrap();
-    let text = String::from_utf8_lossy(&out).into_owned();
-    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
-    (head.to_string(), body.to_string())
-}
-
 #[tokio::test]
 async fn sparql_and_the_console_share_the_grpc_port() {
     let dir = tempfile::tempdir().unwrap();
@@ -110,19 +98,18 @@ async fn sparql_and_the_console_share_the_grpc_port() {
         format!(
             "GET /sparql?session=h&query={q} HTTP/1.1\r\nHost: {}\r\nAccept: text/csv\r\nConnection: close\r\n\r\n",
             server.addr
-        ),
+        )
+        .into_bytes(),
     )
     .await;
-    assert!(head.starts_with("HTTP/1.1 200"), "{head}\n{body}");
+    let body = String::from_utf8_lossy(&body);
+    assert!(head.starts_with("http/1.1 200"), "{head}\n{body}");
     // Read-your-writes: the step acknowledged above is in the answer.
     assert!(body.contains("n\r\n1"), "{body}");
-    let (head, body) =
-        http1(server.addr, format!("GET / HTTP/1.1\r\nHost: {}\r\nConnection: close\r\n\r\n", server.addr)).await;
-    assert!(
-        head.starts_with("HTTP/1.1 200") && head.to_ascii_lowercase().contains("content-type: text/html"),
-        "{head}"
-    );
-    assert!(body.contains("/console/app.js"), "{body}");
+    let page = format!("GET / HTTP/1.1\r\nHost: {}\r\nConnection: close\r\n\r\n", server.addr);
+    let (head, body) = http1(server.addr, page.into_bytes()).await;
+    assert!(head.starts_with("http/1.1 200") && head.contains("content-type: text/html"), "{head}");
+    assert!(String::from_utf8_lossy(&body).contains("/console/app.js"));
     // A browser on another origin may call /sparql (CORS allows GET).
     let (head, _) = http1(
         server.addr,
@@ -130,14 +117,13 @@ async fn sparql_and_the_console_share_the_grpc_port() {
             "OPTIONS /sparql HTTP/1.1\r\nHost: {}\r\nOrigin: http://localhost:5173\r\nAccess-Control-Request-Method: GET\r\n\
              Access-Control-Request-Headers: authorization,accept\r\nConnection: close\r\n\r\n",
             server.addr
-        ),
+        )
+        .into_bytes(),
     )
     .await;
-    let head = head.to_ascii_lowercase();
     assert!(head.contains("access-control-allow-origin: http://localhost:5173"), "{head}");
     assert!(head.contains("get"), "{head}");
-    // gRPC on the same port still answers, and an unknown gRPC method is
-    // UNIMPLEMENTED (the HTTP face did not swallow it).
+    // gRPC on the same port still answers (the HTTP face did not swallow it).
     step(&mut s, "h", 40.0, "church").await;
     let mut health = tonic_health::pb::health_client::HealthClient::new(server.channel().await);
     let h = health.check(tonic_health::pb::HealthCheckRequest { service: String::new() }).await.unwrap();

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use semmap_app::{Hub, HubConfig};
 use semmap_grpc::ServiceConfig;
 use semmap_store::Storage;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tonic::transport::Channel;
 
 /// A running server.
@@ -56,4 +57,32 @@ impl Server {
         // Blocking workers may still hold the hub for a moment.
         tokio::time::sleep(std::time::Duration::from_millis(200)).await;
     }
+}
+
+fn dechunk(body: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut rest = body;
+    while let Some(eol) = rest.windows(2).position(|w| w == b"\r\n") {
+        let size = usize::from_str_radix(std::str::from_utf8(&rest[..eol]).unwrap().trim(), 16).unwrap();
+        if size == 0 {
+            break;
+        }
+        out.extend_from_slice(&rest[eol + 2..eol + 2 + size]);
+        rest = &rest[eol + 2 + size + 2..];
+    }
+    out
+}
+
+/// One HTTP/1.1 request on a fresh connection: the head (lower case) and
+/// the body (de-chunked).
+pub async fn http1(addr: SocketAddr, request: Vec<u8>) -> (String, Vec<u8>) {
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    tcp.write_all(&request).await.unwrap();
+    let mut raw = Vec::new();
+    tcp.read_to_end(&mut raw).await.unwrap();
+    let split = raw.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+    let head = String::from_utf8_lossy(&raw[..split]).to_lowercase();
+    let body = raw[split + 4..].to_vec();
+    let body = if head.contains("transfer-encoding: chunked") { dechunk(&body) } else { body };
+    (head, body)
 }
