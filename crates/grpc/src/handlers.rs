@@ -15,7 +15,7 @@ use super::watch::Watchers;
 use semmap_app::{Caller, Hub, HubError, SessionSpec, Step, StepDone};
 use semmap_core::mapping::PlaceId;
 
-/// The caller the auth interceptor attached (local use: [`Caller::local`]).
+/// The caller `auth::Authenticated` attached (local use: [`Caller::local`]).
 fn caller<T>(req: &Request<T>) -> Caller {
     req.extensions().get::<Caller>().cloned().unwrap_or_else(Caller::local)
 }
