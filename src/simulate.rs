@@ -80,7 +80,7 @@ pub struct SimulateOptions {
     #[arg(long, default_value_t = 16.0)]
     pub horizon_legs: f64,
     /// Compare engine settings side by side: preset names (default,
-    /// matched, existing-mass, tuned, heading, heading-0.5, heading-1, semantic-gate) or JSON files of a `Variant`
+    /// matched, existing-mass, tuned, heading, heading-0.5, heading-1, semantic-gate, optimised) or JSON files of a `Variant`
     /// (`{"name": ..., "engine": {...}, "sigma": {...}}`), comma-separated.
     #[arg(long, value_delimiter = ',')]
     pub compare: Vec<String>,

@@ -201,7 +201,16 @@ fn sparse_and_dense_prediction_agree_within_the_truncation_bound() {
 fn snapshot(s: &MapState) -> String {
     let places: Vec<_> = s.map.places().collect();
     let edges = s.map.transitions();
-    serde_json::to_string(&(places, edges, &s.belief, s.current, s.steps, s.heading_offset_rad.to_bits())).unwrap()
+    serde_json::to_string(&(
+        places,
+        edges,
+        &s.belief,
+        s.current,
+        s.steps,
+        s.heading_offset_rad.to_bits(),
+        &s.trajectory,
+    ))
+    .unwrap()
 }
 
 #[test]
@@ -590,4 +599,118 @@ fn the_new_place_hypothesis_lets_labels_decide_a_lone_candidate() {
     // And a τ that would make every step a new place is still refused.
     let bad = EngineParams { threshold: 0.999, new_place_sigmas: Some(0.5), ..EngineParams::default() };
     assert!(bad.validate().unwrap_err().to_string().contains("threshold"));
+}
+
+/// A square of 100 m sides walked three laps whose dead-reckoned heading
+/// drifts 4° further counter-clockwise on every leg, each corner its own
+/// class. Returns the outcomes, the inputs and the final state.
+fn drifting_square(params: &EngineParams) -> (Vec<StepOutcome>, Vec<StepInput>, MapState) {
+    use std::f64::consts::FRAC_PI_2;
+    let classes = [ClassId(2), ClassId(3), BAKERY, SUPERMARKET];
+    let mut s = MapState::new();
+    let (mut outs, mut inputs) = (Vec::new(), Vec::new());
+    for k in 0..13usize {
+        let corner = k % 4;
+        // Leg k goes from corner k − 1 to corner k: east, north, west, south.
+        let heading = (k as f64 - 1.0) * FRAC_PI_2 + 4f64.to_radians() * k as f64;
+        let legs = if k == 0 { vec![] } else { vec![Leg { heading_rad: heading, distance_m: 100.0 }] };
+        let input = StepInput {
+            odometry: Odometry::Legs(legs),
+            labels: vec![ObservedLabel { class: classes[corner], word: "w".into() }],
+        };
+        outs.push(localize(params, &toy(), &mut s, &input).unwrap());
+        inputs.push(input);
+    }
+    (outs, inputs, s)
+}
+
+#[test]
+fn map_optimisation_moves_the_places_when_a_loop_closes() {
+    let p = EngineParams { map_optimisation: true, gate_sigmas: 4.0, ..Default::default() };
+    let (outs, inputs, s) = drifting_square(&p);
+    assert_eq!(s.map.len(), 4, "every revisit is recognised: {outs:?}");
+    // The first closure (back at the start after one lap) is tested,
+    // accepted, and moves the places the lap created.
+    let first = &outs[4];
+    assert!(first.loop_closed && first.place == PlaceId(1));
+    let check = first.closure.as_ref().expect("the first closure optimises");
+    assert!(check.accepted && check.delta_chi2 > 0.0, "{check:?}");
+    assert!(!first.moved.is_empty() && first.moved.iter().all(|(id, _)| id.0 > 1), "{:?}", first.moved);
+    // The optimum turned the walker's frame back: ψ̂ is clockwise.
+    assert!(s.heading_offset_rad < 0.0, "ψ̂ = {}", s.heading_offset_rad);
+    // What each answer says moved is where the place is, until it moves again.
+    let mut last_said = std::collections::BTreeMap::new();
+    for o in &outs {
+        for (id, at) in &o.moved {
+            last_said.insert(*id, *at);
+        }
+    }
+    for (id, at) in &last_said {
+        assert_eq!(s.map.place(*id).unwrap().position_in_map, *at);
+    }
+    // The optimised square has the true one's shape more nearly than the
+    // laid-down one. Shape, not place: which leg the drift happened on is
+    // not observable, so the whole square may stay turned about the start.
+    let truth: [(f64, f64); 4] = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)];
+    let error = |s: &MapState| -> f64 {
+        let mut e = 0.0;
+        for i in 0..4usize {
+            for j in i + 1..4 {
+                let at = |k: usize| s.map.place(PlaceId(k as u64 + 1)).unwrap().position_in_map;
+                let want = (truth[i].0 - truth[j].0).hypot(truth[i].1 - truth[j].1);
+                e += ((at(i) - at(j)).norm() - want).abs();
+            }
+        }
+        e
+    };
+    let plain = EngineParams { heading_gain: 0.0, ..p.clone() };
+    let mut laid = MapState::new();
+    for input in &inputs[..4] {
+        localize(&plain, &toy(), &mut laid, input).unwrap();
+    }
+    assert!(error(&s) < 0.5 * error(&laid), "distances {} m off in all, {} m as laid down", error(&s), error(&laid));
+
+    // Every step, optimising ones included, is undone bit for bit, and a
+    // snapshot (through JSON) goes on exactly as the live state.
+    let mut live = MapState::new();
+    for input in &inputs {
+        let before = snapshot(&live);
+        let (o, changes) = localize_recorded(&p, &toy(), &mut live, input).unwrap();
+        let after = snapshot(&live);
+        semmap_core::mapping::undo_step(&mut live, &o, changes);
+        assert_eq!(snapshot(&live), before, "undo of step {}", live.steps + 1);
+        localize(&p, &toy(), &mut live, input).unwrap();
+        assert_eq!(snapshot(&live), after);
+        let json = serde_json::to_string(&semmap_core::mapping::StateSnapshot::from(&live)).unwrap();
+        let back: semmap_core::mapping::StateSnapshot = serde_json::from_str(&json).unwrap();
+        assert_eq!(snapshot(&MapState::try_from(back).unwrap()), after);
+    }
+    assert_eq!(snapshot(&live), snapshot(&s));
+    // Off, the engine neither keeps a trajectory nor moves anything.
+    let (outs_off, _, s_off) = drifting_square(&EngineParams { gate_sigmas: 4.0, ..Default::default() });
+    assert!(s_off.trajectory.is_empty() && outs_off.iter().all(|o| o.moved.is_empty() && o.closure.is_none()));
+}
+
+#[test]
+fn a_closure_the_geometry_cannot_absorb_is_refused_and_moves_nothing() {
+    // East 100 m twice, then back 160 m to a bakery seen at the start: the
+    // motion gate (σ = 19 m) admits the start 40 m away and the labels pick
+    // it, but with almost no heading drift allowed the map cannot bend 40 m.
+    let p = EngineParams { map_optimisation: true, heading_drift_sd_rad: 0.001, ..Default::default() };
+    let mut s = MapState::new();
+    run(&p, &mut s, &step(0.0, 0.0, BAKERY));
+    run(&p, &mut s, &step(100.0, 0.0, SUPERMARKET));
+    run(&p, &mut s, &step(100.0, 0.0, CHURCH));
+    let before: Vec<_> = s.map.places().map(|pl| pl.position_in_map).collect();
+    let o = run(&p, &mut s, &step(-160.0, 0.0, BAKERY));
+    assert_eq!(o.place, PlaceId(1), "the labels recognise the start: {o:?}");
+    let check = o.closure.expect("the closure is tested");
+    assert!(!check.accepted && check.delta_chi2 > 9.21, "{check:?}");
+    assert!(o.moved.is_empty());
+    assert_eq!(s.map.places().map(|pl| pl.position_in_map).collect::<Vec<_>>(), before);
+    assert!(s.trajectory.last().unwrap().rejected, "the refusal is recorded");
+    // A refused closure stays out of later optimisations: walking the same
+    // way again is tested against the map without it.
+    let again = run(&p, &mut s, &step(100.0, 0.0, SUPERMARKET));
+    assert!(again.closure.as_ref().is_none_or(|c| c.delta_chi2 < 9.21), "{again:?}");
 }

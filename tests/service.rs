@@ -276,6 +276,80 @@ async fn a_restart_mid_walk_changes_no_answer() {
     server.stop().await;
 }
 
+/// A 100 m square walked twice whose heading drifts 4° further
+/// anticlockwise every leg: with map optimisation the closures move
+/// places.
+fn drifting_square() -> Vec<Step> {
+    let corners = ["bakery", "church", "chemist", "supermarket"];
+    (0..9usize)
+        .map(|k| {
+            let heading = (k as f64 - 1.0) * std::f64::consts::FRAC_PI_2 + 4f64.to_radians() * k as f64;
+            let legs = if k == 0 { vec![] } else { vec![(heading, 100.0)] };
+            (legs, vec![corners[k % 4]])
+        })
+        .collect()
+}
+
+/// With map optimisation on, a restart between closures (the snapshot and
+/// the journal carry the trajectory and the moved places) answers every
+/// later step, moved places included, exactly as an uninterrupted server;
+/// GetMap shows the positions the last answers gave.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_restart_with_map_optimisation_changes_no_answer() {
+    let walk = drifting_square();
+    let (first, second) = walk.split_at(6);
+    let create_optimising = |c: &mut Clients| {
+        let mut s = c.session.clone();
+        async move {
+            s.create_session(pb::CreateSessionRequest {
+                ontology: "urban".into(),
+                params: Some(pb::EngineParams {
+                    map_optimisation: Some(true),
+                    gate_sigmas: Some(4.0),
+                    ..Default::default()
+                }),
+                session_id: "o".into(),
+                language: "en".into(),
+            })
+            .await
+            .unwrap();
+        }
+    };
+
+    let straight_dir = tempfile::tempdir().unwrap();
+    let server = Server::start(straight_dir.path()).await;
+    let mut c = clients(&server).await;
+    create_optimising(&mut c).await;
+    let straight = walk_all(&mut c, "o", &walk).await;
+    server.stop().await;
+    assert!(straight[4].closure.as_ref().is_some_and(|k| k.accepted), "{:?}", straight[4]);
+    assert!(!straight[4].moved.is_empty());
+
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    create_optimising(&mut c).await;
+    let mut interrupted = walk_all(&mut c, "o", first).await;
+    drop(c);
+    server.stop().await;
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    interrupted.extend(walk_all(&mut c, "o", second).await);
+    assert_eq!(interrupted, straight, "a restarted session must answer exactly as an uninterrupted one");
+    let map = c.session.get_map(pb::GetMapRequest { session_id: "o".into() }).await.unwrap().into_inner();
+    let mut said = std::collections::BTreeMap::new();
+    for r in &straight {
+        for m in &r.moved {
+            said.insert(m.place_id, m.position.unwrap());
+        }
+    }
+    for (id, at) in said {
+        let p = map.places.iter().find(|p| p.id == id).unwrap();
+        assert_eq!(p.position.unwrap(), at, "place {id}");
+    }
+    server.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn many_sessions_in_parallel_each_get_their_own_map() {
     let dir = tempfile::tempdir().unwrap();

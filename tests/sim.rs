@@ -397,6 +397,33 @@ fn heading_re_estimation_improves_purity_on_a_fixed_seed() {
     assert!(purity("heading") > purity("default"), "{} vs {}", purity("heading"), purity("default"));
 }
 
+/// On a seed no setting was tuned on, moving the places when a loop
+/// closes gives better maps than `semantic-gate` at ±7°: higher pairwise
+/// F1 and purity, semantic and not (the full table: docs/simulation.md).
+#[test]
+fn map_optimisation_improves_f1_and_purity_on_a_fixed_seed() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds: Vec<World> = builtin_worlds(&f).unwrap().into_iter().filter(|w| w.name.ends_with("-1")).collect();
+    let sim = SimParams { runs_per_world: 4, error_levels_deg: vec![7.0], seed: 99, ..SimParams::default() };
+    let variants = [Variant::preset("semantic-gate").unwrap(), Variant::preset("optimised").unwrap()];
+    let out = run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap();
+    for semantic in [true, false] {
+        let mean = |name: &str, m: fn(&semmap_sim::RunMetrics) -> f64| {
+            let v: Vec<f64> = out
+                .runs
+                .iter()
+                .filter(|r| r.variant == name && r.semantic == semantic)
+                .map(|r| m(&r.metrics))
+                .collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let (f1, purity) = (|m: &semmap_sim::RunMetrics| m.f1, |m: &semmap_sim::RunMetrics| m.purity);
+        assert!(mean("optimised", f1) > mean("semantic-gate", f1), "semantic {semantic}: F1");
+        assert!(mean("optimised", purity) > mean("semantic-gate", purity), "semantic {semantic}: purity");
+    }
+}
+
 /// `semmap simulate` needs no repository: from an empty directory it runs
 /// on the bundled `urban`, with exactly the numbers the file gives; an
 /// unknown name is refused naming the bundled ones.

@@ -13,6 +13,7 @@ protobuf/gRPC stubs are in ``semmap_client.pb``.
 from .client import Client, MapWatch, QueryAnswer, Row, Walker
 from .errors import SemmapError
 from .models import (
+    ClosureCheck,
     DecisionRule,
     EngineParams,
     ExportedMap,
@@ -43,6 +44,7 @@ from .models import (
 
 __all__ = [
     "Client",
+    "ClosureCheck",
     "MapWatch",
     "DecisionRule",
     "EngineParams",

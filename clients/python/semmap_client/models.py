@@ -198,6 +198,18 @@ class EngineParams:
     when its labels fit (the `semantic-gate` preset of the simulator uses 2
     with gate_sigmas 4 and heading_gain 0.3).
     """
+    map_optimisation: bool | None = None
+    """Optimise the map when a loop closes; default False (places stay where they were laid down).
+
+    A step that recognises a known place other than the previous one solves
+    the pose graph of the whole session; if the closure passes a chi-square
+    test the places move (``Step.moved``) and later legs are turned by the
+    smoothed heading. heading_gain is not applied while this is on.
+    """
+    heading_drift_sd_rad: float | None = None
+    """The map optimiser's heading drift per leg walked, radians in (0.0001, pi]; default 0.05."""
+    length_sd: float | None = None
+    """The map optimiser's odometry length error per metre walked, in [0, 1]; default 0.02."""
 
     def to_pb(self) -> session_pb2.EngineParams:
         """Only the fields that were given are set, so proto3 presence tells the server what to default.
@@ -289,6 +301,16 @@ class Hypothesis:
 
 
 @dataclass(frozen=True)
+class ClosureCheck:
+    """The chi-square test (2 degrees of freedom) of the loop a step closed."""
+
+    delta_chi2: float
+    """The rise of the optimised cost the closure caused."""
+    accepted: bool
+    """Whether it passed (at most 9.21) and moved the map."""
+
+
+@dataclass(frozen=True)
 class Step:
     """What one localization step found: where the walker is now and the posterior."""
 
@@ -299,6 +321,10 @@ class Step:
     loop_closed: bool
     new_place_probability: float
     top: tuple[Hypothesis, ...]
+    moved: tuple[tuple[int, Point], ...] = ()
+    """The places this step's map optimisation moved, as (place id, new position)."""
+    closure: ClosureCheck | None = None
+    """The test of the loop this step closed, when it optimised the map."""
 
     @classmethod
     def from_pb(cls, m: session_pb2.LocalizeResponse) -> Step:
@@ -310,6 +336,8 @@ class Step:
             loop_closed=m.loop_closed,
             new_place_probability=m.new_place_probability,
             top=tuple(Hypothesis.from_pb(h) for h in m.top),
+            moved=tuple((p.place_id, Point.from_pb(p.position)) for p in m.moved),
+            closure=ClosureCheck(m.closure.delta_chi2, m.closure.accepted) if m.HasField("closure") else None,
         )
 
 

@@ -270,6 +270,9 @@ EVERY_FIELD = EngineParams(
     run_sigma_scale=0.5,
     keep_belief_on_create=True,
     new_place_sigmas=2.0,
+    map_optimisation=True,
+    heading_drift_sd_rad=0.03,
+    length_sd=0.05,
 )
 EVERY_FIELD_JSON = {
     "semantic": False,
@@ -287,6 +290,9 @@ EVERY_FIELD_JSON = {
     "run_sigma_scale": 0.5,
     "keep_belief_on_create": True,
     "new_place_sigmas": 2.0,
+    "map_optimisation": True,
+    "heading_drift_sd_rad": 0.03,
+    "length_sd": 0.05,
 }
 
 
@@ -440,3 +446,31 @@ def test_unreachable_server_raises_unavailable() -> None:
         with pytest.raises(SemmapError) as err:
             c.list_ontologies()
     assert err.value.code in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED)
+
+
+def test_map_optimisation_moves_places_and_the_stored_map_follows(client: Client, session_id: str) -> None:
+    # A 100 m square walked twice whose dead-reckoned heading drifts 4 degrees
+    # further anticlockwise on every leg; each corner says what it is.
+    corners = ["bakery", "church", "pharmacy", "supermarket"]
+    params = EngineParams(map_optimisation=True, gate_sigmas=4.0)
+    client.create_session("urban", session_id=session_id, params=params, language="en")
+    steps = []
+    for k in range(9):
+        heading = (k - 1) * math.pi / 2 + math.radians(4.0) * k
+        legs = [Leg(heading, 100.0)] if k else []
+        steps.append(client.localize(session_id, [corners[k % 4]], legs=legs))
+    assert [s.created for s in steps[:5]] == [True, True, True, True, False]
+    closing = steps[4]
+    assert closing.place_id == 1 and closing.loop_closed
+    assert closing.closure is not None and closing.closure.accepted and closing.closure.delta_chi2 > 0
+    assert closing.moved and all(place_id > 1 for place_id, _ in closing.moved)
+    # Steps that optimised nothing say so.
+    assert steps[1].closure is None and steps[1].moved == ()
+    # The stored map holds the positions the answers said last.
+    said = {}
+    for s in steps:
+        said.update(dict(s.moved))
+    stored = client.get_map(session_id)
+    for place_id, at in said.items():
+        p = stored.place(place_id)
+        assert (p.position.x_m, p.position.y_m) == (at.x_m, at.y_m)

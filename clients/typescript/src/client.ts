@@ -120,6 +120,10 @@ export interface Step {
   newPlaceProbability: number;
   /** Most probable existing places, best first. */
   top: Hypothesis[];
+  /** The places this step's map optimisation moved, with their new positions (EngineParams.mapOptimisation). */
+  moved: { placeId: number; position: Point }[];
+  /** The chi-square test (2 dof) of the loop this step closed, when it optimised the map. */
+  closure: { deltaChi2: number; accepted: boolean } | undefined;
 }
 
 export interface Place {
@@ -252,6 +256,8 @@ export function stepOf(r: LocalizeResponse): Step {
     created: r.created,
     loopClosed: r.loopClosed,
     newPlaceProbability: r.newPlaceProbability,
+    moved: r.moved.map((m) => ({ placeId: Number(m.placeId), position: { x: m.position?.xM ?? 0, y: m.position?.yM ?? 0 } })),
+    closure: r.closure ? { deltaChi2: r.closure.deltaChi2, accepted: r.closure.accepted } : undefined,
     top: r.top.map((h) => ({
       placeId: Number(h.placeId),
       posterior: h.posterior,

@@ -69,6 +69,9 @@ const EVERY_FIELD: Record<string, { value: unknown; json?: [path: string[], valu
   run_sigma_scale: { value: 0.5 },
   keep_belief_on_create: { value: true },
   new_place_sigmas: { value: 2.0 },
+  map_optimisation: { value: true },
+  heading_drift_sd_rad: { value: 0.03 },
+  length_sd: { value: 0.05 },
 };
 
 /** EngineParams with every descriptor field set from EVERY_FIELD, under its generated (camelCase) name. */
@@ -203,6 +206,28 @@ for (const [name, makeTransport] of [
         c.localize(id("disp"), { labels: ["x"], displacement: { dx: 1, dy: 1 }, legs: [{ headingRad: 0, distanceM: 1 }] }),
         TypeError,
       );
+    });
+
+    test("map optimisation: a closing step says which places moved, and the stored map follows", async () => {
+      // A 100 m square walked twice, the dead-reckoned heading drifting 4° further anticlockwise every leg.
+      const corners = ["bakery", "church", "pharmacy", "supermarket"];
+      await c.createSession("urban", { sessionId: id("opt"), params: { mapOptimisation: true, gateSigmas: 4 }, language: "en" });
+      const steps = [];
+      for (let k = 0; k < 9; k++) {
+        const headingRad = ((k - 1) * Math.PI) / 2 + ((4 * Math.PI) / 180) * k;
+        steps.push(await c.localize(id("opt"), { labels: [corners[k % 4]!], legs: k ? [{ headingRad, distanceM: 100 }] : [] }));
+      }
+      const closing = steps[4]!;
+      assert.deepEqual([closing.placeId, closing.created, closing.loopClosed, closing.closure?.accepted], [1, false, true, true]);
+      assert.ok(closing.moved.length > 0 && closing.moved.every((m) => m.placeId > 1), JSON.stringify(closing.moved));
+      assert.deepEqual([steps[1]!.closure, steps[1]!.moved], [undefined, []]);
+      const said = new Map<number, { x: number; y: number }>();
+      for (const s of steps) for (const m of s.moved) said.set(m.placeId, m.position);
+      const stored = await c.getMap(id("opt"));
+      for (const [placeId, at] of said) {
+        const p = stored.places.find((q) => q.id === placeId)!;
+        assert.deepEqual(p.position, at, `place ${placeId}`);
+      }
     });
 
     test("export in every format and import", async () => {

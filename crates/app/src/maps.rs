@@ -102,7 +102,7 @@ impl Hub {
             }
             None => Belief::from_weights(map.places().map(|p| (p.id, 1.0)).collect(), 0.0),
         };
-        let state = MapState { current: start, map, belief, steps: 0, heading_offset_rad: 0.0 };
+        let state = MapState { current: start, map, belief, steps: 0, heading_offset_rad: 0.0, trajectory: Vec::new() };
         self.insert_session(meta, o, state)
     }
 }

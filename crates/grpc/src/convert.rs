@@ -73,6 +73,9 @@ pub fn engine_params(p: Option<pb::EngineParams>) -> Result<EngineParams, Status
             run_sigma_scale,
             keep_belief_on_create,
             new_place_sigmas,
+            map_optimisation,
+            heading_drift_sd_rad,
+            length_sd,
         }) = p
         else {
             return Ok(d);
@@ -124,6 +127,9 @@ pub fn engine_params(p: Option<pb::EngineParams>) -> Result<EngineParams, Status
             run_sigma_scale: run_sigma_scale.unwrap_or(d.run_sigma_scale),
             keep_belief_on_create: keep_belief_on_create.unwrap_or(d.keep_belief_on_create),
             heading_gain: heading_gain.unwrap_or(d.heading_gain),
+            map_optimisation: map_optimisation.unwrap_or(d.map_optimisation),
+            heading_drift_sd_rad: heading_drift_sd_rad.unwrap_or(d.heading_drift_sd_rad),
+            length_sd: length_sd.unwrap_or(d.length_sd),
         })
     }
 }
@@ -149,6 +155,9 @@ impl From<&EngineParams> for pb::EngineParams {
             run_sigma_scale,
             keep_belief_on_create,
             heading_gain,
+            map_optimisation,
+            heading_drift_sd_rad,
+            length_sd,
         } = *p;
         let (model, same, parent_child, sibling, unrelated) = match likelihoods {
             Likelihoods::Paper(t) => (pb::LikelihoodModel::Paper, t.same, t.parent_child, t.sibling, t.unrelated),
@@ -178,6 +187,9 @@ impl From<&EngineParams> for pb::EngineParams {
             run_sigma_scale: Some(run_sigma_scale),
             keep_belief_on_create: Some(keep_belief_on_create),
             new_place_sigmas,
+            map_optimisation: Some(map_optimisation),
+            heading_drift_sd_rad: Some(heading_drift_sd_rad),
+            length_sd: Some(length_sd),
         }
     }
 }
@@ -299,6 +311,12 @@ impl From<&StepReport> for pb::LocalizeResponse {
                 })
                 .collect(),
             step: r.step,
+            moved: o
+                .moved
+                .iter()
+                .map(|(id, at)| pb::MovedPlace { place_id: id.0, position: Some(pb::Point { x_m: at.x, y_m: at.y }) })
+                .collect(),
+            closure: o.closure.as_ref().map(|c| pb::ClosureCheck { delta_chi2: c.delta_chi2, accepted: c.accepted }),
         }
     }
 }
@@ -418,6 +436,7 @@ mod tests {
             likelihoods,
             (proptest::option::of(any::<f64>()), 0..=u32::MAX as usize, any::<f64>(), any::<f64>()),
             (any::<f64>(), any::<bool>(), any::<f64>(), proptest::option::of(any::<f64>())),
+            (any::<bool>(), any::<f64>(), any::<f64>()),
         )
             .prop_map(
                 |(
@@ -425,6 +444,7 @@ mod tests {
                     likelihoods,
                     (npl, top_k, prune, hsd),
                     (run, keep, gain, nps),
+                    (optimise, drift, length),
                 )| {
                     EngineParams {
                         semantic,
@@ -442,6 +462,9 @@ mod tests {
                         run_sigma_scale: run,
                         keep_belief_on_create: keep,
                         heading_gain: gain,
+                        map_optimisation: optimise,
+                        heading_drift_sd_rad: drift,
+                        length_sd: length,
                     }
                 },
             )

@@ -22,10 +22,19 @@ pub struct Watch {
     /// Changes as they come (the value is a change counter).
     pub changes: watch::Receiver<u64>,
     watchers: Arc<Watchers>,
+    key: String,
 }
 
 impl Drop for Watch {
+    /// The last watch of a session takes its channel away, so that with no
+    /// stream open the map is empty and [`Watchers::changed`] can return
+    /// without taking the lock.
     fn drop(&mut self) {
+        let mut channels = self.watchers.channels.lock().unwrap_or_else(|p| p.into_inner());
+        // This watch's own receiver is still alive here: 1 means the last.
+        if channels.get(&self.key).is_some_and(|tx| tx.receiver_count() <= 1) {
+            channels.remove(&self.key);
+        }
         self.watchers.open.fetch_sub(1, Ordering::AcqRel);
     }
 }
@@ -36,9 +45,16 @@ impl Watchers {
         Arc::new(Watchers { channels: Mutex::new(HashMap::new()), open: AtomicUsize::new(0), max })
     }
 
-    /// What the hub calls after each change: quick (one map lookup); a
-    /// channel nobody receives from any more is dropped here.
+    /// What the hub calls after each change: nothing when no stream is open
+    /// (every step calls this, and most servers have no watcher), else one
+    /// map lookup under the lock; a channel nobody receives from any more is
+    /// dropped here. A change that races a first subscription may be
+    /// skipped, which is harmless: the new watcher starts from the map as it
+    /// is.
     pub fn changed(&self, key: &str) {
+        if self.open.load(Ordering::Acquire) == 0 {
+            return;
+        }
         let mut channels = self.channels.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(tx) = channels.get(key) {
             if tx.receiver_count() == 0 {
@@ -58,7 +74,7 @@ impl Watchers {
         }
         let mut channels = self.channels.lock().unwrap_or_else(|p| p.into_inner());
         let changes = channels.entry(key.to_string()).or_insert_with(|| watch::channel(0).0).subscribe();
-        Some(Watch { changes, watchers: self.clone() })
+        Some(Watch { changes, watchers: self.clone(), key: key.to_string() })
     }
 
     /// Sessions with a channel now (watched, or watched until their next
@@ -84,11 +100,20 @@ mod tests {
         assert_eq!(*a.changes.borrow_and_update(), 2, "two changes, seen as one");
         assert!(!b.changes.has_changed().unwrap());
         drop(b);
-        // b's channel has no receiver now: its next change drops it.
-        w.changed("b");
+        // b was the last watch of its session: its channel went with it.
         assert_eq!(w.channels(), 1);
+        w.changed("b");
         assert!(w.subscribe("c").is_some(), "b's slot was given back");
         w.changed("nobody");
         assert!(!a.changes.has_changed().unwrap());
+        // Two watches of one session: its channel stays until both are gone.
+        let a2 = w.subscribe("a").unwrap();
+        drop(a);
+        assert_eq!(w.channels(), 1, "a2 still watches");
+        w.changed("a");
+        assert!(a2.changes.has_changed().unwrap());
+        drop(a2);
+        assert_eq!(w.channels(), 0, "no stream open, no channel");
+        w.changed("a");
     }
 }

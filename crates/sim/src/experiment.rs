@@ -92,6 +92,10 @@ impl Variant {
     ///   2σ ([`EngineParams::new_place_sigmas`]) and the gate at 4σ, so a
     ///   lone candidate beyond 2σ needs its labels to be taken (see
     ///   docs/simulation.md).
+    /// * `optimised`: `semantic-gate` with map optimisation on loop closure
+    ///   ([`EngineParams::map_optimisation`], its default heading drift
+    ///   0.05 rad per leg and length error 0.02) in place of the heading
+    ///   gain: places move when a loop closes (see docs/simulation.md).
     pub fn preset(name: &str) -> Option<Variant> {
         let v = |engine: EngineParams, sigma: SigmaMode| Some(Variant { name: name.to_string(), engine, sigma });
         let d = EngineParams::default();
@@ -107,14 +111,27 @@ impl Variant {
                 EngineParams { heading_gain: 0.3, new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..d },
                 SigmaMode::Engine,
             ),
+            "optimised" => v(
+                EngineParams { map_optimisation: true, new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..d },
+                SigmaMode::Engine,
+            ),
             _ => None,
         }
     }
 
     /// Names of the presets (`heading-prototype` is also accepted, an
     /// alias of `heading`).
-    pub const PRESETS: [&'static str; 8] =
-        ["default", "matched", "existing-mass", "tuned", "heading", "heading-0.5", "heading-1", "semantic-gate"];
+    pub const PRESETS: [&'static str; 9] = [
+        "default",
+        "matched",
+        "existing-mass",
+        "tuned",
+        "heading",
+        "heading-0.5",
+        "heading-1",
+        "semantic-gate",
+        "optimised",
+    ];
 
     /// The engine parameters of the `tuned` preset: the "not yet mapped"
     /// rule (τ = 0.5 on the existing places' total mass) and a new-place

@@ -412,7 +412,14 @@ pub fn read_session(
             problem: format!("{heading_offset_rad} is not an angle in [-π, π]"),
         });
     }
-    let state = MapState { map, belief, current, steps: literal(s, props, "steps")?, heading_offset_rad };
+    let state = MapState {
+        map,
+        belief,
+        current,
+        steps: literal(s, props, "steps")?,
+        heading_offset_rad,
+        trajectory: Vec::new(),
+    };
     Ok((meta, state))
 }
 

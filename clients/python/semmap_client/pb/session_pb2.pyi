@@ -38,7 +38,7 @@ MAP_FORMAT_JSON_LD: MapFormat
 MAP_FORMAT_GEOJSON: MapFormat
 
 class EngineParams(_message.Message):
-    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k", "heading_gain", "prune_below", "heading_sd_rad", "run_sigma_scale", "keep_belief_on_create", "new_place_sigmas")
+    __slots__ = ("semantic", "sigma0_m", "sigma_per_m", "gate_sigmas", "threshold", "rule", "likelihood_model", "same", "parent_child", "sibling", "unrelated", "new_place_likelihood", "top_k", "heading_gain", "prune_below", "heading_sd_rad", "run_sigma_scale", "keep_belief_on_create", "new_place_sigmas", "map_optimisation", "heading_drift_sd_rad", "length_sd")
     SEMANTIC_FIELD_NUMBER: _ClassVar[int]
     SIGMA0_M_FIELD_NUMBER: _ClassVar[int]
     SIGMA_PER_M_FIELD_NUMBER: _ClassVar[int]
@@ -58,6 +58,9 @@ class EngineParams(_message.Message):
     RUN_SIGMA_SCALE_FIELD_NUMBER: _ClassVar[int]
     KEEP_BELIEF_ON_CREATE_FIELD_NUMBER: _ClassVar[int]
     NEW_PLACE_SIGMAS_FIELD_NUMBER: _ClassVar[int]
+    MAP_OPTIMISATION_FIELD_NUMBER: _ClassVar[int]
+    HEADING_DRIFT_SD_RAD_FIELD_NUMBER: _ClassVar[int]
+    LENGTH_SD_FIELD_NUMBER: _ClassVar[int]
     semantic: bool
     sigma0_m: float
     sigma_per_m: float
@@ -77,7 +80,10 @@ class EngineParams(_message.Message):
     run_sigma_scale: float
     keep_belief_on_create: bool
     new_place_sigmas: float
-    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ..., prune_below: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., run_sigma_scale: _Optional[float] = ..., keep_belief_on_create: _Optional[bool] = ..., new_place_sigmas: _Optional[float] = ...) -> None: ...
+    map_optimisation: bool
+    heading_drift_sd_rad: float
+    length_sd: float
+    def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ..., prune_below: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., run_sigma_scale: _Optional[float] = ..., keep_belief_on_create: _Optional[bool] = ..., new_place_sigmas: _Optional[float] = ..., map_optimisation: _Optional[bool] = ..., heading_drift_sd_rad: _Optional[float] = ..., length_sd: _Optional[float] = ...) -> None: ...
 
 class SessionInfo(_message.Message):
     __slots__ = ("id", "ontology", "ontology_version", "ontology_hash", "params_json", "created_at", "steps", "place_count", "graph_iri", "language")
@@ -196,7 +202,7 @@ class Hypothesis(_message.Message):
     def __init__(self, place_id: _Optional[int] = ..., posterior: _Optional[float] = ..., motion_factor: _Optional[float] = ..., observation_factor: _Optional[float] = ..., matches: _Optional[_Iterable[_Union[LabelMatch, _Mapping]]] = ...) -> None: ...
 
 class LocalizeResponse(_message.Message):
-    __slots__ = ("place_id", "position", "created", "loop_closed", "new_place_probability", "top", "step")
+    __slots__ = ("place_id", "position", "created", "loop_closed", "new_place_probability", "top", "step", "moved", "closure")
     PLACE_ID_FIELD_NUMBER: _ClassVar[int]
     POSITION_FIELD_NUMBER: _ClassVar[int]
     CREATED_FIELD_NUMBER: _ClassVar[int]
@@ -204,6 +210,8 @@ class LocalizeResponse(_message.Message):
     NEW_PLACE_PROBABILITY_FIELD_NUMBER: _ClassVar[int]
     TOP_FIELD_NUMBER: _ClassVar[int]
     STEP_FIELD_NUMBER: _ClassVar[int]
+    MOVED_FIELD_NUMBER: _ClassVar[int]
+    CLOSURE_FIELD_NUMBER: _ClassVar[int]
     place_id: int
     position: _types_pb2.Point
     created: bool
@@ -211,7 +219,25 @@ class LocalizeResponse(_message.Message):
     new_place_probability: float
     top: _containers.RepeatedCompositeFieldContainer[Hypothesis]
     step: int
-    def __init__(self, place_id: _Optional[int] = ..., position: _Optional[_Union[_types_pb2.Point, _Mapping]] = ..., created: _Optional[bool] = ..., loop_closed: _Optional[bool] = ..., new_place_probability: _Optional[float] = ..., top: _Optional[_Iterable[_Union[Hypothesis, _Mapping]]] = ..., step: _Optional[int] = ...) -> None: ...
+    moved: _containers.RepeatedCompositeFieldContainer[MovedPlace]
+    closure: ClosureCheck
+    def __init__(self, place_id: _Optional[int] = ..., position: _Optional[_Union[_types_pb2.Point, _Mapping]] = ..., created: _Optional[bool] = ..., loop_closed: _Optional[bool] = ..., new_place_probability: _Optional[float] = ..., top: _Optional[_Iterable[_Union[Hypothesis, _Mapping]]] = ..., step: _Optional[int] = ..., moved: _Optional[_Iterable[_Union[MovedPlace, _Mapping]]] = ..., closure: _Optional[_Union[ClosureCheck, _Mapping]] = ...) -> None: ...
+
+class MovedPlace(_message.Message):
+    __slots__ = ("place_id", "position")
+    PLACE_ID_FIELD_NUMBER: _ClassVar[int]
+    POSITION_FIELD_NUMBER: _ClassVar[int]
+    place_id: int
+    position: _types_pb2.Point
+    def __init__(self, place_id: _Optional[int] = ..., position: _Optional[_Union[_types_pb2.Point, _Mapping]] = ...) -> None: ...
+
+class ClosureCheck(_message.Message):
+    __slots__ = ("delta_chi2", "accepted")
+    DELTA_CHI2_FIELD_NUMBER: _ClassVar[int]
+    ACCEPTED_FIELD_NUMBER: _ClassVar[int]
+    delta_chi2: float
+    accepted: bool
+    def __init__(self, delta_chi2: _Optional[float] = ..., accepted: _Optional[bool] = ...) -> None: ...
 
 class WalkRequest(_message.Message):
     __slots__ = ("session_id", "odometry", "labels")

@@ -7,7 +7,8 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Belief, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap, Transition,
+    Belief, ClosureCheck, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap,
+    Transition, WalkedStep, optimise,
 };
 use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, Relation};
 
@@ -25,8 +26,12 @@ pub struct MapState {
     /// ψ̂, the estimated rotation, radians in (−π, π], from the walker's
     /// dead-reckoning frame to the map's, by which every step's legs are
     /// turned (see [`EngineParams::heading_gain`]). 0 at the start, and
-    /// never changed or used while `heading_gain` is 0.
+    /// never changed or used while `heading_gain` is 0 and
+    /// `map_optimisation` is off.
     pub heading_offset_rad: f64,
+    /// The steps walked since map optimisation was on, in order (see
+    /// [`EngineParams::map_optimisation`]); empty while it is off.
+    pub trajectory: Vec<WalkedStep>,
 }
 
 impl MapState {
@@ -144,6 +149,11 @@ pub struct StepOutcome {
     pub new_place_probability: f64,
     /// The most probable existing places, best first (ties by id).
     pub top: Vec<Hypothesis>,
+    /// The places the step's map optimisation moved, by id, with their new
+    /// positions (map frame, metres); empty when nothing moved.
+    pub moved: Vec<(PlaceId, Point2<f64>)>,
+    /// The χ² test of the loop this step closed, when it optimised the map.
+    pub closure: Option<ClosureCheck>,
 }
 
 /// What a step changed, as it was before: enough for storage to replace
@@ -165,6 +175,13 @@ pub struct StepChanges {
     pub steps_before: u64,
     /// The heading offset estimate before the step.
     pub heading_offset_before: f64,
+    /// Whether the step appended to the trajectory.
+    pub trajectory_pushed: bool,
+    /// Every step's heading offset before an optimisation changed them
+    /// (empty when none ran or it was refused).
+    pub headings_before: Vec<f64>,
+    /// The places an optimisation moved, with their positions before.
+    pub positions_before: Vec<(PlaceId, Point2<f64>)>,
 }
 
 /// Take back a step that [`localize_recorded`] made (its outcome and
@@ -172,6 +189,17 @@ pub struct StepChanges {
 /// bit, id counter included. This is how a step whose commit failed changes
 /// nothing without copying the whole state before every step.
 pub fn undo_step(state: &mut MapState, outcome: &StepOutcome, changes: StepChanges) {
+    // Positions first: the places' counts are restored below from copies
+    // taken before the optimisation moved them.
+    for &(id, at) in &changes.positions_before {
+        state.map.move_place(id, at);
+    }
+    for (step, &h) in state.trajectory.iter_mut().zip(&changes.headings_before) {
+        step.heading_offset_rad = h;
+    }
+    if changes.trajectory_pushed {
+        state.trajectory.pop();
+    }
     if let Some((from, to)) = changes.transition {
         state.map.restore_transition(from, to, changes.transition_before);
     }
@@ -526,7 +554,7 @@ pub fn localize_recorded<R: ClassRelations>(
         }
     }
 
-    let heading = params.heading_gain > 0.0;
+    let heading = params.heading_gain > 0.0 || params.map_optimisation;
     let a = if heading {
         rotated_displacement(&input.odometry, state.heading_offset_rad)
     } else {
@@ -643,7 +671,7 @@ pub fn localize_recorded<R: ClassRelations>(
 
     let place_before = if create { None } else { state.map.place(place).cloned() };
     let transition_before = previous.and_then(|prev| state.map.transition(prev, place).cloned());
-    let changes = StepChanges {
+    let mut changes = StepChanges {
         place_before,
         transition_before,
         transition: previous.map(|prev| (prev, place)),
@@ -651,6 +679,9 @@ pub fn localize_recorded<R: ClassRelations>(
         current_before: previous,
         steps_before: state.steps,
         heading_offset_before: state.heading_offset_rad,
+        trajectory_pushed: false,
+        headings_before: Vec::new(),
+        positions_before: Vec::new(),
     };
     let p = state.map.place_mut(place).expect("chosen place exists");
     // check_counts proved none of these overflows.
@@ -659,9 +690,11 @@ pub fn localize_recorded<R: ClassRelations>(
         *p.words.entry(l.word.clone()).or_insert(0) += 1;
     }
     p.visits += 1;
-    let position_in_map = p.position_in_map;
+    let mut position_in_map = p.position_in_map;
+    let (mut moved, mut closure) = (Vec::new(), None);
     if let Some(prev) = previous {
-        if heading
+        if params.heading_gain > 0.0
+            && !params.map_optimisation
             && !create
             && prev != place
             && a.norm() >= HEADING_MIN_DISPLACEMENT_M
@@ -672,6 +705,36 @@ pub fn localize_recorded<R: ClassRelations>(
             state.heading_offset_rad = wrap_angle(state.heading_offset_rad + params.heading_gain * phi);
         }
         state.map.record_transition(prev, place, a);
+        if params.map_optimisation {
+            let raw = input.odometry.displacement_in_map();
+            let legs = match &input.odometry {
+                Odometry::Legs(l) => u32::try_from(l.len()).unwrap_or(u32::MAX).max(1),
+                Odometry::Displacement { .. } => 1,
+            };
+            // ψₖ continues the previous step's unwrapped offset, so the
+            // optimiser's random walk never sees a 2π jump.
+            let psi = match state.trajectory.last() {
+                Some(last) => last.heading_offset_rad + wrap_angle(state.heading_offset_rad - last.heading_offset_rad),
+                None => state.heading_offset_rad,
+            };
+            state.trajectory.push(WalkedStep {
+                from: prev,
+                to: place,
+                displacement_in_walker: raw,
+                path_length_m,
+                legs,
+                heading_offset_rad: psi,
+                created: create,
+                rejected: false,
+            });
+            changes.trajectory_pushed = true;
+            if !create && prev != place && !optimise::closure_fits(&state.map, &state.trajectory, params) {
+                closure = apply_optimum(state, params, &mut changes, &mut moved);
+                if let Some(p) = state.map.place(place) {
+                    position_in_map = p.position_in_map;
+                }
+            }
+        }
     }
     state.current = Some(place);
     state.steps += 1;
@@ -686,6 +749,49 @@ pub fn localize_recorded<R: ClassRelations>(
         loop_closed: !create && previous != Some(place),
         new_place_probability,
         top,
+        moved,
+        closure,
     };
     Ok((outcome, changes))
+}
+
+/// Optimise the map for the closure the trajectory's newest step made and,
+/// if it passes the χ² test, move every place the optimum moved by at least
+/// [`optimise::MOVE_AT_LEAST_M`] and take the smoothed headings; if not,
+/// mark the step refused. Records what it changed in `changes`. None when
+/// the system could not be solved (nothing changes then).
+fn apply_optimum(
+    state: &mut MapState,
+    params: &EngineParams,
+    changes: &mut StepChanges,
+    moved: &mut Vec<(PlaceId, Point2<f64>)>,
+) -> Option<ClosureCheck> {
+    let solution = optimise::optimise(&state.map, &state.trajectory, params)?;
+    let usable = solution.positions.iter().all(|(_, p)| super::check_position(*p).is_ok())
+        && solution.headings.iter().all(|h| h.is_finite() && h.abs() <= super::MAX_HEADING_RAD);
+    if !usable {
+        return None;
+    }
+    if !solution.check.accepted {
+        if let Some(last) = state.trajectory.last_mut() {
+            last.rejected = true;
+        }
+        return Some(solution.check);
+    }
+    for (id, at) in solution.positions {
+        let Some(before) = state.map.place(id).map(|p| p.position_in_map) else { continue };
+        if (at - before).norm() >= optimise::MOVE_AT_LEAST_M {
+            state.map.move_place(id, at);
+            changes.positions_before.push((id, before));
+            moved.push((id, at));
+        }
+    }
+    changes.headings_before = state.trajectory.iter().map(|s| s.heading_offset_rad).collect();
+    for (step, h) in state.trajectory.iter_mut().zip(&solution.headings) {
+        step.heading_offset_rad = *h;
+    }
+    if let Some(last) = solution.headings.last() {
+        state.heading_offset_rad = wrap_angle(*last);
+    }
+    Some(solution.check)
 }

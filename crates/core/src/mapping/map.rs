@@ -27,8 +27,8 @@ impl std::fmt::Display for PlaceId {
 pub struct Place {
     /// Its id.
     pub id: PlaceId,
-    /// Where it was put, metres, map frame (the session's start is the
-    /// origin). Fixed at creation.
+    /// Where it is, metres, map frame (the session's start is the origin):
+    /// where it was put at creation, unless map optimisation moved it.
     pub position_in_map: Point2<f64>,
     /// Classes observed here, with how often each was observed.
     pub classes: BTreeMap<ClassId, u32>,
@@ -238,11 +238,21 @@ impl TopoMap {
         }
     }
 
+    /// Move a place (the map optimiser; undoing it), keeping the spatial
+    /// index right. The caller checks the position ([`check_position`]).
+    pub(crate) fn move_place(&mut self, id: PlaceId, to: Point2<f64>) {
+        let Some(p) = self.place_mut(id) else { return };
+        let from = p.position_in_map;
+        p.position_in_map = to;
+        self.spatial.remove(&GeomWithData::new([from.x, from.y], id));
+        self.spatial.insert(GeomWithData::new([to.x, to.y], id));
+    }
+
     /// Put a place back as it was (undoing a step that changed its counts;
-    /// a step never moves a place, so the spatial index stays right).
+    /// its position is put back first, by [`TopoMap::move_place`]).
     pub(crate) fn restore_place(&mut self, place: Place) {
         if let Some(p) = self.place_mut(place.id) {
-            debug_assert_eq!(p.position_in_map, place.position_in_map, "a step does not move a place");
+            debug_assert_eq!(p.position_in_map, place.position_in_map, "positions are restored first");
             *p = place;
         }
     }

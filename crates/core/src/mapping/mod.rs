@@ -10,6 +10,7 @@ mod belief;
 mod engine;
 mod map;
 mod odometry;
+pub mod optimise;
 mod params;
 mod record;
 
@@ -20,6 +21,7 @@ pub use engine::{
 };
 pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap, Transition, check_position};
 pub use odometry::{Leg, MAX_HEADING_RAD, MAX_STEP_M, Odometry, OdometryError};
+pub use optimise::{ClosureCheck, WalkedStep};
 pub use params::{DecisionRule, EngineParams, ParamError};
 pub use record::{ReplayError, SnapshotError, StateSnapshot, StepRecord, replay};
 

@@ -105,6 +105,27 @@ pub struct EngineParams {
     /// from A′ to the mapped D = Xᵢ − Xⱼ, and ψ̂ ← wrap(ψ̂ + g·φ) into
     /// (−π, π]. g = 1 trusts each closure fully; small g averages over many.
     pub heading_gain: f64,
+    /// Optimise the map when a loop closes [false: places stay where they
+    /// were laid down, bit for bit the engine without it]. The session
+    /// keeps its walked steps ([`MapState::trajectory`](super::MapState::trajectory)),
+    /// every step's legs are turned by the heading estimate ψ̂ (as with
+    /// `heading_gain`), and a step that recognises a known place other than
+    /// the previous one solves the pose graph of the whole session
+    /// (positions of the places it created, one heading offset per step;
+    /// model and test in [`optimise`](super::optimise)): if the closure
+    /// passes the χ² test, every created place moves to the optimum and ψ̂
+    /// becomes the last step's smoothed offset; if not, nothing moves and
+    /// the closure is marked refused. `heading_gain` is not applied while
+    /// this is on (the optimum replaces its estimate).
+    pub map_optimisation: bool,
+    /// σ_ψ, standard deviation of the heading random walk's increment per
+    /// leg walked, radians [0.05], in (0, π]: the map optimiser's prior on
+    /// how fast the walker's heading error drifts.
+    pub heading_drift_sd_rad: f64,
+    /// The odometry's length error per metre walked [0.02], in [0, 1]: a
+    /// step of path length L is trusted to sqrt(`sigma0_m`² + (this·L)²)
+    /// metres in the map optimiser.
+    pub length_sd: f64,
 }
 
 impl Default for EngineParams {
@@ -125,6 +146,9 @@ impl Default for EngineParams {
             run_sigma_scale: 0.0,
             keep_belief_on_create: false,
             heading_gain: 0.0,
+            map_optimisation: false,
+            heading_drift_sd_rad: 0.05,
+            length_sd: 0.02,
         }
     }
 }
@@ -222,6 +246,13 @@ impl EngineParams {
             "a number in [0, 10]",
         )?;
         range("heading_gain", self.heading_gain, (0.0..=1.0).contains(&self.heading_gain), "a number in [0, 1]")?;
+        range(
+            "heading_drift_sd_rad",
+            self.heading_drift_sd_rad,
+            self.heading_drift_sd_rad > 1e-4 && self.heading_drift_sd_rad <= std::f64::consts::PI,
+            "a number in (0.0001, π]",
+        )?;
+        range("length_sd", self.length_sd, (0.0..=1.0).contains(&self.length_sd), "a number in [0, 1]")?;
         range("top_k", self.top_k as f64, (1..=100).contains(&self.top_k), "an integer in [1, 100]")?;
         range("prune_below", self.prune_below, (0.0..=0.01).contains(&self.prune_below), "a number in [0, 0.01]")?;
         Ok(())
@@ -260,6 +291,8 @@ mod tests {
             EngineParams { new_place_sigmas: Some(0.0), ..Default::default() },
             EngineParams { new_place_sigmas: Some(f64::NAN), ..Default::default() },
             EngineParams { new_place_sigmas: Some(10.5), ..Default::default() },
+            EngineParams { heading_drift_sd_rad: 0.0, ..Default::default() },
+            EngineParams { length_sd: f64::NAN, ..Default::default() },
         ];
         let names = [
             "sigma0_m",
@@ -281,6 +314,8 @@ mod tests {
             "new_place_sigmas",
             "new_place_sigmas",
             "new_place_sigmas",
+            "heading_drift_sd_rad",
+            "length_sd",
         ];
         for (p, name) in cases.iter().zip(names) {
             let e = p.validate().unwrap_err().to_string();

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{Belief, EngineParams, MapError, MapState, Place, PlaceId, StepError, StepInput, StepOutcome, TopoMap};
-use super::{Transition, localize};
+use super::{MAX_HEADING_RAD, MAX_STEP_M, Transition, WalkedStep, localize};
 use crate::semantics::ClassRelations;
 
 /// A [`MapState`] as plain data.
@@ -28,6 +28,10 @@ pub struct StateSnapshot {
     pub steps: u64,
     /// The heading offset estimate, radians.
     pub heading_offset_rad: f64,
+    /// The steps the map optimiser keeps (absent when it was never on, so
+    /// snapshots of other sessions are as they were).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trajectory: Vec<WalkedStep>,
 }
 
 /// Why a snapshot cannot be a state.
@@ -59,6 +63,7 @@ impl From<&MapState> for StateSnapshot {
             current: s.current,
             steps: s.steps,
             heading_offset_rad: s.heading_offset_rad,
+            trajectory: s.trajectory.clone(),
         }
     }
 }
@@ -98,6 +103,7 @@ impl TryFrom<StateSnapshot> for MapState {
         if !(s.heading_offset_rad.is_finite() && s.heading_offset_rad.abs() <= std::f64::consts::PI) {
             return inconsistent(format!("heading offset {} is not an angle in [-pi, pi]", s.heading_offset_rad));
         }
+        check_trajectory(&map, &s.trajectory)?;
         // Ids go on from the snapshot's counter, not from the largest id
         // (the same unless a place was never kept, which the engine never
         // does; the counter is what the state said).
@@ -108,8 +114,37 @@ impl TryFrom<StateSnapshot> for MapState {
             current: s.current,
             steps: s.steps,
             heading_offset_rad: s.heading_offset_rad,
+            trajectory: s.trajectory,
         })
     }
+}
+
+/// A restored trajectory must be one the optimiser can compute with: steps
+/// between places of the map, finite numbers within the odometry's bounds,
+/// each place created at most once.
+fn check_trajectory(map: &TopoMap, steps: &[WalkedStep]) -> Result<(), SnapshotError> {
+    let mut created = std::collections::BTreeSet::new();
+    for (k, s) in steps.iter().enumerate() {
+        let bad = |what: String| Err(SnapshotError::Inconsistent(format!("trajectory[{k}]: {what}")));
+        if map.place(s.from).is_none() || map.place(s.to).is_none() {
+            return bad(format!("step {} -> {} names a place that is not on the map", s.from, s.to));
+        }
+        let a = s.displacement_in_walker;
+        let bounded = |v: f64, limit: f64| v.is_finite() && v.abs() <= limit;
+        if !(bounded(a.x, 1e4 * MAX_STEP_M) && bounded(a.y, 1e4 * MAX_STEP_M)) {
+            return bad(format!("displacement ({}, {}) is not usable", a.x, a.y));
+        }
+        if !(bounded(s.path_length_m, 1e4 * MAX_STEP_M) && s.path_length_m >= 0.0) {
+            return bad(format!("path length {} is not usable", s.path_length_m));
+        }
+        if !bounded(s.heading_offset_rad, MAX_HEADING_RAD) {
+            return bad(format!("heading offset {} is not usable", s.heading_offset_rad));
+        }
+        if s.created && !created.insert(s.to) {
+            return bad(format!("place {} is created twice", s.to));
+        }
+    }
+    Ok(())
 }
 
 /// One step as a log keeps it: the input as the engine saw it (labels
@@ -241,6 +276,7 @@ mod tests {
         for params in [
             EngineParams::default(),
             EngineParams { heading_gain: 0.3, keep_belief_on_create: true, ..Default::default() },
+            EngineParams { map_optimisation: true, heading_drift_sd_rad: 0.001, ..Default::default() },
         ] {
             let r = relations();
             let mut state = MapState::new();
@@ -273,6 +309,7 @@ mod tests {
         for params in [
             EngineParams::default(),
             EngineParams { heading_gain: 0.3, keep_belief_on_create: true, ..Default::default() },
+            EngineParams { map_optimisation: true, heading_drift_sd_rad: 0.001, ..Default::default() },
         ] {
             let r = relations();
             let mut live = MapState::new();

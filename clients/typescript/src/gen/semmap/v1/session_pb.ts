@@ -14,7 +14,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/session.proto.
  */
 export const file_semmap_v1_session: GenFile = /*@__PURE__*/
-  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxIsEGCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXMizgEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCSJ3ChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkiQAoVQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEicKB3Nlc3Npb24YASABKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8iJwoRR2V0U2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCSI9ChJHZXRTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyI8ChNMaXN0U2Vzc2lvbnNSZXF1ZXN0EhEKCXBhZ2Vfc2l6ZRgBIAEoDRISCgpwYWdlX3Rva2VuGAIgASgJIlkKFExpc3RTZXNzaW9uc1Jlc3BvbnNlEigKCHNlc3Npb25zGAEgAygLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvEhcKD25leHRfcGFnZV90b2tlbhgCIAEoCSIqChREZWxldGVTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIhcKFURlbGV0ZVNlc3Npb25SZXNwb25zZSJcCg9Mb2NhbGl6ZVJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkingEKCkxhYmVsTWF0Y2gSKgoIb2JzZXJ2ZWQYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIpCgdtYXRjaGVkGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEgoKbGlrZWxpaG9vZBgEIAEoASKMAQoKSHlwb3RoZXNpcxIQCghwbGFjZV9pZBgBIAEoBBIRCglwb3N0ZXJpb3IYAiABKAESFQoNbW90aW9uX2ZhY3RvchgDIAEoARIaChJvYnNlcnZhdGlvbl9mYWN0b3IYBCABKAESJgoHbWF0Y2hlcxgFIAMoCzIVLnNlbW1hcC52MS5MYWJlbE1hdGNoIr8BChBMb2NhbGl6ZVJlc3BvbnNlEhAKCHBsYWNlX2lkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50Eg8KB2NyZWF0ZWQYAyABKAgSEwoLbG9vcF9jbG9zZWQYBCABKAgSHQoVbmV3X3BsYWNlX3Byb2JhYmlsaXR5GAUgASgBEiIKA3RvcBgGIAMoCzIVLnNlbW1hcC52MS5IeXBvdGhlc2lzEgwKBHN0ZXAYByABKAQiWAoLV2Fsa1JlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkiXgoMV2Fsa1Jlc3BvbnNlEikKBHN0ZXAYASABKAsyGy5zZW1tYXAudjEuTG9jYWxpemVSZXNwb25zZRIjCgVlcnJvchgCIAEoCzIULnNlbW1hcC52MS5TdGVwRXJyb3IiKgoJU3RlcEVycm9yEgwKBGNvZGUYASABKAUSDwoHbWVzc2FnZRgCIAEoCSKmAQoFUGxhY2USCgoCaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQSKQoHY2xhc3NlcxgDIAMoCzIYLnNlbW1hcC52MS5PYnNlcnZlZENsYXNzEiIKBXdvcmRzGAQgAygLMhMuc2VtbWFwLnYxLlNhaWRXb3JkEg4KBnZpc2l0cxgFIAEoDRIOCgZiZWxpZWYYBiABKAEiUAoNT2JzZXJ2ZWRDbGFzcxIwCg5vbnRvbG9neV9jbGFzcxgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEg0KBWNvdW50GAIgASgNIicKCFNhaWRXb3JkEgwKBHdvcmQYASABKAkSDQoFY291bnQYAiABKA0idgoKVHJhbnNpdGlvbhIVCg1mcm9tX3BsYWNlX2lkGAEgASgEEhMKC3RvX3BsYWNlX2lkGAIgASgEEi0KDGRpc3BsYWNlbWVudBgDIAEoCzIXLnNlbW1hcC52MS5EaXNwbGFjZW1lbnQSDQoFY291bnQYBCABKA0iIwoNR2V0TWFwUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIocBCg5HZXRNYXBSZXNwb25zZRIgCgZwbGFjZXMYASADKAsyEC5zZW1tYXAudjEuUGxhY2USKgoLdHJhbnNpdGlvbnMYAiADKAsyFS5zZW1tYXAudjEuVHJhbnNpdGlvbhIYChBjdXJyZW50X3BsYWNlX2lkGAMgASgEEg0KBXN0ZXBzGAQgASgEIkIKE1dhdGNoU2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIXCg9taW5faW50ZXJ2YWxfbXMYAiABKA0iPgoUV2F0Y2hTZXNzaW9uUmVzcG9uc2USJgoDbWFwGAEgASgLMhkuc2VtbWFwLnYxLkdldE1hcFJlc3BvbnNlIkwKEEV4cG9ydE1hcFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIkCgZmb3JtYXQYAiABKA4yFC5zZW1tYXAudjEuTWFwRm9ybWF0IjgKEUV4cG9ydE1hcFJlc3BvbnNlEg8KB2NvbnRlbnQYASABKAwSEgoKbWVkaWFfdHlwZRgCIAEoCSKTAQoQSW1wb3J0TWFwUmVxdWVzdBIPCgdjb250ZW50GAEgASgMEiQKBmZvcm1hdBgCIAEoDjIULnNlbW1hcC52MS5NYXBGb3JtYXQSMAoHc2Vzc2lvbhgDIAEoCzIfLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVxdWVzdBIWCg5zdGFydF9wbGFjZV9pZBgEIAEoBCI8ChFJbXBvcnRNYXBSZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvKmwKDERlY2lzaW9uUnVsZRIdChlERUNJU0lPTl9SVUxFX1VOU1BFQ0lGSUVEEAASHAoYREVDSVNJT05fUlVMRV9CRVNUX1BMQUNFEAESHwobREVDSVNJT05fUlVMRV9FWElTVElOR19NQVNTEAIqbwoPTGlrZWxpaG9vZE1vZGVsEiAKHExJS0VMSUhPT0RfTU9ERUxfVU5TUEVDSUZJRUQQABIaChZMSUtFTElIT09EX01PREVMX1BBUEVSEAESHgoaTElLRUxJSE9PRF9NT0RFTF9IT1BfREVDQVkQAipuCglNYXBGb3JtYXQSGgoWTUFQX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhUKEU1BUF9GT1JNQVRfVFVSVExFEAESFgoSTUFQX0ZPUk1BVF9KU09OX0xEEAISFgoSTUFQX0ZPUk1BVF9HRU9KU09OEAMy+AUKDlNlc3Npb25TZXJ2aWNlElIKDUNyZWF0ZVNlc3Npb24SHy5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEkkKCkdldFNlc3Npb24SHC5zZW1tYXAudjEuR2V0U2Vzc2lvblJlcXVlc3QaHS5zZW1tYXAudjEuR2V0U2Vzc2lvblJlc3BvbnNlEk8KDExpc3RTZXNzaW9ucxIeLnNlbW1hcC52MS5MaXN0U2Vzc2lvbnNSZXF1ZXN0Gh8uc2VtbWFwLnYxLkxpc3RTZXNzaW9uc1Jlc3BvbnNlElIKDURlbGV0ZVNlc3Npb24SHy5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlc3BvbnNlEkMKCExvY2FsaXplEhouc2VtbWFwLnYxLkxvY2FsaXplUmVxdWVzdBobLnNlbW1hcC52MS5Mb2NhbGl6ZVJlc3BvbnNlEjsKBFdhbGsSFi5zZW1tYXAudjEuV2Fsa1JlcXVlc3QaFy5zZW1tYXAudjEuV2Fsa1Jlc3BvbnNlKAEwARI9CgZHZXRNYXASGC5zZW1tYXAudjEuR2V0TWFwUmVxdWVzdBoZLnNlbW1hcC52MS5HZXRNYXBSZXNwb25zZRJGCglFeHBvcnRNYXASGy5zZW1tYXAudjEuRXhwb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5FeHBvcnRNYXBSZXNwb25zZRJGCglJbXBvcnRNYXASGy5zZW1tYXAudjEuSW1wb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5JbXBvcnRNYXBSZXNwb25zZRJRCgxXYXRjaFNlc3Npb24SHi5zZW1tYXAudjEuV2F0Y2hTZXNzaW9uUmVxdWVzdBofLnNlbW1hcC52MS5XYXRjaFNlc3Npb25SZXNwb25zZTABYgZwcm90bzM", [file_semmap_v1_types]);
+  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxItcHCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBEh0KEG1hcF9vcHRpbWlzYXRpb24YFCABKAhIEYgBARIhChRoZWFkaW5nX2RyaWZ0X3NkX3JhZBgVIAEoAUgSiAEBEhYKCWxlbmd0aF9zZBgWIAEoAUgTiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXNCEwoRX21hcF9vcHRpbWlzYXRpb25CFwoVX2hlYWRpbmdfZHJpZnRfc2RfcmFkQgwKCl9sZW5ndGhfc2QizgEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCSJ3ChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkiQAoVQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEicKB3Nlc3Npb24YASABKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8iJwoRR2V0U2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCSI9ChJHZXRTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyI8ChNMaXN0U2Vzc2lvbnNSZXF1ZXN0EhEKCXBhZ2Vfc2l6ZRgBIAEoDRISCgpwYWdlX3Rva2VuGAIgASgJIlkKFExpc3RTZXNzaW9uc1Jlc3BvbnNlEigKCHNlc3Npb25zGAEgAygLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvEhcKD25leHRfcGFnZV90b2tlbhgCIAEoCSIqChREZWxldGVTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIhcKFURlbGV0ZVNlc3Npb25SZXNwb25zZSJcCg9Mb2NhbGl6ZVJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkingEKCkxhYmVsTWF0Y2gSKgoIb2JzZXJ2ZWQYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIpCgdtYXRjaGVkGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEgoKbGlrZWxpaG9vZBgEIAEoASKMAQoKSHlwb3RoZXNpcxIQCghwbGFjZV9pZBgBIAEoBBIRCglwb3N0ZXJpb3IYAiABKAESFQoNbW90aW9uX2ZhY3RvchgDIAEoARIaChJvYnNlcnZhdGlvbl9mYWN0b3IYBCABKAESJgoHbWF0Y2hlcxgFIAMoCzIVLnNlbW1hcC52MS5MYWJlbE1hdGNoIo8CChBMb2NhbGl6ZVJlc3BvbnNlEhAKCHBsYWNlX2lkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50Eg8KB2NyZWF0ZWQYAyABKAgSEwoLbG9vcF9jbG9zZWQYBCABKAgSHQoVbmV3X3BsYWNlX3Byb2JhYmlsaXR5GAUgASgBEiIKA3RvcBgGIAMoCzIVLnNlbW1hcC52MS5IeXBvdGhlc2lzEgwKBHN0ZXAYByABKAQSJAoFbW92ZWQYCCADKAsyFS5zZW1tYXAudjEuTW92ZWRQbGFjZRIoCgdjbG9zdXJlGAkgASgLMhcuc2VtbWFwLnYxLkNsb3N1cmVDaGVjayJCCgpNb3ZlZFBsYWNlEhAKCHBsYWNlX2lkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50IjQKDENsb3N1cmVDaGVjaxISCgpkZWx0YV9jaGkyGAEgASgBEhAKCGFjY2VwdGVkGAIgASgIIlgKC1dhbGtSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSJQoIb2RvbWV0cnkYAiABKAsyEy5zZW1tYXAudjEuT2RvbWV0cnkSDgoGbGFiZWxzGAMgAygJIl4KDFdhbGtSZXNwb25zZRIpCgRzdGVwGAEgASgLMhsuc2VtbWFwLnYxLkxvY2FsaXplUmVzcG9uc2USIwoFZXJyb3IYAiABKAsyFC5zZW1tYXAudjEuU3RlcEVycm9yIioKCVN0ZXBFcnJvchIMCgRjb2RlGAEgASgFEg8KB21lc3NhZ2UYAiABKAkipgEKBVBsYWNlEgoKAmlkGAEgASgEEiIKCHBvc2l0aW9uGAIgASgLMhAuc2VtbWFwLnYxLlBvaW50EikKB2NsYXNzZXMYAyADKAsyGC5zZW1tYXAudjEuT2JzZXJ2ZWRDbGFzcxIiCgV3b3JkcxgEIAMoCzITLnNlbW1hcC52MS5TYWlkV29yZBIOCgZ2aXNpdHMYBSABKA0SDgoGYmVsaWVmGAYgASgBIlAKDU9ic2VydmVkQ2xhc3MSMAoOb250b2xvZ3lfY2xhc3MYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxINCgVjb3VudBgCIAEoDSInCghTYWlkV29yZBIMCgR3b3JkGAEgASgJEg0KBWNvdW50GAIgASgNInYKClRyYW5zaXRpb24SFQoNZnJvbV9wbGFjZV9pZBgBIAEoBBITCgt0b19wbGFjZV9pZBgCIAEoBBItCgxkaXNwbGFjZW1lbnQYAyABKAsyFy5zZW1tYXAudjEuRGlzcGxhY2VtZW50Eg0KBWNvdW50GAQgASgNIiMKDUdldE1hcFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCSKHAQoOR2V0TWFwUmVzcG9uc2USIAoGcGxhY2VzGAEgAygLMhAuc2VtbWFwLnYxLlBsYWNlEioKC3RyYW5zaXRpb25zGAIgAygLMhUuc2VtbWFwLnYxLlRyYW5zaXRpb24SGAoQY3VycmVudF9wbGFjZV9pZBgDIAEoBBINCgVzdGVwcxgEIAEoBCJCChNXYXRjaFNlc3Npb25SZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSFwoPbWluX2ludGVydmFsX21zGAIgASgNIj4KFFdhdGNoU2Vzc2lvblJlc3BvbnNlEiYKA21hcBgBIAEoCzIZLnNlbW1hcC52MS5HZXRNYXBSZXNwb25zZSJMChBFeHBvcnRNYXBSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSJAoGZm9ybWF0GAIgASgOMhQuc2VtbWFwLnYxLk1hcEZvcm1hdCI4ChFFeHBvcnRNYXBSZXNwb25zZRIPCgdjb250ZW50GAEgASgMEhIKCm1lZGlhX3R5cGUYAiABKAkikwEKEEltcG9ydE1hcFJlcXVlc3QSDwoHY29udGVudBgBIAEoDBIkCgZmb3JtYXQYAiABKA4yFC5zZW1tYXAudjEuTWFwRm9ybWF0EjAKB3Nlc3Npb24YAyABKAsyHy5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlcXVlc3QSFgoOc3RhcnRfcGxhY2VfaWQYBCABKAQiPAoRSW1wb3J0TWFwUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbypsCgxEZWNpc2lvblJ1bGUSHQoZREVDSVNJT05fUlVMRV9VTlNQRUNJRklFRBAAEhwKGERFQ0lTSU9OX1JVTEVfQkVTVF9QTEFDRRABEh8KG0RFQ0lTSU9OX1JVTEVfRVhJU1RJTkdfTUFTUxACKm8KD0xpa2VsaWhvb2RNb2RlbBIgChxMSUtFTElIT09EX01PREVMX1VOU1BFQ0lGSUVEEAASGgoWTElLRUxJSE9PRF9NT0RFTF9QQVBFUhABEh4KGkxJS0VMSUhPT0RfTU9ERUxfSE9QX0RFQ0FZEAIqbgoJTWFwRm9ybWF0EhoKFk1BUF9GT1JNQVRfVU5TUEVDSUZJRUQQABIVChFNQVBfRk9STUFUX1RVUlRMRRABEhYKEk1BUF9GT1JNQVRfSlNPTl9MRBACEhYKEk1BUF9GT1JNQVRfR0VPSlNPThADMvgFCg5TZXNzaW9uU2VydmljZRJSCg1DcmVhdGVTZXNzaW9uEh8uc2VtbWFwLnYxLkNyZWF0ZVNlc3Npb25SZXF1ZXN0GiAuc2VtbWFwLnYxLkNyZWF0ZVNlc3Npb25SZXNwb25zZRJJCgpHZXRTZXNzaW9uEhwuc2VtbWFwLnYxLkdldFNlc3Npb25SZXF1ZXN0Gh0uc2VtbWFwLnYxLkdldFNlc3Npb25SZXNwb25zZRJPCgxMaXN0U2Vzc2lvbnMSHi5zZW1tYXAudjEuTGlzdFNlc3Npb25zUmVxdWVzdBofLnNlbW1hcC52MS5MaXN0U2Vzc2lvbnNSZXNwb25zZRJSCg1EZWxldGVTZXNzaW9uEh8uc2VtbWFwLnYxLkRlbGV0ZVNlc3Npb25SZXF1ZXN0GiAuc2VtbWFwLnYxLkRlbGV0ZVNlc3Npb25SZXNwb25zZRJDCghMb2NhbGl6ZRIaLnNlbW1hcC52MS5Mb2NhbGl6ZVJlcXVlc3QaGy5zZW1tYXAudjEuTG9jYWxpemVSZXNwb25zZRI7CgRXYWxrEhYuc2VtbWFwLnYxLldhbGtSZXF1ZXN0Ghcuc2VtbWFwLnYxLldhbGtSZXNwb25zZSgBMAESPQoGR2V0TWFwEhguc2VtbWFwLnYxLkdldE1hcFJlcXVlc3QaGS5zZW1tYXAudjEuR2V0TWFwUmVzcG9uc2USRgoJRXhwb3J0TWFwEhsuc2VtbWFwLnYxLkV4cG9ydE1hcFJlcXVlc3QaHC5zZW1tYXAudjEuRXhwb3J0TWFwUmVzcG9uc2USRgoJSW1wb3J0TWFwEhsuc2VtbWFwLnYxLkltcG9ydE1hcFJlcXVlc3QaHC5zZW1tYXAudjEuSW1wb3J0TWFwUmVzcG9uc2USUQoMV2F0Y2hTZXNzaW9uEh4uc2VtbWFwLnYxLldhdGNoU2Vzc2lvblJlcXVlc3QaHy5zZW1tYXAudjEuV2F0Y2hTZXNzaW9uUmVzcG9uc2UwAWIGcHJvdG8z", [file_semmap_v1_types]);
 
 /**
  * Engine parameters; an unset (zero) field takes the documented default.
@@ -164,6 +164,37 @@ export type EngineParams = Message<"semmap.v1.EngineParams"> & {
    * @generated from field: optional double new_place_sigmas = 19;
    */
   newPlaceSigmas?: number | undefined;
+
+  /**
+   * Optimise the map when a loop closes (default false: places stay where
+   * they were laid down). The session keeps its walked steps; a step that
+   * recognises a known place other than the previous one solves the pose
+   * graph of the whole session (the positions of the places it created and
+   * one heading offset per step, a random walk over the legs) and, if the
+   * closure passes a chi-square test (2 degrees of freedom, 99 %), moves
+   * the places (LocalizeResponse.moved) and turns later legs by the smoothed
+   * heading. heading_gain is not applied while this is on.
+   *
+   * @generated from field: optional bool map_optimisation = 20;
+   */
+  mapOptimisation?: boolean | undefined;
+
+  /**
+   * The map optimiser's heading drift: standard deviation of the heading
+   * error's increment per leg walked, radians in (0.0001, pi] (default 0.05).
+   *
+   * @generated from field: optional double heading_drift_sd_rad = 21;
+   */
+  headingDriftSdRad?: number | undefined;
+
+  /**
+   * The map optimiser's odometry length error per metre walked, in [0, 1]
+   * (default 0.02): a step of path length L is trusted to
+   * sqrt(sigma0_m^2 + (length_sd * L)^2) metres.
+   *
+   * @generated from field: optional double length_sd = 22;
+   */
+  lengthSd?: number | undefined;
 };
 
 /**
@@ -634,6 +665,22 @@ export type LocalizeResponse = Message<"semmap.v1.LocalizeResponse"> & {
    * @generated from field: uint64 step = 7;
    */
   step: bigint;
+
+  /**
+   * The places this step's map optimisation moved, with their new
+   * positions (EngineParams.map_optimisation); empty when none moved.
+   *
+   * @generated from field: repeated semmap.v1.MovedPlace moved = 8;
+   */
+  moved: MovedPlace[];
+
+  /**
+   * The chi-square test of the loop this step closed, when the step
+   * optimised the map.
+   *
+   * @generated from field: semmap.v1.ClosureCheck closure = 9;
+   */
+  closure?: ClosureCheck | undefined;
 };
 
 /**
@@ -642,6 +689,65 @@ export type LocalizeResponse = Message<"semmap.v1.LocalizeResponse"> & {
  */
 export const LocalizeResponseSchema: GenMessage<LocalizeResponse> = /*@__PURE__*/
   messageDesc(file_semmap_v1_session, 13);
+
+/**
+ * A place a map optimisation moved.
+ *
+ * @generated from message semmap.v1.MovedPlace
+ */
+export type MovedPlace = Message<"semmap.v1.MovedPlace"> & {
+  /**
+   * The place.
+   *
+   * @generated from field: uint64 place_id = 1;
+   */
+  placeId: bigint;
+
+  /**
+   * Its new position in the map frame.
+   *
+   * @generated from field: semmap.v1.Point position = 2;
+   */
+  position?: Point | undefined;
+};
+
+/**
+ * Describes the message semmap.v1.MovedPlace.
+ * Use `create(MovedPlaceSchema)` to create a new message.
+ */
+export const MovedPlaceSchema: GenMessage<MovedPlace> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_session, 14);
+
+/**
+ * The consistency test of a loop closure: the rise of the optimised cost
+ * the closure caused, chi-square with 2 degrees of freedom under the model.
+ *
+ * @generated from message semmap.v1.ClosureCheck
+ */
+export type ClosureCheck = Message<"semmap.v1.ClosureCheck"> & {
+  /**
+   * The rise of the cost.
+   *
+   * @generated from field: double delta_chi2 = 1;
+   */
+  deltaChi2: number;
+
+  /**
+   * Whether it passed (at most 9.21, the 99 % quantile) and moved the map;
+   * a refused closure leaves the map as it was and is left out of later
+   * optimisations.
+   *
+   * @generated from field: bool accepted = 2;
+   */
+  accepted: boolean;
+};
+
+/**
+ * Describes the message semmap.v1.ClosureCheck.
+ * Use `create(ClosureCheckSchema)` to create a new message.
+ */
+export const ClosureCheckSchema: GenMessage<ClosureCheck> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_session, 15);
 
 /**
  * Request of Walk: one step.
@@ -676,7 +782,7 @@ export type WalkRequest = Message<"semmap.v1.WalkRequest"> & {
  * Use `create(WalkRequestSchema)` to create a new message.
  */
 export const WalkRequestSchema: GenMessage<WalkRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 14);
+  messageDesc(file_semmap_v1_session, 16);
 
 /**
  * Response of Walk: one step's result. Exactly one of step and error is set.
@@ -704,7 +810,7 @@ export type WalkResponse = Message<"semmap.v1.WalkResponse"> & {
  * Use `create(WalkResponseSchema)` to create a new message.
  */
 export const WalkResponseSchema: GenMessage<WalkResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 15);
+  messageDesc(file_semmap_v1_session, 17);
 
 /**
  * A step of a Walk stream the service refused: the status the same request
@@ -734,7 +840,7 @@ export type StepError = Message<"semmap.v1.StepError"> & {
  * Use `create(StepErrorSchema)` to create a new message.
  */
 export const StepErrorSchema: GenMessage<StepError> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 16);
+  messageDesc(file_semmap_v1_session, 18);
 
 /**
  * A place of a map.
@@ -790,7 +896,7 @@ export type Place = Message<"semmap.v1.Place"> & {
  * Use `create(PlaceSchema)` to create a new message.
  */
 export const PlaceSchema: GenMessage<Place> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 17);
+  messageDesc(file_semmap_v1_session, 19);
 
 /**
  * A class observed at a place, with its count.
@@ -818,7 +924,7 @@ export type ObservedClass = Message<"semmap.v1.ObservedClass"> & {
  * Use `create(ObservedClassSchema)` to create a new message.
  */
 export const ObservedClassSchema: GenMessage<ObservedClass> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 18);
+  messageDesc(file_semmap_v1_session, 20);
 
 /**
  * A word said at a place, with its count.
@@ -846,7 +952,7 @@ export type SaidWord = Message<"semmap.v1.SaidWord"> & {
  * Use `create(SaidWordSchema)` to create a new message.
  */
 export const SaidWordSchema: GenMessage<SaidWord> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 19);
+  messageDesc(file_semmap_v1_session, 21);
 
 /**
  * A walked transition.
@@ -888,7 +994,7 @@ export type Transition = Message<"semmap.v1.Transition"> & {
  * Use `create(TransitionSchema)` to create a new message.
  */
 export const TransitionSchema: GenMessage<Transition> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 20);
+  messageDesc(file_semmap_v1_session, 22);
 
 /**
  * Request of GetMap.
@@ -909,7 +1015,7 @@ export type GetMapRequest = Message<"semmap.v1.GetMapRequest"> & {
  * Use `create(GetMapRequestSchema)` to create a new message.
  */
 export const GetMapRequestSchema: GenMessage<GetMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 21);
+  messageDesc(file_semmap_v1_session, 23);
 
 /**
  * Response of GetMap.
@@ -951,7 +1057,7 @@ export type GetMapResponse = Message<"semmap.v1.GetMapResponse"> & {
  * Use `create(GetMapResponseSchema)` to create a new message.
  */
 export const GetMapResponseSchema: GenMessage<GetMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 22);
+  messageDesc(file_semmap_v1_session, 24);
 
 /**
  * Request of WatchSession.
@@ -980,7 +1086,7 @@ export type WatchSessionRequest = Message<"semmap.v1.WatchSessionRequest"> & {
  * Use `create(WatchSessionRequestSchema)` to create a new message.
  */
 export const WatchSessionRequestSchema: GenMessage<WatchSessionRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 23);
+  messageDesc(file_semmap_v1_session, 25);
 
 /**
  * Response of WatchSession: the map as of `map.steps` steps.
@@ -1001,7 +1107,7 @@ export type WatchSessionResponse = Message<"semmap.v1.WatchSessionResponse"> & {
  * Use `create(WatchSessionResponseSchema)` to create a new message.
  */
 export const WatchSessionResponseSchema: GenMessage<WatchSessionResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 24);
+  messageDesc(file_semmap_v1_session, 26);
 
 /**
  * Request of ExportMap.
@@ -1029,7 +1135,7 @@ export type ExportMapRequest = Message<"semmap.v1.ExportMapRequest"> & {
  * Use `create(ExportMapRequestSchema)` to create a new message.
  */
 export const ExportMapRequestSchema: GenMessage<ExportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 25);
+  messageDesc(file_semmap_v1_session, 27);
 
 /**
  * Response of ExportMap.
@@ -1057,7 +1163,7 @@ export type ExportMapResponse = Message<"semmap.v1.ExportMapResponse"> & {
  * Use `create(ExportMapResponseSchema)` to create a new message.
  */
 export const ExportMapResponseSchema: GenMessage<ExportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 26);
+  messageDesc(file_semmap_v1_session, 28);
 
 /**
  * Request of ImportMap.
@@ -1099,7 +1205,7 @@ export type ImportMapRequest = Message<"semmap.v1.ImportMapRequest"> & {
  * Use `create(ImportMapRequestSchema)` to create a new message.
  */
 export const ImportMapRequestSchema: GenMessage<ImportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 27);
+  messageDesc(file_semmap_v1_session, 29);
 
 /**
  * Response of ImportMap.
@@ -1120,7 +1226,7 @@ export type ImportMapResponse = Message<"semmap.v1.ImportMapResponse"> & {
  * Use `create(ImportMapResponseSchema)` to create a new message.
  */
 export const ImportMapResponseSchema: GenMessage<ImportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 28);
+  messageDesc(file_semmap_v1_session, 30);
 
 /**
  * The decision rule for new places.

@@ -1,0 +1,479 @@
+//! Map optimisation on loop closure: the session's walked steps as a pose
+//! graph over the positions of the places it created and one heading
+//! offset per step, solved by Gauss–Newton on a sparse Cholesky factor
+//! (faer, AMD ordering), with a χ² test before a closure may move the map.
+//!
+//! # The model
+//!
+//! Step k walked from place fₖ to place tₖ and dead reckoning reported the
+//! displacement aₖ in the walker's frame (legs integrated, not turned). That
+//! frame is rotated against the map's by ψₖ, which drifts as a random walk
+//! over the legs walked (the heading error of a compass-free pedestrian
+//! dead reckoning accumulates; a recognition does not reset it):
+//!
+//! - odometry factor: X(tₖ) − X(fₖ) − R(ψₖ)·aₖ ~ N(0, σₖ²·I), with
+//!   σₖ² = `sigma0_m`² + (`length_sd`·Lₖ)² for a path of length Lₖ (the
+//!   floor is where a place is, the slope the odometry's length error);
+//! - heading factor: ψₖ − ψₖ₋₁ ~ N(0, nₖ·`heading_drift_sd_rad`²) over the
+//!   nₖ legs of step k, with ψ₀ = 0 (the session starts in the map's frame).
+//!
+//! The unknowns are ψ₁…ψₘ and the positions of the places a step of the
+//! trajectory created; every other place (the first one, which fixes the
+//! gauge, and any place of an imported map) stays where it is. The cost is
+//! F(θ) = Σ rᵀ W r over all factors; Gauss–Newton solves
+//! (Jᵀ W J) δ = −Jᵀ W r, whose matrix has one 5×5 block per odometry factor
+//! and one 2×2 per heading factor, so it is sparse: a chain along the
+//! steps plus one off-chain entry per revisit.
+//!
+//! # The test
+//!
+//! A closure that the map can absorb raises the minimum cost by
+//! ΔF = F*(with it) − F(without it), χ²-distributed with 2 degrees of
+//! freedom when the model holds (exactly so for the linearised problem,
+//! where ΔF = νᵀS⁻¹ν for the closure's innovation ν and its covariance S).
+//! A closure with ΔF above [`CLOSURE_CHI2`] (the 99 % quantile) is refused:
+//! the map stays as it was and the step's factor is marked `rejected`, so
+//! no later optimisation uses it. The step's place is still where the
+//! walker is: the test judges the geometry, the posterior judged the place.
+
+use std::collections::BTreeMap;
+
+use faer::Side;
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat, Triplet};
+use nalgebra::{Point2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use super::{EngineParams, PlaceId, TopoMap};
+
+/// The 99 % quantile of χ² with 2 degrees of freedom, −2·ln(0.01): a
+/// closure raising the optimised cost by more is refused.
+pub const CLOSURE_CHI2: f64 = 9.210_340_371_976_184;
+
+/// A closure whose factor is already within this many σ² of the current
+/// map (its whitened squared residual) is kept without optimising: the
+/// map would move by a fraction of a σ. It is used by the next closure
+/// that does optimise.
+const SKIP_BELOW_WHITENED: f64 = 1.0;
+
+/// Gauss–Newton stops when no unknown moves by more than this (metres or
+/// radians), when an iteration lowers the cost by less than
+/// [`COST_SETTLED`], or after [`MAX_ITERATIONS`].
+const CONVERGED: f64 = 1e-4;
+
+/// An iteration that lowers F by less than this (in χ² units, a ten-
+/// thousandth of the test's 9.21) ends the optimisation: on a map with
+/// inconsistent closures Gauss–Newton converges only linearly along the
+/// flat directions, moving places by millimetres for nothing.
+const COST_SETTLED: f64 = 1e-3;
+
+/// Gauss–Newton iterations at most. The problem is nearly linear (only the
+/// rotations are not), so two or three suffice from the previous optimum.
+const MAX_ITERATIONS: usize = 10;
+
+/// A place moves (its position is rewritten and reported) only when the
+/// optimum puts it at least this far from where it is, metres.
+pub const MOVE_AT_LEAST_M: f64 = 1e-3;
+
+/// One walked step as the optimiser keeps it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WalkedStep {
+    /// The place the step started at.
+    pub from: PlaceId,
+    /// The place it ended at.
+    pub to: PlaceId,
+    /// aₖ, the displacement dead reckoning reported, in the walker's frame
+    /// (not turned by any heading estimate), metres.
+    pub displacement_in_walker: Vector2<f64>,
+    /// Lₖ, the distance walked, metres.
+    pub path_length_m: f64,
+    /// nₖ, the heading random walk's increments in this step (its legs; 1
+    /// for an integrated displacement).
+    pub legs: u32,
+    /// ψₖ, the current estimate of the rotation from the walker's frame to
+    /// the map's during this step, radians, not wrapped (consecutive steps
+    /// differ by the drift, never by 2π).
+    pub heading_offset_rad: f64,
+    /// Whether the step created `to` (then `to` is an unknown of the
+    /// optimisation: it moves with the map).
+    pub created: bool,
+    /// Whether the step closed a loop the χ² test refused: its odometry
+    /// factor is left out of every optimisation.
+    pub rejected: bool,
+}
+
+/// What one optimisation concluded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosureCheck {
+    /// ΔF, the rise of the optimised cost the closure caused (χ², 2 dof).
+    pub delta_chi2: f64,
+    /// Whether it passed ([`CLOSURE_CHI2`]) and moved the map.
+    pub accepted: bool,
+}
+
+/// The optimum, to be applied by the engine.
+pub(crate) struct Solution {
+    /// New positions of the unknown places, by id.
+    pub positions: Vec<(PlaceId, Point2<f64>)>,
+    /// New ψₖ, one per step of the trajectory.
+    pub headings: Vec<f64>,
+    /// The closure's test.
+    pub check: ClosureCheck,
+}
+
+/// Whether the newest step, a closure, is already within
+/// [`SKIP_BELOW_WHITENED`] of the map, so no optimisation is due.
+pub(crate) fn closure_fits(map: &TopoMap, steps: &[WalkedStep], params: &EngineParams) -> bool {
+    let Some(last) = steps.last() else { return true };
+    match odometry_residual(map, &BTreeMap::new(), &[], last, params) {
+        Some((r, w)) => w * r.norm_squared() < SKIP_BELOW_WHITENED,
+        None => true,
+    }
+}
+
+fn rotate(psi: f64, a: Vector2<f64>) -> Vector2<f64> {
+    let (s, c) = psi.sin_cos();
+    Vector2::new(c * a.x - s * a.y, s * a.x + c * a.y)
+}
+
+/// σₖ⁻² of a step's odometry factor.
+fn odometry_weight(step: &WalkedStep, params: &EngineParams) -> f64 {
+    let along = params.length_sd * step.path_length_m;
+    1.0 / (params.sigma0_m * params.sigma0_m + along * along)
+}
+
+/// 1/(nₖ σ_h²) of a step's heading factor.
+fn heading_weight(step: &WalkedStep, params: &EngineParams) -> f64 {
+    let q = params.heading_drift_sd_rad;
+    1.0 / (f64::from(step.legs.max(1)) * q * q)
+}
+
+/// The position of a place under the current unknowns: from `x` when it
+/// is one of them, else from the map.
+fn position(map: &TopoMap, index: &BTreeMap<PlaceId, usize>, x: &[f64], id: PlaceId) -> Option<Point2<f64>> {
+    match index.get(&id) {
+        Some(&i) => Some(Point2::new(x[2 * i], x[2 * i + 1])),
+        None => map.place(id).map(|p| p.position_in_map),
+    }
+}
+
+/// rₖ = X(t) − X(f) − R(ψₖ)aₖ and its weight; None for a step that stays
+/// at one place (it says nothing of the geometry) or names a missing place.
+fn odometry_residual(
+    map: &TopoMap,
+    index: &BTreeMap<PlaceId, usize>,
+    x: &[f64],
+    step: &WalkedStep,
+    params: &EngineParams,
+) -> Option<(Vector2<f64>, f64)> {
+    if step.from == step.to {
+        return None;
+    }
+    let xf = position(map, index, x, step.from)?;
+    let xt = position(map, index, x, step.to)?;
+    let ra = rotate(step.heading_offset_rad, step.displacement_in_walker);
+    Some((xt - xf - ra, odometry_weight(step, params)))
+}
+
+/// The unknowns' layout: 2 per created place (in id order), then one ψ per
+/// step.
+struct Layout {
+    index: BTreeMap<PlaceId, usize>,
+    places: usize,
+}
+
+impl Layout {
+    fn new(map: &TopoMap, steps: &[WalkedStep]) -> Layout {
+        let mut ids: Vec<PlaceId> =
+            steps.iter().filter(|s| s.created && map.place(s.to).is_some()).map(|s| s.to).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        let index: BTreeMap<PlaceId, usize> = ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        Layout { places: index.len(), index }
+    }
+
+    fn psi(&self, k: usize) -> usize {
+        2 * self.places + k
+    }
+
+    fn len(&self, steps: usize) -> usize {
+        2 * self.places + steps
+    }
+}
+
+/// The state as a vector of unknowns: created places' positions, then ψₖ.
+fn unknowns(map: &TopoMap, layout: &Layout, steps: &[WalkedStep]) -> Vec<f64> {
+    let mut x = vec![0.0; layout.len(steps.len())];
+    for (&id, &i) in &layout.index {
+        let p = map.place(id).expect("layout holds places of the map").position_in_map;
+        x[2 * i] = p.x;
+        x[2 * i + 1] = p.y;
+    }
+    for (k, s) in steps.iter().enumerate() {
+        x[layout.psi(k)] = s.heading_offset_rad;
+    }
+    x
+}
+
+/// F(θ): every factor's whitened squared residual, the odometry factor of
+/// step `leave_out` (if any) excepted.
+fn cost(
+    map: &TopoMap,
+    layout: &Layout,
+    steps: &[WalkedStep],
+    x: &[f64],
+    params: &EngineParams,
+    leave_out: Option<usize>,
+) -> f64 {
+    let mut f = 0.0;
+    let mut prev_psi = 0.0;
+    for (k, s) in steps.iter().enumerate() {
+        let psi = x[layout.psi(k)];
+        f += heading_weight(s, params) * (psi - prev_psi).powi(2);
+        prev_psi = psi;
+        if s.rejected || leave_out == Some(k) {
+            continue;
+        }
+        let step = WalkedStep { heading_offset_rad: psi, ..s.clone() };
+        if let Some((r, w)) = odometry_residual(map, &layout.index, x, &step, params) {
+            f += w * r.norm_squared();
+        }
+    }
+    f
+}
+
+/// Minimise F over the unknowns from the current map and headings, and test
+/// the newest step's closure. None when the system cannot be factored (it
+/// is positive definite whenever the trajectory is connected, which the
+/// engine's steps always are; a restored state could hold anything).
+pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParams) -> Option<Solution> {
+    let layout = Layout::new(map, steps);
+    let n = layout.len(steps.len());
+    let mut x = unknowns(map, &layout, steps);
+    let newest = steps.len().checked_sub(1);
+    let before = cost(map, &layout, steps, &x, params, newest);
+    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::new();
+    let mut values: Vec<f64> = Vec::new();
+    let mut g = vec![0.0; n];
+    // The pattern is the same every iteration (the same factors, pushed in
+    // the same order), so the sorted structure, the ordering and the
+    // symbolic factor are computed once.
+    let mut pattern: Option<(SymbolicSparseColMat<usize>, Argsort<usize>, SymbolicLlt<usize>)> = None;
+    let mut cost_now = cost(map, &layout, steps, &x, params, None);
+    for _ in 0..MAX_ITERATIONS {
+        triplets.clear();
+        g.iter_mut().for_each(|v| *v = 0.0);
+        normal_equations(map, &layout, steps, &x, params, &mut triplets, &mut g);
+        if pattern.is_none() {
+            let pairs: Vec<Pair<usize, usize>> = triplets.iter().map(|t| Pair::new(t.row, t.col)).collect();
+            let (structure, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?;
+            let symbolic = SymbolicLlt::try_new(structure.as_ref(), Side::Lower).ok()?;
+            pattern = Some((structure, argsort, symbolic));
+        }
+        let (structure, argsort, symbolic) = pattern.as_ref()?;
+        values.clear();
+        values.extend(triplets.iter().map(|t| t.val));
+        let h = SparseColMat::new_from_argsort(structure.clone(), argsort, &values).ok()?;
+        let llt = Llt::try_new_with_symbolic(symbolic.clone(), h.as_ref(), Side::Lower).ok()?;
+        let rhs = faer::Mat::from_fn(n, 1, |i, _| -g[i]);
+        let delta = llt.solve(&rhs);
+        let mut largest: f64 = 0.0;
+        for (i, v) in x.iter_mut().enumerate() {
+            let d = delta[(i, 0)];
+            if !d.is_finite() {
+                return None;
+            }
+            *v += d;
+            largest = largest.max(d.abs());
+        }
+        let cost_next = cost(map, &layout, steps, &x, params, None);
+        let settled = cost_now - cost_next < COST_SETTLED;
+        cost_now = cost_next;
+        if largest < CONVERGED || settled {
+            break;
+        }
+    }
+    let after = cost_now;
+    if !after.is_finite() {
+        return None;
+    }
+    let delta_chi2 = after - before;
+    let positions = layout.index.iter().map(|(&id, &i)| (id, Point2::new(x[2 * i], x[2 * i + 1]))).collect();
+    let headings = (0..steps.len()).map(|k| x[layout.psi(k)]).collect();
+    Some(Solution { positions, headings, check: ClosureCheck { delta_chi2, accepted: delta_chi2 <= CLOSURE_CHI2 } })
+}
+
+/// Accumulate the lower triangle of JᵀWJ (as triplets; faer sums
+/// duplicates) and JᵀWr at `x`.
+fn normal_equations(
+    map: &TopoMap,
+    layout: &Layout,
+    steps: &[WalkedStep],
+    x: &[f64],
+    params: &EngineParams,
+    triplets: &mut Vec<Triplet<usize, usize, f64>>,
+    g: &mut [f64],
+) {
+    // One factor's Jacobian as (unknown, column of J) pairs.
+    let mut add = |cols: &[(usize, Vector2<f64>)], r: Vector2<f64>, w: f64| {
+        for (a, &(ia, ca)) in cols.iter().enumerate() {
+            g[ia] += w * ca.dot(&r);
+            for &(ib, cb) in &cols[..=a] {
+                let (row, col) = if ia >= ib { (ia, ib) } else { (ib, ia) };
+                triplets.push(Triplet::new(row, col, w * ca.dot(&cb)));
+            }
+        }
+    };
+    let mut prev: Option<usize> = None;
+    for (k, s) in steps.iter().enumerate() {
+        let ik = layout.psi(k);
+        let psi = x[ik];
+        // Heading factor r = ψₖ − ψₖ₋₁ (ψ₀ = 0 fixed), as a 1-D residual
+        // in the first component.
+        let w = heading_weight(s, params);
+        let e1 = Vector2::new(1.0, 0.0);
+        match prev {
+            Some(ip) => add(&[(ik, e1), (ip, -e1)], Vector2::new(psi - x[ip], 0.0), w),
+            None => add(&[(ik, e1)], Vector2::new(psi, 0.0), w),
+        }
+        prev = Some(ik);
+        if s.rejected || s.from == s.to {
+            continue;
+        }
+        let step = WalkedStep { heading_offset_rad: psi, ..s.clone() };
+        let Some((r, w)) = odometry_residual(map, &layout.index, x, &step, params) else { continue };
+        // r = X(t) − X(f) − R(ψ)a: ∂r/∂X(t) = I, ∂r/∂X(f) = −I,
+        // ∂r/∂ψ = −R′(ψ)a = ((Ra)_y, −(Ra)_x).
+        let ra = rotate(psi, s.displacement_in_walker);
+        let mut cols: Vec<(usize, Vector2<f64>)> = Vec::with_capacity(5);
+        if let Some(&i) = layout.index.get(&s.to) {
+            cols.push((2 * i, Vector2::new(1.0, 0.0)));
+            cols.push((2 * i + 1, Vector2::new(0.0, 1.0)));
+        }
+        if let Some(&i) = layout.index.get(&s.from) {
+            cols.push((2 * i, Vector2::new(-1.0, 0.0)));
+            cols.push((2 * i + 1, Vector2::new(0.0, -1.0)));
+        }
+        cols.push((ik, Vector2::new(ra.y, -ra.x)));
+        add(&cols, r, w);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(from: u64, to: u64, a: (f64, f64), created: bool) -> WalkedStep {
+        let d = Vector2::new(a.0, a.1);
+        WalkedStep {
+            from: PlaceId(from),
+            to: PlaceId(to),
+            displacement_in_walker: d,
+            path_length_m: d.norm(),
+            legs: 1,
+            heading_offset_rad: 0.0,
+            created,
+            rejected: false,
+        }
+    }
+
+    /// A square walked with the heading drifting by 0.1 rad per side, the
+    /// places laid down where dead reckoning put them, then the start
+    /// recognised: the optimum puts the places back near the true square
+    /// (100 m sides), and the closure passes the test.
+    #[test]
+    fn a_closed_square_is_straightened() {
+        let params = EngineParams { sigma0_m: 1.0, length_sd: 0.01, heading_drift_sd_rad: 0.1, ..Default::default() };
+        let mut map = TopoMap::new();
+        let truth = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)];
+        map.add_place(Point2::new(0.0, 0.0));
+        let mut steps = Vec::new();
+        let mut at = Point2::new(0.0, 0.0);
+        for k in 1..=4 {
+            let (x0, y0) = truth[k - 1];
+            let (x1, y1) = truth[k % 4];
+            let drift = 0.1 * k as f64;
+            let a = rotate(drift, Vector2::new(x1 - x0, y1 - y0));
+            let to = if k < 4 {
+                at += a;
+                map.add_place(at).0
+            } else {
+                1
+            };
+            steps.push(step(k as u64, to, (a.x, a.y), k < 4));
+        }
+        assert!(!closure_fits(&map, &steps, &params), "the drifted square does not close");
+        let s = optimise(&map, &steps, &params).expect("solvable");
+        assert!(s.check.accepted, "{:?}", s.check);
+        // Which side the drift happened on is not observable (a rotation of
+        // the first side and of the whole square look alike), so the check
+        // is the sum of the errors: the places the drift had carried
+        // furthest come back most (here 59 m in all before, 41 m after).
+        let (mut off, mut before) = (0.0, 0.0);
+        for (id, p) in &s.positions {
+            let (tx, ty) = truth[(id.0 - 1) as usize];
+            off += (p - Point2::new(tx, ty)).norm();
+            before += (map.place(*id).unwrap().position_in_map - Point2::new(tx, ty)).norm();
+        }
+        assert!(off < 0.8 * before, "{off} m from the truth in all, {before} m before");
+        // The walker's frame drifted anticlockwise, so the rotation back to
+        // the map's, ψ, comes out falling.
+        assert!(s.headings.windows(2).all(|w| w[1] < w[0]), "{:?}", s.headings);
+    }
+
+    /// A closure 200 m from where the map can put it fails the test and
+    /// would not be applied.
+    #[test]
+    fn an_impossible_closure_is_refused() {
+        let params = EngineParams { sigma0_m: 1.0, length_sd: 0.01, heading_drift_sd_rad: 0.01, ..Default::default() };
+        let mut map = TopoMap::new();
+        map.add_place(Point2::new(0.0, 0.0));
+        map.add_place(Point2::new(100.0, 0.0));
+        map.add_place(Point2::new(200.0, 0.0));
+        let steps =
+            vec![step(1, 2, (100.0, 0.0), true), step(2, 3, (100.0, 0.0), true), step(3, 1, (100.0, 0.0), false)];
+        let s = optimise(&map, &steps, &params).expect("solvable");
+        assert!(!s.check.accepted && s.check.delta_chi2 > CLOSURE_CHI2, "{:?}", s.check);
+    }
+
+    /// The Gauss–Newton step agrees with a dense solve of the same normal
+    /// equations (the triplets' duplicates are summed, the lower triangle
+    /// is enough).
+    #[test]
+    fn the_sparse_solve_matches_a_dense_one() {
+        let params = EngineParams { heading_drift_sd_rad: 0.05, length_sd: 0.02, ..Default::default() };
+        let mut map = TopoMap::new();
+        map.add_place(Point2::new(0.0, 0.0));
+        map.add_place(Point2::new(50.0, 3.0));
+        map.add_place(Point2::new(52.0, 48.0));
+        let steps =
+            vec![step(1, 2, (50.0, 0.0), true), step(2, 3, (0.0, 50.0), true), step(3, 1, (-49.0, -50.0), false)];
+        let layout = Layout::new(&map, &steps);
+        let n = layout.len(steps.len());
+        let x = unknowns(&map, &layout, &steps);
+        let (mut t, mut g) = (Vec::new(), vec![0.0; n]);
+        normal_equations(&map, &layout, &steps, &x, &params, &mut t, &mut g);
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for e in &t {
+            dense[(e.row, e.col)] += e.val;
+            if e.row != e.col {
+                dense[(e.col, e.row)] += e.val;
+            }
+        }
+        let want = dense
+            .cholesky()
+            .expect("positive definite")
+            .solve(&nalgebra::DVector::from_iterator(n, g.iter().map(|v| -v)));
+        let h = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &t).unwrap();
+        let got = h.sp_cholesky(Side::Lower).unwrap().solve(faer::Mat::from_fn(n, 1, |i, _| -g[i]));
+        for i in 0..n {
+            assert!(
+                (got[(i, 0)] - want[i]).abs() < 1e-9 * (1.0 + want[i].abs()),
+                "{i}: {} vs {}",
+                got[(i, 0)],
+                want[i]
+            );
+        }
+    }
+}
