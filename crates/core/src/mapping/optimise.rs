@@ -1,7 +1,8 @@
 //! Map optimisation on loop closure: the session's walked steps as a pose
 //! graph over the positions of the places it created and one heading
-//! offset per step, solved by Gauss–Newton on a sparse Cholesky factor
-//! (faer, AMD ordering), with a χ² test before a closure may move the map.
+//! offset per step, solved by Gauss–Newton (the chord method: one sparse
+//! Cholesky factor, faer, AMD ordering, reused while it lowers the cost),
+//! with a χ² test before a closure may move the map.
 //!
 //! # The model
 //!
@@ -40,8 +41,8 @@ use std::collections::BTreeMap;
 
 use faer::Side;
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat, Triplet};
+use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::{SparseColMat, Triplet};
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -68,8 +69,8 @@ const CONVERGED: f64 = 1e-4;
 /// flat directions, moving places by millimetres for nothing.
 const COST_SETTLED: f64 = 1e-3;
 
-/// Gauss–Newton iterations at most. The problem is nearly linear (only the
-/// rotations are not), so two or three suffice from the previous optimum.
+/// Iterations at most. The problem is nearly linear (only the rotations
+/// are not), so a few suffice from the previous optimum.
 const MAX_ITERATIONS: usize = 10;
 
 /// A place moves (its position is rewritten and reported) only when the
@@ -254,28 +255,34 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     let newest = steps.len().checked_sub(1);
     let before = cost(map, &layout, steps, &x, params, newest);
     let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::new();
-    let mut values: Vec<f64> = Vec::new();
     let mut g = vec![0.0; n];
-    // The pattern is the same every iteration (the same factors, pushed in
-    // the same order), so the sorted structure, the ordering and the
-    // symbolic factor are computed once.
-    let mut pattern: Option<(SymbolicSparseColMat<usize>, Argsort<usize>, SymbolicLlt<usize>)> = None;
+    // The chord method: JᵀWJ is factored at the starting point and kept;
+    // an iteration re-evaluates only the gradient JᵀWr and solves with that
+    // factor. The problem is linear but for the rotations R(ψₖ), which move
+    // little from the previous optimum, so this usually converges (linearly,
+    // not quadratically) for the price of one factorisation. An iteration
+    // that raises the cost is taken back and the matrix re-factored where
+    // the iterate is (a Gauss–Newton step); when even that step raises it,
+    // the iterate is the optimum to the tolerances.
+    let mut factor: Option<Llt<usize, f64>> = None;
+    let mut fresh;
     let mut cost_now = cost(map, &layout, steps, &x, params, None);
     for _ in 0..MAX_ITERATIONS {
-        triplets.clear();
         g.iter_mut().for_each(|v| *v = 0.0);
-        normal_equations(map, &layout, steps, &x, params, &mut triplets, &mut g);
-        if pattern.is_none() {
-            let pairs: Vec<Pair<usize, usize>> = triplets.iter().map(|t| Pair::new(t.row, t.col)).collect();
-            let (structure, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?;
-            let symbolic = SymbolicLlt::try_new(structure.as_ref(), Side::Lower).ok()?;
-            pattern = Some((structure, argsort, symbolic));
-        }
-        let (structure, argsort, symbolic) = pattern.as_ref()?;
-        values.clear();
-        values.extend(triplets.iter().map(|t| t.val));
-        let h = SparseColMat::new_from_argsort(structure.clone(), argsort, &values).ok()?;
-        let llt = Llt::try_new_with_symbolic(symbolic.clone(), h.as_ref(), Side::Lower).ok()?;
+        let llt = match &factor {
+            Some(llt) => {
+                normal_equations(map, &layout, steps, &x, params, None, &mut g);
+                fresh = false;
+                llt
+            }
+            None => {
+                triplets.clear();
+                normal_equations(map, &layout, steps, &x, params, Some(&mut triplets), &mut g);
+                let h = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).ok()?;
+                fresh = true;
+                factor.insert(h.sp_cholesky(Side::Lower).ok()?)
+            }
+        };
         let rhs = faer::Mat::from_fn(n, 1, |i, _| -g[i]);
         let delta = llt.solve(&rhs);
         let mut largest: f64 = 0.0;
@@ -288,6 +295,17 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
             largest = largest.max(d.abs());
         }
         let cost_next = cost(map, &layout, steps, &x, params, None);
+        // NaN counts as a rise.
+        if cost_next.is_nan() || cost_next > cost_now {
+            for (i, v) in x.iter_mut().enumerate() {
+                *v -= delta[(i, 0)];
+            }
+            if fresh {
+                break;
+            }
+            factor = None;
+            continue;
+        }
         let settled = cost_now - cost_next < COST_SETTLED;
         cost_now = cost_next;
         if largest < CONVERGED || settled {
@@ -304,21 +322,22 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     Some(Solution { positions, headings, check: ClosureCheck { delta_chi2, accepted: delta_chi2 <= CLOSURE_CHI2 } })
 }
 
-/// Accumulate the lower triangle of JᵀWJ (as triplets; faer sums
-/// duplicates) and JᵀWr at `x`.
+/// Accumulate JᵀWr at `x` and, when `triplets` is given, the lower
+/// triangle of JᵀWJ (as triplets; faer sums duplicates).
 fn normal_equations(
     map: &TopoMap,
     layout: &Layout,
     steps: &[WalkedStep],
     x: &[f64],
     params: &EngineParams,
-    triplets: &mut Vec<Triplet<usize, usize, f64>>,
+    mut triplets: Option<&mut Vec<Triplet<usize, usize, f64>>>,
     g: &mut [f64],
 ) {
     // One factor's Jacobian as (unknown, column of J) pairs.
     let mut add = |cols: &[(usize, Vector2<f64>)], r: Vector2<f64>, w: f64| {
         for (a, &(ia, ca)) in cols.iter().enumerate() {
             g[ia] += w * ca.dot(&r);
+            let Some(triplets) = triplets.as_deref_mut() else { continue };
             for &(ib, cb) in &cols[..=a] {
                 let (row, col) = if ia >= ib { (ia, ib) } else { (ib, ia) };
                 triplets.push(Triplet::new(row, col, w * ca.dot(&cb)));
@@ -453,7 +472,7 @@ mod tests {
         let n = layout.len(steps.len());
         let x = unknowns(&map, &layout, &steps);
         let (mut t, mut g) = (Vec::new(), vec![0.0; n]);
-        normal_equations(&map, &layout, &steps, &x, &params, &mut t, &mut g);
+        normal_equations(&map, &layout, &steps, &x, &params, Some(&mut t), &mut g);
         let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
         for e in &t {
             dense[(e.row, e.col)] += e.val;
