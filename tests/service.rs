@@ -293,7 +293,7 @@ fn drifting_square() -> Vec<Step> {
 /// With map optimisation on, a restart between closures (the snapshot and
 /// the journal carry the trajectory and the moved places) answers every
 /// later step, moved places included, exactly as an uninterrupted server;
-/// GetMap shows the positions the last answers gave.
+/// GetMap and SPARQL show the positions the last answers gave.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_restart_with_map_optimisation_changes_no_answer() {
     let walk = drifting_square();
@@ -346,6 +346,17 @@ async fn a_restart_with_map_optimisation_changes_no_answer() {
     for (id, at) in said {
         let p = map.places.iter().find(|p| p.id == id).unwrap();
         assert_eq!(p.position.unwrap(), at, "place {id}");
+        // And SPARQL over the session's graph sees it there, to the bit
+        // (`{:e}` writes the shortest text that reads back as the same
+        // double).
+        let q = format!(
+            "PREFIX smm: <https://w3id.org/semmap/vocab#> PREFIX xsd: <http://www.w3.org/2001/XMLSchema#> \
+             ASK {{ ?p smm:placeId {id} ; smm:x ?x ; smm:y ?y \
+             FILTER(?x = \"{:e}\"^^xsd:double && ?y = \"{:e}\"^^xsd:double) }}",
+            at.x_m, at.y_m
+        );
+        let (ask, _) = query_text(&mut c, &q, &["o"], pb::ResultFormat::Json).await.unwrap();
+        assert!(ask.contains("true"), "SPARQL sees place {id} where the last answer put it: {ask}");
     }
     server.stop().await;
 }
