@@ -86,7 +86,10 @@ fn step_request(session: &str, k: usize, i: usize) -> pb::LocalizeRequest {
         session_id: session.into(),
         odometry: Some(pb::Odometry {
             motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+                legs: legs
+                    .iter()
+                    .map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() })
+                    .collect(),
             })),
         }),
         labels: vec![word.into()],

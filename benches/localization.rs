@@ -160,10 +160,7 @@ fn optimised_session(side: usize, steps: usize, params: &EngineParams) -> (MapSt
             let dx = 25.0 * ((b % side) as f64 - (a % side) as f64);
             let dy = 25.0 * ((b / side) as f64 - (a / side) as f64);
             bias += rng.random_range(-1.0..1.0) * 1f64.to_radians();
-            vec![semmap_core::mapping::Leg {
-                heading_rad: dy.atan2(dx) + bias,
-                distance_m: 25.0 * (1.0 + 0.01 * rng.random_range(-1.0..1.0)),
-            }]
+            vec![semmap_core::mapping::Leg::new(dy.atan2(dx) + bias, 25.0 * (1.0 + 0.01 * rng.random_range(-1.0..1.0)))]
         };
         let input = StepInput {
             odometry: Odometry::Legs(legs),

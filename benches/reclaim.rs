@@ -52,7 +52,11 @@ fn step(id: &str, k: usize, i: usize) -> pb::LocalizeRequest {
     let legs = if i == 0 {
         vec![]
     } else {
-        vec![pb::Leg { heading_rad: (cell % 8) as f64 * std::f64::consts::FRAC_PI_4, distance_m: 40.0 }]
+        vec![pb::Leg {
+            heading_rad: (cell % 8) as f64 * std::f64::consts::FRAC_PI_4,
+            distance_m: 40.0,
+            ..Default::default()
+        }]
     };
     pb::LocalizeRequest {
         session_id: id.into(),

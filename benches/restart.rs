@@ -31,8 +31,8 @@ fn legs(k: usize, i: usize) -> (Vec<Leg>, &'static str) {
     let (x0, y0, _) = at(i);
     let (x1, y1, word) = at(i + 1);
     let legs = vec![
-        Leg { heading_rad: if x1 >= x0 { 0.0 } else { std::f64::consts::PI }, distance_m: (x1 - x0).abs() },
-        Leg { heading_rad: std::f64::consts::FRAC_PI_2 * (y1 - y0).signum(), distance_m: (y1 - y0).abs() },
+        Leg::new(if x1 >= x0 { 0.0 } else { std::f64::consts::PI }, (x1 - x0).abs()),
+        Leg::new(std::f64::consts::FRAC_PI_2 * (y1 - y0).signum(), (y1 - y0).abs()),
     ];
     (legs, word)
 }
@@ -118,7 +118,11 @@ fn main() {
                     motion: Some(pb::odometry::Motion::Legs(pb::Legs {
                         legs: legs
                             .iter()
-                            .map(|l| pb::Leg { heading_rad: l.heading_rad, distance_m: l.distance_m })
+                            .map(|l| pb::Leg {
+                                heading_rad: l.heading_rad,
+                                distance_m: l.distance_m,
+                                ..Default::default()
+                            })
                             .collect(),
                     })),
                 }),

@@ -49,7 +49,16 @@ struct Clients {
 fn legs(legs: &[(f64, f64)]) -> Option<pb::Odometry> {
     Some(pb::Odometry {
         motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-            legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+            legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() }).collect(),
+        })),
+    })
+}
+
+/// One leg of 10 m east with a reported accuracy.
+fn leg_with_sd(heading_sd_rad: Option<f64>, distance_sd_m: Option<f64>) -> Option<pb::Odometry> {
+    Some(pb::Odometry {
+        motion: Some(pb::odometry::Motion::Legs(pb::Legs {
+            legs: vec![pb::Leg { heading_rad: 0.0, distance_m: 10.0, heading_sd_rad, distance_sd_m }],
         })),
     })
 }
@@ -298,6 +307,17 @@ async fn table(t: &mut Table) {
     row!(t, "localize negative leg distance", Code::InvalidArgument, "legs[0].distance_m = -5", |c| c
         .session
         .localize(step("probe", legs(&[(0.0, -5.0)]), &["bakery"])));
+    row!(t, "localize negative heading sd", Code::InvalidArgument, "legs[0].heading_sd_rad = -0.1", |c| c
+        .session
+        .localize(step("probe", leg_with_sd(Some(-0.1), None), &["bakery"])));
+    row!(t, "localize heading sd above pi", Code::InvalidArgument, "legs[0].heading_sd_rad = 4", |c| c
+        .session
+        .localize(step("probe", leg_with_sd(Some(4.0), Some(1.0)), &["bakery"])));
+    row!(t, "localize distance sd NaN", Code::InvalidArgument, "legs[0].distance_sd_m", |c| c.session.localize(step(
+        "probe",
+        leg_with_sd(None, Some(f64::NAN)),
+        &["bakery"]
+    )));
     row!(t, "localize 10001 legs", Code::InvalidArgument, "odometry.legs", |c| c.session.localize(step(
         "probe",
         legs(&vec![(0.0, 0.01); 10_001]),

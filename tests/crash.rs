@@ -97,7 +97,10 @@ pub mod harness {
             session_id: session_id(k),
             odometry: Some(pb::Odometry {
                 motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                    legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+                    legs: legs
+                        .iter()
+                        .map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() })
+                        .collect(),
                 })),
             }),
             labels: vec![word.into()],

@@ -186,7 +186,10 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
     let legs = |l: &[(f64, f64)]| {
         Some(pb::Odometry {
             motion: Some(Motion::Legs(pb::Legs {
-                legs: l.iter().map(|&(heading_rad, distance_m)| pb::Leg { heading_rad, distance_m }).collect(),
+                legs: l
+                    .iter()
+                    .map(|&(heading_rad, distance_m)| pb::Leg { heading_rad, distance_m, ..Default::default() })
+                    .collect(),
             })),
         })
     };

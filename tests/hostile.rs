@@ -135,7 +135,10 @@ fn step(id: &str, legs: &[(f64, f64)], labels: &[&str]) -> pb::LocalizeRequest {
         session_id: id.into(),
         odometry: Some(pb::Odometry {
             motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+                legs: legs
+                    .iter()
+                    .map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() })
+                    .collect(),
             })),
         }),
         labels: labels.iter().map(|s| s.to_string()).collect(),

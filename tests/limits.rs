@@ -22,7 +22,7 @@ fn step(id: &str, heading: f64, distance: f64, label: &str) -> pb::LocalizeReque
         session_id: id.into(),
         odometry: Some(pb::Odometry {
             motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                legs: vec![pb::Leg { heading_rad: heading, distance_m: distance }],
+                legs: vec![pb::Leg { heading_rad: heading, distance_m: distance, ..Default::default() }],
             })),
         }),
         labels: vec![label.into()],

@@ -227,7 +227,7 @@ fn a_refused_step_changes_nothing() {
         (step(1.0, 1.0, ClassId(99)), "labels[0].class = 99"),
         (
             StepInput {
-                odometry: Odometry::Legs(vec![Leg { heading_rad: 0.0, distance_m: -5.0 }]),
+                odometry: Odometry::Legs(vec![Leg::new(0.0, -5.0)]),
                 labels: vec![ObservedLabel { class: BAKERY, word: "b".into() }],
             },
             "legs[0].distance_m",
@@ -287,7 +287,7 @@ fn golden_trajectory_on_urban() {
     let mut got = Vec::new();
     for st in &golden.steps {
         let input = StepInput {
-            odometry: Odometry::Legs(st.legs.iter().map(|&(h, d)| Leg { heading_rad: h, distance_m: d }).collect()),
+            odometry: Odometry::Legs(st.legs.iter().map(|&(h, d)| Leg::new(h, d)).collect()),
             labels: st
                 .labels
                 .iter()
@@ -428,11 +428,8 @@ fn random_walk_from(seed: u64, steps: usize, params: &EngineParams, mut s: MapSt
         let noise: Vector2<f64> = Vector2::new(rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0));
         let input = StepInput {
             odometry: Odometry::Legs(vec![
-                Leg {
-                    heading_rad: if d.x >= 0.0 { 0.0 } else { std::f64::consts::PI },
-                    distance_m: d.x.abs() + noise.x.abs(),
-                },
-                Leg { heading_rad: std::f64::consts::FRAC_PI_2 * d.y.signum(), distance_m: d.y.abs() + noise.y.abs() },
+                Leg::new(if d.x >= 0.0 { 0.0 } else { std::f64::consts::PI }, d.x.abs() + noise.x.abs()),
+                Leg::new(std::f64::consts::FRAC_PI_2 * d.y.signum(), d.y.abs() + noise.y.abs()),
             ]),
             labels: vec![ObservedLabel { class: spots[next].1, word: "w".into() }],
         };
@@ -480,7 +477,7 @@ fn biased_square(params: &EngineParams, laps: usize, displacements: bool) -> (Ve
         let odometry = if displacements {
             Odometry::Displacement { dx_m: distance_m * heading.cos(), dy_m: distance_m * heading.sin() }
         } else {
-            Odometry::Legs(vec![Leg { heading_rad: heading, distance_m }])
+            Odometry::Legs(vec![Leg::new(heading, distance_m)])
         };
         let input = StepInput { odometry, labels: vec![ObservedLabel { class: classes[corner], word: "w".into() }] };
         outs.push(localize(params, &toy(), &mut s, &input).unwrap());
@@ -549,7 +546,7 @@ fn heading_offset_is_recorded_and_a_refused_step_keeps_it() {
     assert_eq!(s.heading_offset_rad.to_bits(), psi.to_bits());
     // Corner 0 → corner 1 with the 10° bias: recognised, ψ̂ moves on.
     let input = StepInput {
-        odometry: Odometry::Legs(vec![Leg { heading_rad: 10f64.to_radians(), distance_m: 100.0 }]),
+        odometry: Odometry::Legs(vec![Leg::new(10f64.to_radians(), 100.0)]),
         labels: vec![ObservedLabel { class: ClassId(3), word: "w".into() }],
     };
     let (out, changes) = localize_recorded(&p, &toy(), &mut s, &input).unwrap();
@@ -613,7 +610,7 @@ fn drifting_square(params: &EngineParams) -> (Vec<StepOutcome>, Vec<StepInput>, 
         let corner = k % 4;
         // Leg k goes from corner k − 1 to corner k: east, north, west, south.
         let heading = (k as f64 - 1.0) * FRAC_PI_2 + 4f64.to_radians() * k as f64;
-        let legs = if k == 0 { vec![] } else { vec![Leg { heading_rad: heading, distance_m: 100.0 }] };
+        let legs = if k == 0 { vec![] } else { vec![Leg::new(heading, 100.0)] };
         let input = StepInput {
             odometry: Odometry::Legs(legs),
             labels: vec![ObservedLabel { class: classes[corner], word: "w".into() }],
@@ -713,4 +710,97 @@ fn a_closure_the_geometry_cannot_absorb_is_refused_and_moves_nothing() {
     // way again is tested against the map without it.
     let again = run(&p, &mut s, &step(100.0, 0.0, SUPERMARKET));
     assert!(again.closure.as_ref().is_none_or(|c| c.delta_chi2 < 9.21), "{again:?}");
+}
+
+/// A walk back to a bakery that dead reckoning puts 20 m short: with the
+/// fixed slope (σ = 3 + 0.1·80 = 11 m) the bakery is 1.8σ away and is
+/// recognised; a walker that reports a tight odometry (σθ = 1 mrad, σ_d =
+/// 0.5 m: σ = √((3 + 2·80·0.001)² + 0.5²) = 3.2 m) puts it 6.3σ away,
+/// outside the 3σ gate, and a new place is laid down; one that reports
+/// the prior's own drift gets the fixed slope back.
+#[test]
+fn a_reported_accuracy_sets_the_motion_spread() {
+    let p = EngineParams::default();
+    let leg = |h: f64, d: f64, sd: Option<(f64, f64)>| {
+        let l = Leg::new(h, d);
+        sd.map_or(l, |(a, b)| l.with_sd(a, b))
+    };
+    let walk = |sd: Option<(f64, f64)>| {
+        let mut s = MapState::new();
+        let mut out = Vec::new();
+        for (legs, class) in
+            [(vec![], BAKERY), (vec![leg(0.0, 100.0, sd)], CHURCH), (vec![leg(std::f64::consts::PI, 80.0, sd)], BAKERY)]
+        {
+            let input =
+                StepInput { odometry: Odometry::Legs(legs), labels: vec![ObservedLabel { class, word: "w".into() }] };
+            out.push(localize(&p, &toy(), &mut s, &input).unwrap());
+        }
+        out
+    };
+    let fixed = walk(None);
+    assert!(!fixed[2].created && fixed[2].place == PlaceId(1), "{:?}", fixed[2]);
+    let tight = walk(Some((0.001, 0.5)));
+    assert!(tight[2].created && tight[2].place == PlaceId(3), "{:?}", tight[2]);
+    assert!(tight[2].top.is_empty(), "the bakery is outside the gate");
+    // σθ = q and σ_d = 0 on a one-leg step: σ = σ0 + (s/q)·L·q, the slope.
+    let prior = walk(Some((p.heading_drift_sd_rad, 0.0)));
+    assert_eq!(prior[2].place, fixed[2].place);
+    let (a, b) = (&prior[2].top[0], &fixed[2].top[0]);
+    assert!((a.motion_factor - b.motion_factor).abs() < 1e-12, "{} vs {}", a.motion_factor, b.motion_factor);
+    assert!((a.posterior - b.posterior).abs() < 1e-12);
+}
+
+/// A bias that moves once per step is reported on the first leg only
+/// (σθ, 0): the spread counts the random walk's variance per leg, so it is
+/// the spread of both legs at σθ/√2, however the step's length is split.
+#[test]
+fn a_drift_reported_once_per_step_counts_as_its_rate_per_leg() {
+    let p = EngineParams::default();
+    let factor = |legs: Vec<Leg>| {
+        let mut s = MapState::new();
+        let first = StepInput {
+            odometry: Odometry::Legs(vec![]),
+            labels: vec![ObservedLabel { class: BAKERY, word: "w".into() }],
+        };
+        localize(&p, &toy(), &mut s, &first).unwrap();
+        // A church 40 m east and 30 m north of the start, reached off by 12 m.
+        s.map.add_place(Point2::new(40.0, 30.0));
+        let input = StepInput {
+            odometry: Odometry::Legs(legs),
+            labels: vec![ObservedLabel { class: CHURCH, word: "w".into() }],
+        };
+        localize(&p, &toy(), &mut s, &input).unwrap().top.first().map(|h| h.motion_factor)
+    };
+    let q = 0.05;
+    let once = factor(vec![Leg::new(0.0, 50.0).with_sd(q, 1.0), Leg::new(1.5, 20.0).with_sd(0.0, 1.0)]);
+    let half = q / 2f64.sqrt();
+    let spread = factor(vec![Leg::new(0.0, 50.0).with_sd(half, 1.0), Leg::new(1.5, 20.0).with_sd(half, 1.0)]);
+    let (once, spread) = (once.expect("in the gate"), spread.expect("in the gate"));
+    assert!((once - spread).abs() < 1e-12, "{once} vs {spread}");
+}
+
+/// Reported accuracies are checked like every other number: a negative,
+/// NaN or beyond-π one is refused naming the leg and the field, and the
+/// session is unchanged.
+#[test]
+fn a_bad_reported_accuracy_is_refused_and_changes_nothing() {
+    let p = EngineParams::default();
+    let mut s = MapState::new();
+    run(&p, &mut s, &step(0.0, 0.0, BAKERY));
+    let before = snapshot(&s);
+    for (leg, field) in [
+        (Leg::new(0.0, 10.0).with_sd(-0.1, 1.0), "legs[1].heading_sd_rad = -0.1"),
+        (Leg::new(0.0, 10.0).with_sd(4.0, 1.0), "legs[1].heading_sd_rad = 4"),
+        (Leg::new(0.0, 10.0).with_sd(0.1, f64::NAN), "legs[1].distance_sd_m = NaN"),
+        (Leg { distance_sd_m: Some(-2.0), ..Leg::new(0.0, 10.0) }, "legs[1].distance_sd_m = -2"),
+    ] {
+        let input = StepInput {
+            odometry: Odometry::Legs(vec![Leg::new(1.0, 5.0), leg]),
+            labels: vec![ObservedLabel { class: CHURCH, word: "w".into() }],
+        };
+        let e = localize(&p, &toy(), &mut s, &input).unwrap_err();
+        assert!(matches!(e, StepError::Odometry(_)), "{e}");
+        assert!(e.to_string().contains(field), "{e} names {field}");
+        assert_eq!(snapshot(&s), before);
+    }
 }

@@ -34,7 +34,7 @@ async fn clients(s: &Server) -> Clients {
 fn legs(legs: &[(f64, f64)]) -> Option<pb::Odometry> {
     Some(pb::Odometry {
         motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-            legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d }).collect(),
+            legs: legs.iter().map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() }).collect(),
         })),
     })
 }

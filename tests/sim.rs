@@ -69,7 +69,7 @@ fn worlds_round_trip_through_their_file_format() {
 }
 
 fn straight_walk(legs: usize) -> Vec<WalkStep> {
-    let leg = semmap_core::mapping::Leg { heading_rad: 0.0, distance_m: 10.0 };
+    let leg = semmap_core::mapping::Leg::new(0.0, 10.0);
     vec![WalkStep { place: 0, legs: vec![leg; legs] }]
 }
 
@@ -424,6 +424,52 @@ fn map_optimisation_improves_f1_and_purity_on_a_fixed_seed() {
     }
 }
 
+/// On the held-out family of long steps (up to 300 m between any two
+/// places), a fixed slope of 0.1 m per metre is a spread of tens of metres
+/// that takes distinct places for one: a walker that reports its
+/// odometry's accuracy with every leg (`reported`) keeps them apart at ±1°,
+/// where `optimised` merges (docs/simulation.md: purity 0.98 / 0.91 / 0.86
+/// against ≥ 0.996 on 48 runs a cell). World seed and master seed are
+/// ones no setting was tuned on.
+#[test]
+fn reported_accuracy_keeps_long_steps_apart() {
+    let o = urban();
+    let f = feature_classes(&o);
+    let worlds: Vec<World> =
+        Family::LongSteps.worlds(&f, 5).unwrap().into_iter().filter(|w| w.name.ends_with("-1")).collect();
+    assert_eq!(worlds.len(), 3);
+    let sim = SimParams { runs_per_world: 2, error_levels_deg: vec![1.0], seed: 99, ..SimParams::default() };
+    let variants = [Variant::preset("optimised").unwrap(), Variant::preset("reported").unwrap()];
+    assert_eq!(variants[1].sigma, SigmaMode::Reported);
+    let out = run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap();
+    let mean = |name: &str, m: fn(&semmap_sim::RunMetrics) -> f64| {
+        let v: Vec<f64> = out.runs.iter().filter(|r| r.variant == name && r.semantic).map(|r| m(&r.metrics)).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (f1, purity) = (|m: &semmap_sim::RunMetrics| m.f1, |m: &semmap_sim::RunMetrics| m.purity);
+    assert!(mean("reported", purity) >= 0.97, "reported purity {}", mean("reported", purity));
+    assert!(mean("reported", purity) > mean("optimised", purity), "purity");
+    assert!(mean("reported", f1) > mean("optimised", f1), "F1");
+}
+
+/// The walker's report is the noise model's truth: σθ of the increment on
+/// the legs where the bias moves (all of them per leg, the first of each
+/// step per step), σ_d = `length_sd` × the measured length.
+#[test]
+fn reported_accuracy_is_the_noise_models() {
+    let legs = vec![vec![Leg::new(0.0, 100.0), Leg::new(1.0, 50.0)]];
+    let per_leg = OdometryNoise { heading: HeadingNoise::Uniform, length_sd: 0.01, drift: Drift::PerLeg };
+    let r = semmap_sim::walk::reported_accuracy(&legs, 3.0, &per_leg);
+    let sd = HeadingNoise::Uniform.std_rad(3.0);
+    assert!((sd - 3f64.to_radians() / 3f64.sqrt()).abs() < 1e-15);
+    assert_eq!(r[0][0], Leg::new(0.0, 100.0).with_sd(sd, 1.0));
+    assert_eq!(r[0][1], Leg::new(1.0, 50.0).with_sd(sd, 0.5));
+    let per_step = OdometryNoise { heading: HeadingNoise::Gaussian, drift: Drift::PerStep, ..per_leg };
+    let r = semmap_sim::walk::reported_accuracy(&legs, 3.0, &per_step);
+    assert_eq!(r[0][0].heading_sd_rad, Some(HeadingNoise::Gaussian.std_rad(3.0)));
+    assert_eq!(r[0][1].heading_sd_rad, Some(0.0));
+}
+
 /// `semmap simulate` needs no repository: from an empty directory it runs
 /// on the bundled `urban`, with exactly the numbers the file gives; an
 /// unknown name is refused naming the bundled ones.
@@ -525,11 +571,7 @@ fn per_step_drift_moves_the_bias_once_per_step() {
     let walk: Vec<WalkStep> = (0..6)
         .map(|i| WalkStep {
             place: i,
-            legs: if i == 0 {
-                vec![]
-            } else {
-                vec![Leg { heading_rad: 0.0, distance_m: 10.0 }, Leg { heading_rad: 1.0, distance_m: 10.0 }]
-            },
+            legs: if i == 0 { vec![] } else { vec![Leg::new(0.0, 10.0), Leg::new(1.0, 10.0)] },
         })
         .collect();
     let draws = NoiseDraws::draw(HeadingNoise::Uniform, 10, &mut ChaCha8Rng::seed_from_u64(3));

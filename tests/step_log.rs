@@ -38,7 +38,8 @@ fn stop(mut server: Server) {
 fn step(id: &str, k: usize, i: usize) -> pb::LocalizeRequest {
     let words = ["bakery", "church", "pharmacy", "pizzeria", "fountain"];
     let heading = (i % 5) as f64 * std::f64::consts::TAU / 5.0 + 0.1 * k as f64;
-    let legs = if i == 0 { vec![] } else { vec![pb::Leg { heading_rad: heading, distance_m: 60.0 }] };
+    let legs =
+        if i == 0 { vec![] } else { vec![pb::Leg { heading_rad: heading, distance_m: 60.0, ..Default::default() }] };
     pb::LocalizeRequest {
         session_id: id.into(),
         odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),

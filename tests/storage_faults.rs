@@ -106,7 +106,8 @@ impl ServerExt for Server {
 /// Step `i` of a walk along a straight street: always a new place.
 fn step(i: usize) -> pb::LocalizeRequest {
     let words = ["bakery", "church", "chemist", "butcher", "bookstore", "cafe", "pub", "dentist"];
-    let legs = if i == 0 { vec![] } else { vec![pb::Leg { heading_rad: 0.0, distance_m: 150.0 }] };
+    let legs =
+        if i == 0 { vec![] } else { vec![pb::Leg { heading_rad: 0.0, distance_m: 150.0, ..Default::default() }] };
     pb::LocalizeRequest {
         session_id: "w".into(),
         odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),

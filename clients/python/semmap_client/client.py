@@ -357,7 +357,8 @@ class Client:
     ) -> Step:
         """One step: the legs walked (or a displacement) since the last place and what is seen here.
 
-        ``legs`` items are ``Leg`` or ``(heading_rad, distance_m)`` pairs.
+        ``legs`` items are ``Leg`` or ``(heading_rad, distance_m)`` pairs
+        (a ``Leg`` may carry its accuracy: ``heading_sd_rad``, ``distance_sd_m``).
         """
         odo = _odometry(legs, displacement).odometry_pb()
         req = session_pb2.LocalizeRequest(session_id=session_id, odometry=odo, labels=list(labels))

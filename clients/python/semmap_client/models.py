@@ -90,10 +90,21 @@ class LikelihoodModel(enum.IntEnum):
 
 @dataclass(frozen=True)
 class Leg:
-    """One straight leg walked: heading (rad, counter-clockwise from east) and metres."""
+    """One straight leg walked: heading (rad, counter-clockwise from east) and metres.
+
+    ``heading_sd_rad`` and ``distance_sd_m`` are the accuracy the odometry
+    claims for the leg, when it knows: the standard deviation of the heading
+    error this leg adds (heading drift is a random walk; in [0, pi]) and of
+    the leg's length (metres, >= 0). A step that reports them gets a motion
+    spread from them instead of the session's fixed slope; None leaves the
+    session's priors (``EngineParams.heading_drift_sd_rad``,
+    ``EngineParams.length_sd``).
+    """
 
     heading_rad: float
     distance_m: float
+    heading_sd_rad: float | None = None
+    distance_sd_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -361,7 +372,17 @@ class Observation:
             return types_pb2.Odometry(displacement=types_pb2.Displacement(dx_m=dx, dy_m=dy))
         if self.legs:
             return types_pb2.Odometry(
-                legs=types_pb2.Legs(legs=[types_pb2.Leg(heading_rad=l.heading_rad, distance_m=l.distance_m) for l in self.legs])
+                legs=types_pb2.Legs(
+                    legs=[
+                        types_pb2.Leg(
+                            heading_rad=l.heading_rad,
+                            distance_m=l.distance_m,
+                            heading_sd_rad=l.heading_sd_rad,
+                            distance_sd_m=l.distance_sd_m,
+                        )
+                        for l in self.legs
+                    ]
+                )
             )
         return types_pb2.Odometry()
 

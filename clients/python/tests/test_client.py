@@ -474,3 +474,28 @@ def test_map_optimisation_moves_places_and_the_stored_map_follows(client: Client
     for place_id, at in said.items():
         p = stored.place(place_id)
         assert (p.position.x_m, p.position.y_m) == (at.x_m, at.y_m)
+
+
+def test_a_reported_odometry_accuracy_sets_the_motion_spread(client: Client, session_id: str) -> None:
+    # Back to the bakery, dead reckoning 20 m short. The session's fixed
+    # slope (sigma = 3 + 0.1 * 80 = 11 m) recognises it; a walker reporting a
+    # tight odometry (1 mrad, 0.5 m: sigma about 3.2 m) puts it beyond the
+    # 3-sigma gate, so a new place is laid down.
+    def walk(sid: str, sd: tuple[float, float] | None) -> list:
+        client.create_session("urban", session_id=sid, language="en")
+        kw = {} if sd is None else {"heading_sd_rad": sd[0], "distance_sd_m": sd[1]}
+        return [
+            client.localize(sid, ["bakery"]),
+            client.localize(sid, ["church"], legs=[Leg(0.0, 100.0, **kw)]),
+            client.localize(sid, ["bakery"], legs=[Leg(math.pi, 80.0, **kw)]),
+        ]
+
+    fixed = walk(session_id, None)
+    assert not fixed[2].created and fixed[2].place_id == 1
+    tight = walk(session_id + "-tight", (0.001, 0.5))
+    assert tight[2].created and tight[2].place_id == 3 and tight[2].top == ()
+    with pytest.raises(SemmapError) as bad:
+        client.localize(session_id, ["bakery"], legs=[Leg(0.0, 10.0, heading_sd_rad=-0.1)])
+    assert bad.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "legs[0].heading_sd_rad = -0.1" in str(bad.value)
+    assert client.get_session(session_id).steps == 3

@@ -65,10 +65,19 @@ export interface Point {
   y: number;
 }
 
-/** One straight leg walked: heading in radians counter-clockwise from east, and metres. */
+/**
+ * One straight leg walked: heading in radians counter-clockwise from east, and metres.
+ * `headingSdRad` and `distanceSdM` are the accuracy the odometry claims for the leg, when it
+ * knows: the standard deviation of the heading error this leg adds (heading drift is a random
+ * walk; in [0, π]) and of its length (metres, ≥ 0). A step that reports them gets a motion
+ * spread from them instead of the session's fixed slope; left out, the session's priors
+ * (`EngineParams.headingDriftSdRad`, `EngineParams.lengthSd`) stand.
+ */
 export interface Leg {
   headingRad: number;
   distanceM: number;
+  headingSdRad?: number;
+  distanceSdM?: number;
 }
 
 /** One step to send: what is seen here and how the walker moved since the last place. */
@@ -301,7 +310,13 @@ function odometry(o: Observation): MessageInitShape<typeof OdometrySchema> {
     return { motion: { case: "displacement", value: { dxM: o.displacement.dx, dyM: o.displacement.dy } } };
   }
   if (o.legs?.length) {
-    return { motion: { case: "legs", value: { legs: o.legs.map((l) => ({ headingRad: l.headingRad, distanceM: l.distanceM })) } } };
+    const legs = o.legs.map((l) => ({
+      headingRad: l.headingRad,
+      distanceM: l.distanceM,
+      headingSdRad: l.headingSdRad,
+      distanceSdM: l.distanceSdM,
+    }));
+    return { motion: { case: "legs", value: { legs } } };
   }
   return {};
 }

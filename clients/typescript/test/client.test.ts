@@ -230,6 +230,29 @@ for (const [name, makeTransport] of [
       }
     });
 
+    test("a reported odometry accuracy sets the motion spread", async () => {
+      // Back to the bakery, dead reckoning 20 m short: the fixed slope (σ = 11 m) recognises it, a
+      // walker reporting 1 mrad and 0.5 m (σ ≈ 3.2 m) puts it beyond the 3σ gate: a new place.
+      const walk = async (sid: string, sd?: { headingSdRad: number; distanceSdM: number }) => {
+        await c.createSession("urban", { sessionId: sid, language: "en" });
+        return [
+          await c.localize(sid, { labels: ["bakery"] }),
+          await c.localize(sid, { labels: ["church"], legs: [{ headingRad: 0, distanceM: 100, ...sd }] }),
+          await c.localize(sid, { labels: ["bakery"], legs: [{ headingRad: Math.PI, distanceM: 80, ...sd }] }),
+        ];
+      };
+      const fixed = await walk(id("sd-fixed"));
+      assert.deepEqual([fixed[2]!.created, fixed[2]!.placeId], [false, 1]);
+      const tight = await walk(id("sd-tight"), { headingSdRad: 0.001, distanceSdM: 0.5 });
+      assert.deepEqual([tight[2]!.created, tight[2]!.placeId, tight[2]!.top.length], [true, 3, 0]);
+      await rejectsWith(
+        c.localize(id("sd-fixed"), { labels: ["bakery"], legs: [{ headingRad: 0, distanceM: 10, headingSdRad: -0.1 }] }),
+        Code.InvalidArgument,
+        "legs[0].heading_sd_rad = -0.1",
+      );
+      assert.equal((await c.getSession(id("sd-fixed"))).steps, 3);
+    });
+
     test("export in every format and import", async () => {
       await walkSquare(c, id("export"));
       const ttl = await c.exportMap(id("export"));

@@ -39,7 +39,15 @@ pub fn odometry(o: Option<pb::Odometry>) -> Result<Odometry, Status> {
                     return Err(invalid("odometry.legs", format!("has {} legs; at most 10000", l.legs.len())));
                 }
                 Odometry::Legs(
-                    l.legs.iter().map(|l| Leg { heading_rad: l.heading_rad, distance_m: l.distance_m }).collect(),
+                    l.legs
+                        .iter()
+                        .map(|l| Leg {
+                            heading_rad: l.heading_rad,
+                            distance_m: l.distance_m,
+                            heading_sd_rad: l.heading_sd_rad,
+                            distance_sd_m: l.distance_sd_m,
+                        })
+                        .collect(),
                 )
             }
         })

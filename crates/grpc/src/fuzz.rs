@@ -111,7 +111,7 @@ impl Fixture {
         for (heading_rad, label) in [(0.0, "bakery"), (1.57, "church")] {
             let odometry = pb::Odometry {
                 motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                    legs: vec![pb::Leg { heading_rad, distance_m: 100.0 }],
+                    legs: vec![pb::Leg { heading_rad, distance_m: 100.0, ..Default::default() }],
                 })),
             };
             let step =

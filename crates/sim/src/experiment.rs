@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::mapper::{InProcess, Mapper, MapperError, MapperFactory};
 use super::metrics::{MeanStd, PairedDiff, RunMetrics, score};
 use super::user::{UserModel, utter};
-use super::walk::{NoiseDraws, OdometryNoise, noisy_legs, random_walk};
+use super::walk::{NoiseDraws, OdometryNoise, noisy_legs, random_walk, reported_accuracy};
 use super::world::{Difficulty, World, WorldError};
 use semmap_core::mapping::{DecisionRule, EngineParams, ParamError};
 use semmap_core::semantics::ClassId;
@@ -46,6 +46,12 @@ pub enum SigmaMode {
         /// H, legs of drift the model allows for.
         horizon_legs: f64,
     },
+    /// The walker reports its odometry's accuracy with every leg, as the
+    /// simulated noise really is ([`reported_accuracy`]: σθ of the heading
+    /// increment, `length_sd` × length), and the engine predicts from it
+    /// (the dead-reckoning covariance since the last fix) instead of the
+    /// fixed slope. The engine's parameters are kept.
+    Reported,
 }
 
 /// One engine configuration under test.
@@ -78,6 +84,20 @@ impl Variant {
         p
     }
 
+    /// The legs this variant's walker sends at error level `e_deg`: as
+    /// measured, with their accuracy under [`SigmaMode::Reported`].
+    pub fn legs_for(
+        &self,
+        legs: &[Vec<semmap_core::mapping::Leg>],
+        e_deg: f64,
+        noise: &OdometryNoise,
+    ) -> Vec<Vec<semmap_core::mapping::Leg>> {
+        match self.sigma {
+            SigmaMode::Reported => reported_accuracy(legs, e_deg, noise),
+            SigmaMode::Engine | SigmaMode::Matched { .. } => legs.to_vec(),
+        }
+    }
+
     /// A built-in variant by name:
     /// * `default`: the engine's defaults (the paper's best-place rule,
     ///   τ = 0.5, σ = 3 m + 0.1/m).
@@ -96,6 +116,9 @@ impl Variant {
     ///   ([`EngineParams::map_optimisation`], its default heading drift
     ///   0.05 rad per leg and length error 0.02) in place of the heading
     ///   gain: places move when a loop closes (see docs/simulation.md).
+    /// * `reported`: `optimised`, and the walker reports its odometry's
+    ///   accuracy with every leg ([`SigmaMode::Reported`]): the motion
+    ///   spread and the optimiser's factors come from it.
     pub fn preset(name: &str) -> Option<Variant> {
         let v = |engine: EngineParams, sigma: SigmaMode| Some(Variant { name: name.to_string(), engine, sigma });
         let d = EngineParams::default();
@@ -115,13 +138,17 @@ impl Variant {
                 EngineParams { map_optimisation: true, new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..d },
                 SigmaMode::Engine,
             ),
+            "reported" => v(
+                EngineParams { map_optimisation: true, new_place_sigmas: Some(2.0), gate_sigmas: 4.0, ..d },
+                SigmaMode::Reported,
+            ),
             _ => None,
         }
     }
 
     /// Names of the presets (`heading-prototype` is also accepted, an
     /// alias of `heading`).
-    pub const PRESETS: [&'static str; 9] = [
+    pub const PRESETS: [&'static str; 10] = [
         "default",
         "matched",
         "existing-mass",
@@ -131,6 +158,7 @@ impl Variant {
         "heading-1",
         "semantic-gate",
         "optimised",
+        "reported",
     ];
 
     /// The engine parameters of the `tuned` preset: the "not yet mapped"
@@ -481,7 +509,8 @@ pub fn run_experiment_with(
                     for semantic in [true, false] {
                         let params = v.params_for(semantic, e, &sim.noise);
                         let mut mapper = factory.make(ontology, params, &sim.user.lang)?;
-                        let (metrics, nodes) = map_episode(mapper.as_mut(), world, &places, &legs, &ep.words)?;
+                        let sent = v.legs_for(&legs, e, &sim.noise);
+                        let (metrics, nodes) = map_episode(mapper.as_mut(), world, &places, &sent, &ep.words)?;
                         records.push(RunRecord {
                             variant: v.name.clone(),
                             world: world.name.clone(),

@@ -161,7 +161,15 @@ impl Mapper for RemoteMapper<'_> {
 
     fn step(&mut self, legs: &[Leg], words: &[String]) -> Result<MapperStep, MapperError> {
         let id = self.session.clone().ok_or_else(|| MapperError::Remote("step before reset".into()))?;
-        let legs = legs.iter().map(|l| pb::Leg { heading_rad: l.heading_rad, distance_m: l.distance_m }).collect();
+        let legs = legs
+            .iter()
+            .map(|l| pb::Leg {
+                heading_rad: l.heading_rad,
+                distance_m: l.distance_m,
+                heading_sd_rad: l.heading_sd_rad,
+                distance_sd_m: l.distance_sd_m,
+            })
+            .collect();
         let req = pb::LocalizeRequest {
             session_id: id,
             odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),

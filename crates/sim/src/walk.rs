@@ -100,13 +100,13 @@ pub fn manhattan_legs(world: &World, a: usize, b: usize) -> Vec<Leg> {
     let (dx, dy) = (q.x_m - p.x_m, q.y_m - p.y_m);
     let mut legs = Vec::with_capacity(2);
     if dx != 0.0 {
-        legs.push(Leg { heading_rad: if dx > 0.0 { 0.0 } else { std::f64::consts::PI }, distance_m: dx.abs() });
+        legs.push(Leg::new(if dx > 0.0 { 0.0 } else { std::f64::consts::PI }, dx.abs()));
     }
     if dy != 0.0 {
-        legs.push(Leg {
-            heading_rad: if dy > 0.0 { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 },
-            distance_m: dy.abs(),
-        });
+        legs.push(Leg::new(
+            if dy > 0.0 { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 },
+            dy.abs(),
+        ));
     }
     legs
 }
@@ -119,7 +119,7 @@ pub fn street_legs(world: &World, a: usize, b: usize) -> Vec<Leg> {
         StreetShape::Straight => {
             let (p, q) = (&world.places[a], &world.places[b]);
             let (dx, dy) = (q.x_m - p.x_m, q.y_m - p.y_m);
-            vec![Leg { heading_rad: dy.atan2(dx), distance_m: dx.hypot(dy) }]
+            vec![Leg::new(dy.atan2(dx), dx.hypot(dy))]
         }
     }
 }
@@ -216,7 +216,29 @@ pub fn noisy_legs(walk: &[WalkStep], draws: &NoiseDraws, e_deg: f64, noise: &Odo
                     }
                     let scale = (1.0 + noise.length_sd * draws.length[k]).max(0.0);
                     k += 1;
-                    Leg { heading_rad: l.heading_rad + bias, distance_m: l.distance_m * scale }
+                    Leg::new(l.heading_rad + bias, l.distance_m * scale)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The legs as a walker that knows its odometry's accuracy sends them: each
+/// leg with σθ, the standard deviation of the heading increment the noise
+/// model adds at it ([`HeadingNoise::std_rad`] at level `e_deg` on the
+/// legs where the bias moves, 0 on the others under [`Drift::PerStep`]),
+/// and σ_d = `length_sd` × its reported length (the model's relative
+/// error, taken on what was measured, since the truth is unknown to the
+/// walker).
+pub fn reported_accuracy(legs: &[Vec<Leg>], e_deg: f64, noise: &OdometryNoise) -> Vec<Vec<Leg>> {
+    let sd = noise.heading.std_rad(e_deg);
+    legs.iter()
+        .map(|step| {
+            step.iter()
+                .enumerate()
+                .map(|(i, l)| {
+                    let heading_sd = if i == 0 || noise.drift == Drift::PerLeg { sd } else { 0.0 };
+                    l.with_sd(heading_sd, noise.length_sd * l.distance_m)
                 })
                 .collect()
         })

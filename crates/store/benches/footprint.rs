@@ -37,7 +37,7 @@ fn walked_map(ontology: &Ontology, n: usize) -> MapState {
     let words = ["bakery", "church", "pharmacy", "school", "cinema", "fountain", "bus stop", "pizzeria"];
     let mut state = MapState::new();
     for i in 0..n {
-        let legs = if i == 0 { vec![] } else { vec![Leg { heading_rad: 0.0, distance_m: 150.0 }] };
+        let legs = if i == 0 { vec![] } else { vec![Leg::new(0.0, 150.0)] };
         let labels = [words[i % words.len()], words[(i / 3) % words.len()]]
             .iter()
             .map(|w| ObservedLabel {

@@ -35,12 +35,16 @@ class Relation(_message.Message):
     def __init__(self, kind: _Optional[_Union[RelationKind, str]] = ..., hops: _Optional[int] = ...) -> None: ...
 
 class Leg(_message.Message):
-    __slots__ = ("heading_rad", "distance_m")
+    __slots__ = ("heading_rad", "distance_m", "heading_sd_rad", "distance_sd_m")
     HEADING_RAD_FIELD_NUMBER: _ClassVar[int]
     DISTANCE_M_FIELD_NUMBER: _ClassVar[int]
+    HEADING_SD_RAD_FIELD_NUMBER: _ClassVar[int]
+    DISTANCE_SD_M_FIELD_NUMBER: _ClassVar[int]
     heading_rad: float
     distance_m: float
-    def __init__(self, heading_rad: _Optional[float] = ..., distance_m: _Optional[float] = ...) -> None: ...
+    heading_sd_rad: float
+    distance_sd_m: float
+    def __init__(self, heading_rad: _Optional[float] = ..., distance_m: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., distance_sd_m: _Optional[float] = ...) -> None: ...
 
 class Displacement(_message.Message):
     __slots__ = ("dx_m", "dy_m")

@@ -7,8 +7,8 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Belief, ClosureCheck, DecisionRule, EngineParams, Odometry, OdometryError, ParamError, Place, PlaceId, TopoMap,
-    Transition, WalkedStep, optimise,
+    Belief, ClosureCheck, DecisionRule, EngineParams, Leg, Odometry, OdometryError, ParamError, Place, PlaceId,
+    TopoMap, Transition, WalkedStep, optimise,
 };
 use crate::semantics::{ClassId, ClassRelations, LikelihoodModel, Relation};
 
@@ -245,16 +245,52 @@ fn wrap_angle(x: f64) -> f64 {
 /// an integrated displacement rotated by ψ̂.
 fn rotated_displacement(odometry: &Odometry, psi: f64) -> Vector2<f64> {
     match odometry {
-        Odometry::Legs(legs) => {
-            Odometry::Legs(legs.iter().map(|l| super::Leg { heading_rad: l.heading_rad + psi, ..*l }).collect())
-                .displacement_in_map()
-        }
+        Odometry::Legs(_) => Odometry::Legs(turned_legs(odometry, psi)).displacement_in_map(),
         Odometry::Displacement { .. } => {
             let a = odometry.displacement_in_map();
             let (s, c) = psi.sin_cos();
             Vector2::new(c * a.x - s * a.y, s * a.x + c * a.y)
         }
     }
+}
+
+/// The legs with their headings turned by ψ̂ (the frame the prediction is
+/// made in); empty for a displacement.
+fn turned_legs(odometry: &Odometry, psi: f64) -> Vec<super::Leg> {
+    match odometry {
+        Odometry::Legs(legs) => legs.iter().map(|l| super::Leg { heading_rad: l.heading_rad + psi, ..*l }).collect(),
+        Odometry::Displacement { .. } => Vec::new(),
+    }
+}
+
+/// The motion spread σ of a step whose legs report their accuracy:
+///
+/// σ² = (σ0 + (s/q)·L·σ̄θ)² + Σₗ σ_d,ₗ²,  σ̄θ² = (1/n) Σₗ σθ,ₗ²
+///
+/// over the step's n legs of total length L, with s = `sigma_per_m` and
+/// q = `heading_drift_sd_rad`. The fixed slope s is read as the spread of
+/// a walker whose heading drifts by q per leg: a step's cross-track error
+/// grows with its length and with the heading error, and the heading error
+/// that matters is the drift between when the map there was drawn and now
+/// — several legs of it, the same number for every walker — so it scales
+/// with the walker's drift per leg, σ̄θ (the random walk's variance per
+/// leg, so that a bias that moves once per step, reported on its first
+/// leg, counts as half the rate over a two-leg step). A walker reporting
+/// σθ = q on every leg gets the slope s; one reporting q/5 gets s/5. The
+/// length errors add in quadrature. A leg that leaves a number out takes
+/// the prior (q, `length_sd` × d).
+fn reported_spread(legs: &[Leg], params: &EngineParams) -> f64 {
+    let q = params.heading_drift_sd_rad;
+    let (mut length, mut heading2, mut along2) = (0.0, 0.0, 0.0);
+    for l in legs {
+        length += l.distance_m;
+        heading2 += l.heading_sd_rad.unwrap_or(q).powi(2);
+        let sd = l.distance_sd_m.unwrap_or(params.length_sd * l.distance_m);
+        along2 += sd * sd;
+    }
+    let drift = if legs.is_empty() { 0.0 } else { (heading2 / legs.len() as f64).sqrt() };
+    let s = params.sigma0_m + params.sigma_per_m / q * length * drift;
+    (s * s + along2).sqrt()
 }
 
 fn spread(params: &EngineParams, path_length_m: f64) -> f64 {
@@ -568,7 +604,19 @@ pub fn localize_recorded<R: ClassRelations>(
     finite("displacement.y", a.y, "a finite number")?;
     finite("path length", path_length_m, "a finite number")?;
     finite("heading offset", state.heading_offset_rad, "a finite number")?;
-    let prior = predict_sparse(&state.map, &state.belief, a, path_length_m, params);
+    // A step that reports its odometry's accuracy gets the spread of
+    // `reported_spread`; any other the fixed slope σ(L) = σ0 + s·L.
+    let reported = input.odometry.reports_accuracy();
+    let prior = match &input.odometry {
+        Odometry::Legs(legs) if reported => {
+            let sigma = reported_spread(legs, params);
+            finite("the reported motion spread", sigma, "a finite number")?;
+            let radius = params.gate_sigmas * sigma;
+            let w0 = params.new_place_weight();
+            predict_with(&state.map, &state.belief, a, sigma, w0, |q| state.map.places_within(q, radius))
+        }
+        _ => predict_sparse(&state.map, &state.belief, a, path_length_m, params),
+    };
 
     let mut posterior: Vec<Hypothesis> = Vec::with_capacity(prior.existing.len());
     for &(i, p) in &prior.existing {
@@ -726,6 +774,7 @@ pub fn localize_recorded<R: ClassRelations>(
                 heading_offset_rad: psi,
                 created: create,
                 rejected: false,
+                reported: reported.then(|| optimise::ReportedVariance::of(&input.odometry, params)),
             });
             changes.trajectory_pushed = true;
             if !create && prev != place && !optimise::closure_fits(&state.map, &state.trajectory, params) {

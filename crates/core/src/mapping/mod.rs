@@ -20,8 +20,8 @@ pub use engine::{
     localize, localize_recorded, observation_likelihood, predict_dense, predict_sparse, undo_step,
 };
 pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap, Transition, check_position};
-pub use odometry::{Leg, MAX_HEADING_RAD, MAX_STEP_M, Odometry, OdometryError};
-pub use optimise::{ClosureCheck, WalkedStep};
+pub use odometry::{Leg, MAX_HEADING_RAD, MAX_HEADING_SD_RAD, MAX_STEP_M, Odometry, OdometryError};
+pub use optimise::{ClosureCheck, ReportedVariance, WalkedStep};
 pub use params::{DecisionRule, EngineParams, ParamError};
 pub use record::{ReplayError, SnapshotError, StateSnapshot, StepRecord, replay};
 

@@ -3,14 +3,43 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-/// One straight leg of a walk, in the map frame.
+/// One straight leg of a walk, in the map frame, with the accuracy the
+/// walker's odometry claims for it when it knows (as a ROS odometry message
+/// carries a covariance).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Leg {
     /// Heading in radians, counter-clockwise from the map's +x axis (east).
     pub heading_rad: f64,
     /// Length walked, metres (≥ 0).
     pub distance_m: f64,
+    /// σθ, radians: the standard deviation of the heading error this leg
+    /// adds to the walker's heading (dead-reckoned heading drifts: the
+    /// error is a random walk whose increment at this leg has this spread).
+    /// None: not reported (the engine's prior for it, see
+    /// [`super::EngineParams::heading_drift_sd_rad`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading_sd_rad: Option<f64>,
+    /// σ_d, metres: the standard deviation of this leg's length. None: not
+    /// reported (the prior [`super::EngineParams::length_sd`] × length).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_sd_m: Option<f64>,
 }
+
+impl Leg {
+    /// A leg without a reported accuracy.
+    pub const fn new(heading_rad: f64, distance_m: f64) -> Leg {
+        Leg { heading_rad, distance_m, heading_sd_rad: None, distance_sd_m: None }
+    }
+
+    /// The same leg with its reported accuracy: σθ radians, σ_d metres.
+    pub const fn with_sd(self, heading_sd_rad: f64, distance_sd_m: f64) -> Leg {
+        Leg { heading_sd_rad: Some(heading_sd_rad), distance_sd_m: Some(distance_sd_m), ..self }
+    }
+}
+
+/// The largest heading standard deviation a leg may report, radians: π.
+/// Beyond it a heading is simply unknown.
+pub const MAX_HEADING_SD_RAD: f64 = std::f64::consts::PI;
 
 /// What the walker's dead reckoning says happened since the last place.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -97,6 +126,17 @@ impl Odometry {
                             value: leg.distance_m,
                         });
                     }
+                    let sds = [
+                        ("heading_sd_rad", leg.heading_sd_rad, MAX_HEADING_SD_RAD),
+                        ("distance_sd_m", leg.distance_sd_m, MAX_STEP_M),
+                    ];
+                    for (name, sd, limit) in sds {
+                        let Some(v) = sd else { continue };
+                        bounded(format!("legs[{i}].{name}"), v, limit)?;
+                        if v < 0.0 {
+                            return Err(OdometryError::Negative { field: format!("legs[{i}].{name}"), value: v });
+                        }
+                    }
                 }
                 Ok(())
             }
@@ -122,6 +162,15 @@ impl Odometry {
             Odometry::Legs(legs) => legs.iter().map(|l| l.distance_m).sum(),
         }
     }
+
+    /// Whether any leg reports its accuracy (then the engine's motion spread
+    /// comes from it, see [`super::EngineParams::sigma_per_m`]).
+    pub fn reports_accuracy(&self) -> bool {
+        match self {
+            Odometry::Displacement { .. } => false,
+            Odometry::Legs(legs) => legs.iter().any(|l| l.heading_sd_rad.is_some() || l.distance_sd_m.is_some()),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -131,10 +180,7 @@ mod tests {
 
     #[test]
     fn legs_integrate_to_a_displacement() {
-        let o = Odometry::Legs(vec![
-            Leg { heading_rad: 0.0, distance_m: 30.0 },
-            Leg { heading_rad: FRAC_PI_2, distance_m: 40.0 },
-        ]);
+        let o = Odometry::Legs(vec![Leg::new(0.0, 30.0), Leg::new(FRAC_PI_2, 40.0)]);
         let a = o.displacement_in_map();
         assert!((a.x - 30.0).abs() < 1e-9 && (a.y - 40.0).abs() < 1e-9);
         assert_eq!(o.path_length_m(), 70.0);
@@ -142,31 +188,42 @@ mod tests {
 
     #[test]
     fn bad_numbers_are_named() {
-        let o = Odometry::Legs(vec![
-            Leg { heading_rad: 0.0, distance_m: 1.0 },
-            Leg { heading_rad: f64::NAN, distance_m: 1.0 },
-        ]);
+        let o = Odometry::Legs(vec![Leg::new(0.0, 1.0), Leg::new(f64::NAN, 1.0)]);
         assert!(o.validate().unwrap_err().to_string().contains("legs[1].heading_rad"));
         let o = Odometry::Displacement { dx_m: f64::INFINITY, dy_m: 0.0 };
         assert!(o.validate().unwrap_err().to_string().contains("dx_m"));
-        let o = Odometry::Legs(vec![Leg { heading_rad: 0.0, distance_m: -1.0 }]);
+        let o = Odometry::Legs(vec![Leg::new(0.0, -1.0)]);
         assert!(matches!(o.validate(), Err(OdometryError::Negative { .. })));
+    }
+
+    /// A leg without a reported accuracy is stored exactly as before the
+    /// fields existed (old journals and snapshots read the same), and one
+    /// with it round-trips bit for bit.
+    #[test]
+    fn legs_serialise_their_accuracy_only_when_reported() {
+        assert_eq!(serde_json::to_string(&Leg::new(0.5, 10.0)).unwrap(), r#"{"heading_rad":0.5,"distance_m":10.0}"#);
+        let old: Leg = serde_json::from_str(r#"{"heading_rad":0.5,"distance_m":10.0}"#).unwrap();
+        assert_eq!(old, Leg::new(0.5, 10.0));
+        let l = Leg::new(0.5, 10.0).with_sd(0.1f64.sqrt(), 1.0 / 3.0);
+        let back: Leg = serde_json::from_str(&serde_json::to_string(&l).unwrap()).unwrap();
+        assert_eq!(back.heading_sd_rad.map(f64::to_bits), l.heading_sd_rad.map(f64::to_bits));
+        assert_eq!(back, l);
+        assert!(Odometry::Legs(vec![l]).reports_accuracy());
+        assert!(!Odometry::Legs(vec![Leg::new(0.5, 10.0)]).reports_accuracy());
+        assert!(Odometry::Legs(vec![l]).validate().is_ok());
     }
 
     /// Finite numbers whose sums overflow are refused before integrating.
     #[test]
     fn finite_numbers_that_overflow_are_refused() {
-        let o = Odometry::Legs(vec![
-            Leg { heading_rad: 0.0, distance_m: 1e308 },
-            Leg { heading_rad: 0.0, distance_m: 1e308 },
-        ]);
+        let o = Odometry::Legs(vec![Leg::new(0.0, 1e308), Leg::new(0.0, 1e308)]);
         let e = o.validate().unwrap_err();
         assert!(matches!(e, OdometryError::OutOfRange { .. }), "{e}");
         assert!(e.to_string().contains("legs[0].distance_m"), "{e}");
         assert!(Odometry::Displacement { dx_m: 0.0, dy_m: -1e8 }.validate().is_err());
-        assert!(Odometry::Legs(vec![Leg { heading_rad: 1e7, distance_m: 1.0 }]).validate().is_err());
+        assert!(Odometry::Legs(vec![Leg::new(1e7, 1.0)]).validate().is_err());
         // At the bounds, 10,000 legs integrate to finite numbers.
-        let o = Odometry::Legs(vec![Leg { heading_rad: MAX_HEADING_RAD, distance_m: MAX_STEP_M }; 10_000]);
+        let o = Odometry::Legs(vec![Leg::new(MAX_HEADING_RAD, MAX_STEP_M); 10_000]);
         o.validate().unwrap();
         assert!(o.displacement_in_map().iter().all(|v| v.is_finite()) && o.path_length_m().is_finite());
     }

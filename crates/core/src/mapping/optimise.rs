@@ -18,6 +18,13 @@
 //! - heading factor: ψₖ − ψₖ₋₁ ~ N(0, nₖ·`heading_drift_sd_rad`²) over the
 //!   nₖ legs of step k, with ψ₀ = 0 (the session starts in the map's frame).
 //!
+//! A step whose legs report their accuracy (σθ,ₗ, σ_d,ₗ per leg) uses it
+//! instead of the priors ([`ReportedVariance`]): the heading factor's
+//! variance is Σₗ σθ,ₗ², and the odometry factor's σₖ² = `sigma0_m`² +
+//! Σₗ σ_d,ₗ² + ½ Σ_{l ≥ 2} σθ,ₗ² |tₗ|², the last term the heading increments
+//! inside the step (which one ψₖ per step cannot follow), tₗ the rest of
+//! the step from leg l on, its cross-track variance shared isotropically.
+//!
 //! The unknowns are ψ₁…ψₘ and the positions of the places a step of the
 //! trajectory created; every other place (the first one, which fixes the
 //! gauge, and any place of an imported map) stays where it is. The cost is
@@ -102,6 +109,50 @@ pub struct WalkedStep {
     /// Whether the step closed a loop the χ² test refused: its odometry
     /// factor is left out of every optimisation.
     pub rejected: bool,
+    /// The variances the step's reported accuracy gives its factors; None
+    /// when it reported none (the priors of [`EngineParams`] apply).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reported: Option<ReportedVariance>,
+}
+
+/// The variances of one step's factors from its legs' reported accuracy.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReportedVariance {
+    /// Added to `sigma0_m`² in the odometry factor, m²: Σₗ σ_d,ₗ² +
+    /// ½ Σ_{l ≥ 2} σθ,ₗ² |tₗ|².
+    pub odometry_m2: f64,
+    /// The heading factor's variance, rad²: Σₗ σθ,ₗ².
+    pub heading_rad2: f64,
+}
+
+/// The smallest heading-factor variance used, rad² ((1 mrad)²): a walker
+/// that reports σθ = 0 claims a perfect compass, and an infinite weight
+/// would make the normal equations singular.
+const MIN_HEADING_VAR_RAD2: f64 = 1e-6;
+
+impl ReportedVariance {
+    /// The variances of a step's odometry; a leg that leaves a number out
+    /// takes the prior (`heading_drift_sd_rad`, `length_sd` × length).
+    pub fn of(odometry: &super::Odometry, params: &EngineParams) -> ReportedVariance {
+        let legs: &[super::Leg] = match odometry {
+            super::Odometry::Legs(l) => l,
+            super::Odometry::Displacement { .. } => &[],
+        };
+        let (mut odometry_m2, mut heading_rad2) = (0.0, 0.0);
+        // tₗ, the displacement from leg l to the step's end, built backwards.
+        let mut tail = Vector2::zeros();
+        for (l, leg) in legs.iter().enumerate().rev() {
+            tail += Vector2::new(leg.heading_rad.cos(), leg.heading_rad.sin()) * leg.distance_m;
+            let sh = leg.heading_sd_rad.unwrap_or(params.heading_drift_sd_rad);
+            let sd = leg.distance_sd_m.unwrap_or(params.length_sd * leg.distance_m);
+            heading_rad2 += sh * sh;
+            odometry_m2 += sd * sd;
+            if l > 0 {
+                odometry_m2 += 0.5 * sh * sh * tail.norm_squared();
+            }
+        }
+        ReportedVariance { odometry_m2, heading_rad2 }
+    }
 }
 
 /// What one optimisation concluded.
@@ -140,12 +191,18 @@ fn rotate(psi: f64, a: Vector2<f64>) -> Vector2<f64> {
 
 /// σₖ⁻² of a step's odometry factor.
 fn odometry_weight(step: &WalkedStep, params: &EngineParams) -> f64 {
+    if let Some(r) = step.reported {
+        return 1.0 / (params.sigma0_m * params.sigma0_m + r.odometry_m2);
+    }
     let along = params.length_sd * step.path_length_m;
     1.0 / (params.sigma0_m * params.sigma0_m + along * along)
 }
 
 /// 1/(nₖ σ_h²) of a step's heading factor.
 fn heading_weight(step: &WalkedStep, params: &EngineParams) -> f64 {
+    if let Some(r) = step.reported {
+        return 1.0 / r.heading_rad2.max(MIN_HEADING_VAR_RAD2);
+    }
     let q = params.heading_drift_sd_rad;
     1.0 / (f64::from(step.legs.max(1)) * q * q)
 }
@@ -394,7 +451,27 @@ mod tests {
             heading_offset_rad: 0.0,
             created,
             rejected: false,
+            reported: None,
         }
+    }
+
+    /// The factors of a reported step by hand: legs of 30 m east and 40 m
+    /// north with σθ 0.1 and 0.2 rad, σ_d 1 and 2 m: heading variance
+    /// 0.01 + 0.04; odometry 1 + 4 + ½·0.04·40² (the second leg's increment
+    /// turns only the 40 m after it). A leg without numbers takes the prior.
+    #[test]
+    fn reported_variances_by_hand() {
+        let p = EngineParams::default();
+        let legs = vec![
+            super::super::Leg::new(0.0, 30.0).with_sd(0.1, 1.0),
+            super::super::Leg::new(std::f64::consts::FRAC_PI_2, 40.0).with_sd(0.2, 2.0),
+        ];
+        let r = ReportedVariance::of(&super::super::Odometry::Legs(legs), &p);
+        assert!((r.heading_rad2 - 0.05).abs() < 1e-15, "{r:?}");
+        assert!((r.odometry_m2 - (5.0 + 0.5 * 0.04 * 1600.0)).abs() < 1e-9, "{r:?}");
+        let prior = ReportedVariance::of(&super::super::Odometry::Legs(vec![super::super::Leg::new(0.0, 50.0)]), &p);
+        assert!((prior.heading_rad2 - p.heading_drift_sd_rad.powi(2)).abs() < 1e-15);
+        assert!((prior.odometry_m2 - (p.length_sd * 50.0).powi(2)).abs() < 1e-12);
     }
 
     /// A square walked with the heading drifting by 0.1 rad per side, the

@@ -22,7 +22,10 @@ pub enum DecisionRule {
 /// Motion model: the walker, last at place j, reports displacement A; the
 /// probability of now being at place i is a Gaussian in
 /// d = |Xᵢ − (Xⱼ + A)| with σ = `sigma0_m` + `sigma_per_m` · (distance
-/// walked), truncated at `gate_sigmas` · σ. The "not yet mapped" hypothesis
+/// walked), truncated at `gate_sigmas` · σ; a step whose legs report their
+/// odometry's accuracy gets σ from it instead, the slope scaled by the
+/// reported heading drift against `heading_drift_sd_rad` (see
+/// [`Leg::heading_sd_rad`](super::Leg::heading_sd_rad)). The "not yet mapped" hypothesis
 /// gets the weight of a place k σ from the prediction, exp(−k²/2), with
 /// k = `new_place_sigmas` (by default the gate: exp(−gate²/2)).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -33,7 +36,9 @@ pub struct EngineParams {
     pub semantic: bool,
     /// Base spread of the motion model, metres [3.0].
     pub sigma0_m: f64,
-    /// Growth of the spread per metre walked [0.1].
+    /// Growth of the spread per metre walked [0.1], for a walker whose
+    /// heading drifts by `heading_drift_sd_rad` per leg: a step that reports
+    /// a drift σθ per leg grows by this × σθ / `heading_drift_sd_rad`.
     pub sigma_per_m: f64,
     /// Gate of the truncated Gaussian, in σ [3.0].
     pub gate_sigmas: f64,
@@ -119,12 +124,14 @@ pub struct EngineParams {
     /// this is on (the optimum replaces its estimate).
     pub map_optimisation: bool,
     /// σ_ψ, standard deviation of the heading random walk's increment per
-    /// leg walked, radians [0.05], in (0, π]: the map optimiser's prior on
-    /// how fast the walker's heading error drifts.
+    /// leg walked, radians [0.05], in (0, π]: the prior on how fast the
+    /// walker's heading error drifts, for the map optimiser and for legs
+    /// that do not report their own; the drift `sigma_per_m` stands for.
     pub heading_drift_sd_rad: f64,
     /// The odometry's length error per metre walked [0.02], in [0, 1]: a
     /// step of path length L is trusted to sqrt(`sigma0_m`² + (this·L)²)
-    /// metres in the map optimiser.
+    /// metres in the map optimiser; the prior for legs that do not report
+    /// their length's standard deviation.
     pub length_sd: f64,
 }
 

@@ -140,6 +140,14 @@ fn check_trajectory(map: &TopoMap, steps: &[WalkedStep]) -> Result<(), SnapshotE
         if !bounded(s.heading_offset_rad, MAX_HEADING_RAD) {
             return bad(format!("heading offset {} is not usable", s.heading_offset_rad));
         }
+        if let Some(r) = s.reported
+            && !(r.odometry_m2.is_finite()
+                && r.odometry_m2 >= 0.0
+                && r.heading_rad2.is_finite()
+                && r.heading_rad2 >= 0.0)
+        {
+            return bad(format!("reported variances {r:?} are not usable"));
+        }
         if s.created && !created.insert(s.to) {
             return bad(format!("place {} is created twice", s.to));
         }
@@ -250,13 +258,14 @@ mod tests {
 
     /// A walk that creates places and comes back to them: a square of 100 m
     /// sides walked three times, each corner its own class, with a little
-    /// deterministic jitter.
+    /// deterministic jitter; every third step reports its accuracy.
     fn walk() -> Vec<StepInput> {
         let mut steps = Vec::new();
         for i in 0..12u32 {
             let heading = f64::from(i % 4) * std::f64::consts::FRAC_PI_2 + 0.01 * f64::from(i % 3);
-            let legs =
-                if i == 0 { vec![] } else { vec![Leg { heading_rad: heading, distance_m: 100.0 + f64::from(i % 2) }] };
+            let leg = Leg::new(heading, 100.0 + f64::from(i % 2));
+            let leg = if i % 3 == 1 { leg.with_sd(0.02, 1.5) } else { leg };
+            let legs = if i == 0 { vec![] } else { vec![leg] };
             let class = ClassId(3 + (i + 1) % 4);
             steps.push(StepInput {
                 odometry: Odometry::Legs(legs),

@@ -12,7 +12,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/types.proto.
  */
 export const file_semmap_v1_types: GenFile = /*@__PURE__*/
-  fileDesc("ChVzZW1tYXAvdjEvdHlwZXMucHJvdG8SCXNlbW1hcC52MSI/CghSZWxhdGlvbhIlCgRraW5kGAEgASgOMhcuc2VtbWFwLnYxLlJlbGF0aW9uS2luZBIMCgRob3BzGAIgASgNIi4KA0xlZxITCgtoZWFkaW5nX3JhZBgBIAEoARISCgpkaXN0YW5jZV9tGAIgASgBIioKDERpc3BsYWNlbWVudBIMCgRkeF9tGAEgASgBEgwKBGR5X20YAiABKAEiZgoIT2RvbWV0cnkSLwoMZGlzcGxhY2VtZW50GAEgASgLMhcuc2VtbWFwLnYxLkRpc3BsYWNlbWVudEgAEh8KBGxlZ3MYAiABKAsyDy5zZW1tYXAudjEuTGVnc0gAQggKBm1vdGlvbiIkCgRMZWdzEhwKBGxlZ3MYASADKAsyDi5zZW1tYXAudjEuTGVnIiEKBVBvaW50EgsKA3hfbRgBIAEoARILCgN5X20YAiABKAEiKwoNT250b2xvZ3lDbGFzcxILCgNpcmkYASABKAkSDQoFbGFiZWwYAiABKAkq6gEKDFJlbGF0aW9uS2luZBIdChlSRUxBVElPTl9LSU5EX1VOU1BFQ0lGSUVEEAASFgoSUkVMQVRJT05fS0lORF9TQU1FEAESGAoUUkVMQVRJT05fS0lORF9QQVJFTlQQAhIXChNSRUxBVElPTl9LSU5EX0NISUxEEAMSGQoVUkVMQVRJT05fS0lORF9TSUJMSU5HEAQSGgoWUkVMQVRJT05fS0lORF9BTkNFU1RPUhAFEhwKGFJFTEFUSU9OX0tJTkRfREVTQ0VOREFOVBAGEhsKF1JFTEFUSU9OX0tJTkRfVU5SRUxBVEVEEAdiBnByb3RvMw");
+  fileDesc("ChVzZW1tYXAvdjEvdHlwZXMucHJvdG8SCXNlbW1hcC52MSI/CghSZWxhdGlvbhIlCgRraW5kGAEgASgOMhcuc2VtbWFwLnYxLlJlbGF0aW9uS2luZBIMCgRob3BzGAIgASgNIowBCgNMZWcSEwoLaGVhZGluZ19yYWQYASABKAESEgoKZGlzdGFuY2VfbRgCIAEoARIbCg5oZWFkaW5nX3NkX3JhZBgDIAEoAUgAiAEBEhoKDWRpc3RhbmNlX3NkX20YBCABKAFIAYgBAUIRCg9faGVhZGluZ19zZF9yYWRCEAoOX2Rpc3RhbmNlX3NkX20iKgoMRGlzcGxhY2VtZW50EgwKBGR4X20YASABKAESDAoEZHlfbRgCIAEoASJmCghPZG9tZXRyeRIvCgxkaXNwbGFjZW1lbnQYASABKAsyFy5zZW1tYXAudjEuRGlzcGxhY2VtZW50SAASHwoEbGVncxgCIAEoCzIPLnNlbW1hcC52MS5MZWdzSABCCAoGbW90aW9uIiQKBExlZ3MSHAoEbGVncxgBIAMoCzIOLnNlbW1hcC52MS5MZWciIQoFUG9pbnQSCwoDeF9tGAEgASgBEgsKA3lfbRgCIAEoASIrCg1PbnRvbG9neUNsYXNzEgsKA2lyaRgBIAEoCRINCgVsYWJlbBgCIAEoCSrqAQoMUmVsYXRpb25LaW5kEh0KGVJFTEFUSU9OX0tJTkRfVU5TUEVDSUZJRUQQABIWChJSRUxBVElPTl9LSU5EX1NBTUUQARIYChRSRUxBVElPTl9LSU5EX1BBUkVOVBACEhcKE1JFTEFUSU9OX0tJTkRfQ0hJTEQQAxIZChVSRUxBVElPTl9LSU5EX1NJQkxJTkcQBBIaChZSRUxBVElPTl9LSU5EX0FOQ0VTVE9SEAUSHAoYUkVMQVRJT05fS0lORF9ERVNDRU5EQU5UEAYSGwoXUkVMQVRJT05fS0lORF9VTlJFTEFURUQQB2IGcHJvdG8z");
 
 /**
  * A relation with its hop count.
@@ -43,7 +43,12 @@ export const RelationSchema: GenMessage<Relation> = /*@__PURE__*/
   messageDesc(file_semmap_v1_types, 0);
 
 /**
- * One straight leg of a walk, in the map frame.
+ * One straight leg of a walk, in the map frame, with the accuracy the
+ * odometry claims for it when it knows (as a ROS odometry message carries a
+ * covariance). A step whose legs report an accuracy is predicted by the
+ * dead-reckoning covariance since the walker's last recognised place
+ * (docs/simulation.md, "Reported accuracy"), not the fixed slope of
+ * EngineParams.sigma_per_m.
  *
  * @generated from message semmap.v1.Leg
  */
@@ -61,6 +66,24 @@ export type Leg = Message<"semmap.v1.Leg"> & {
    * @generated from field: double distance_m = 2;
    */
   distanceM: number;
+
+  /**
+   * Standard deviation, radians, of the heading error this leg adds: dead
+   * reckoning's heading drifts as a random walk, and this is the spread of
+   * its increment over this leg. In [0, pi]. Absent: the session's
+   * EngineParams.heading_drift_sd_rad.
+   *
+   * @generated from field: optional double heading_sd_rad = 3;
+   */
+  headingSdRad?: number | undefined;
+
+  /**
+   * Standard deviation of this leg's length, metres, >= 0. Absent: the
+   * session's EngineParams.length_sd times distance_m.
+   *
+   * @generated from field: optional double distance_sd_m = 4;
+   */
+  distanceSdM?: number | undefined;
 };
 
 /**
