@@ -26,6 +26,9 @@ pub enum SigmaChoice {
     Matched,
     /// Both, as two variants (the default).
     Both,
+    /// The engine's parameters, the walker reporting its odometry's
+    /// accuracy with every leg (the spread comes from it).
+    Reported,
 }
 
 /// Arguments of `semmap simulate` (boxed, so the CLI's command enum stays
@@ -178,6 +181,9 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
         SigmaChoice::Engine => vec![engine_v],
         SigmaChoice::Matched => vec![matched_v],
         SigmaChoice::Both => vec![engine_v, matched_v],
+        SigmaChoice::Reported => {
+            vec![Variant { name: "reported-sigma".into(), engine: engine_v.engine, sigma: SigmaMode::Reported }]
+        }
     })
 }
 

@@ -45,10 +45,12 @@ export const RelationSchema: GenMessage<Relation> = /*@__PURE__*/
 /**
  * One straight leg of a walk, in the map frame, with the accuracy the
  * odometry claims for it when it knows (as a ROS odometry message carries a
- * covariance). A step whose legs report an accuracy is predicted by the
- * dead-reckoning covariance since the walker's last recognised place
- * (docs/simulation.md, "Reported accuracy"), not the fixed slope of
- * EngineParams.sigma_per_m.
+ * covariance). A step whose legs report an accuracy gets its motion spread
+ * from it (docs/simulation.md, fifth round): the fixed slope of
+ * EngineParams.sigma_per_m scaled by the reported heading drift against
+ * EngineParams.heading_drift_sd_rad, with the length errors added. Meant for
+ * sessions with map_optimisation, whose closures keep the map's frame tied
+ * to the walker's.
  *
  * @generated from message semmap.v1.Leg
  */
