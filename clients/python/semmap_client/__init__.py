@@ -5,7 +5,8 @@
 ...     s = c.create_session("urban")
 ...     step = c.localize(s.id, ["bakery"])
 
-Results are the dataclasses of ``semmap_client.models``; failures raise
+For asyncio, ``semmap_client.aio.AsyncClient`` has the same surface with
+coroutines. Results are the dataclasses of ``semmap_client.models``; failures raise
 ``SemmapError`` with the gRPC status code and message. The generated
 protobuf/gRPC stubs are in ``semmap_client.pb``.
 """

@@ -78,6 +78,39 @@ def _odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tu
 _STATUS_BY_NUMBER = {code.value[0]: code for code in grpc.StatusCode}
 
 
+def _answer(raw: RawResult) -> QueryAnswer:
+    """A query's serialised result parsed by its media type (shared with ``semmap_client.aio``)."""
+    media = raw.media_type.split(";")[0].strip()
+    if media == _TURTLE:
+        graph = Graph()
+        graph.parse(data=raw.data, format="turtle")
+        return graph
+    if media == _SPARQL_JSON:
+        result = Result.parse(io.BytesIO(raw.data), format="json")
+        if result.type == "ASK":
+            return bool(result.askAnswer)
+        return [{str(var): term for var, term in binding.items()} for binding in result.bindings]
+    raise SemmapError(grpc.StatusCode.INTERNAL, f"unexpected result media type {raw.media_type!r}", "Query")
+
+
+def _rows(answer: QueryAnswer) -> list[Row]:
+    if not isinstance(answer, list):
+        raise TypeError(f"not a SELECT query: got {type(answer).__name__}")
+    return answer
+
+
+def _boolean(answer: QueryAnswer) -> bool:
+    if not isinstance(answer, bool):
+        raise TypeError(f"not an ASK query: got {type(answer).__name__}")
+    return answer
+
+
+def _graph(answer: QueryAnswer) -> Graph:
+    if not isinstance(answer, Graph):
+        raise TypeError(f"not a CONSTRUCT/DESCRIBE query: got {type(answer).__name__}")
+    return answer
+
+
 def _walk_result(response: session_pb2.WalkResponse) -> Step | SemmapError:
     """A Walk response as a step, or as the error of the refused step it answers."""
     if response.HasField("error"):
@@ -542,18 +575,9 @@ class Client:
         CONSTRUCT / DESCRIBE an rdflib ``Graph``. The server picks the form's
         default serialisation (SPARQL JSON or Turtle), which tells them apart.
         """
-        raw = self.query_raw(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
-        media = raw.media_type.split(";")[0].strip()
-        if media == _TURTLE:
-            graph = Graph()
-            graph.parse(data=raw.data, format="turtle")
-            return graph
-        if media == _SPARQL_JSON:
-            result = Result.parse(io.BytesIO(raw.data), format="json")
-            if result.type == "ASK":
-                return bool(result.askAnswer)
-            return [{str(var): term for var, term in binding.items()} for binding in result.bindings]
-        raise SemmapError(grpc.StatusCode.INTERNAL, f"unexpected result media type {raw.media_type!r}", "Query")
+        return _answer(
+            self.query_raw(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+        )
 
     def select(
         self,
@@ -565,10 +589,7 @@ class Client:
         row_limit: int = 0,
     ) -> list[Row]:
         """``query`` for a SELECT: the rows (``TypeError`` if the query is of another form)."""
-        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
-        if not isinstance(answer, list):
-            raise TypeError(f"not a SELECT query: got {type(answer).__name__}")
-        return answer
+        return _rows(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))
 
     def ask(
         self,
@@ -580,10 +601,7 @@ class Client:
         row_limit: int = 0,
     ) -> bool:
         """``query`` for an ASK: the answer."""
-        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
-        if not isinstance(answer, bool):
-            raise TypeError(f"not an ASK query: got {type(answer).__name__}")
-        return answer
+        return _boolean(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))
 
     def construct(
         self,
@@ -595,7 +613,4 @@ class Client:
         row_limit: int = 0,
     ) -> Graph:
         """``query`` for a CONSTRUCT or DESCRIBE: the graph."""
-        answer = self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
-        if not isinstance(answer, Graph):
-            raise TypeError(f"not a CONSTRUCT/DESCRIBE query: got {type(answer).__name__}")
-        return answer
+        return _graph(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))

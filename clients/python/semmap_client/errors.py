@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import grpc
+import grpc.aio
 
 
 class SemmapError(Exception):
@@ -23,7 +24,7 @@ class SemmapError(Exception):
 
     @classmethod
     def from_rpc_error(cls, err: grpc.RpcError, method: str = "") -> SemmapError:
-        """Wrap an error raised by grpcio (a ``grpc.Call`` for the errors a server returns)."""
-        if isinstance(err, grpc.Call):
+        """Wrap an error raised by grpcio (a ``grpc.Call``, or ``grpc.aio``'s ``AioRpcError``, for the errors a server returns)."""
+        if isinstance(err, (grpc.Call, grpc.aio.AioRpcError)):
             return cls(err.code(), err.details() or "", method)
         return cls(grpc.StatusCode.UNKNOWN, str(err), method)
