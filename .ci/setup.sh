@@ -18,6 +18,7 @@
 #   SEMMAP_NEED_NODE=1     node >= 20 with npm (buf, the TypeScript client)
 #   SEMMAP_NEED_CLIENTS=1  python3 >= 3.10 with venv and ensurepip
 #                          (python3-venv), Debian's chromium (browser test)
+#   SEMMAP_NEED_CONTAINER=1 podman and curl (the server's container image)
 # Env: SEMMAP_SETUP_QUIET=1 silences the "installing" line.
 set -euo pipefail
 
@@ -100,6 +101,16 @@ if [ "${SEMMAP_NEED_CLIENTS:-0}" = "1" ]; then
   if [ ! -x "${CHROMIUM_BIN:-/usr/bin/chromium}" ]; then
     semmap_apt+=(chromium)
     semmap_why+=("chromium: the browser test drives Debian's chromium (${CHROMIUM_BIN:-/usr/bin/chromium})")
+  fi
+fi
+if [ "${SEMMAP_NEED_CONTAINER:-0}" = "1" ]; then
+  if ! semmap_runs podman --version; then
+    semmap_apt+=(podman)
+    semmap_why+=("podman: .ci/container.sh builds the server's container image with it")
+  fi
+  if ! semmap_runs curl --version; then
+    semmap_apt+=(curl)
+    semmap_why+=("curl: .ci/container.sh --check asks the server in the image over HTTP")
   fi
 fi
 if ! semmap_runs cargo --version; then

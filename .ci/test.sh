@@ -18,6 +18,8 @@ echo "== cargo clippy --workspace --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== cargo test --workspace --all-targets (benches run once each, as smoke tests)"
 cargo test --workspace --all-targets --locked
+echo "== container: the server's image builds (podman, FROM scratch) and serves from its own files"
+bash .ci/container.sh --check localhost/semmap:ci
 echo "== fuzz: each cargo fuzz target for 30 s from the seed corpus"
 bash .ci/fuzz.sh 30
 echo "== clients: Python (pytest), TypeScript (node --test, gRPC and gRPC-Web), browser page (Chromium)"
