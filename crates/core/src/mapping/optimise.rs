@@ -48,7 +48,7 @@ use std::collections::BTreeMap;
 
 use faer::Side;
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -322,6 +322,11 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     // the iterate is (a Gauss–Newton step); when even that step raises it,
     // the iterate is the optimum to the tolerances.
     let mut factor: Option<Llt<usize, f64>> = None;
+    // The sparsity pattern is the same at every iterate (the same factors),
+    // so a re-factorisation redoes only the numeric part: the ordering and
+    // the symbolic analysis are made once per optimisation. The numbers are
+    // those of a fresh factorisation (the same symbolic one), bit for bit.
+    let mut symbolic: Option<SymbolicLlt<usize>> = None;
     let mut fresh;
     let mut cost_now = cost(map, &layout, steps, &x, params, None);
     for _ in 0..MAX_ITERATIONS {
@@ -337,7 +342,11 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
                 normal_equations(map, &layout, steps, &x, params, Some(&mut triplets), &mut g);
                 let h = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).ok()?;
                 fresh = true;
-                factor.insert(h.sp_cholesky(Side::Lower).ok()?)
+                let analysis = match &symbolic {
+                    Some(s) => s.clone(),
+                    None => symbolic.insert(SymbolicLlt::try_new(h.symbolic(), Side::Lower).ok()?).clone(),
+                };
+                factor.insert(Llt::try_new_with_symbolic(analysis, h.as_ref(), Side::Lower).ok()?)
             }
         };
         let rhs = faer::Mat::from_fn(n, 1, |i, _| -g[i]);
