@@ -65,6 +65,7 @@ mnt="$(podman mount "$container")"
 [ "$(stat -c %u "$mnt/data")" = 10001 ] || fail "/data is not owned by the image's user"
 chroot --userspec=10001:10001 "$mnt" /usr/local/bin/semmap --version >/dev/null || fail "the binary does not run from the image's files"
 log="$ctx/serve.log"
+: >"$log"
 chroot --userspec=10001:10001 "$mnt" /usr/local/bin/semmap serve --listen 127.0.0.1:0 --data-dir /data >"$log" 2>&1 &
 pid=$!
 for _ in $(seq 1 300); do
