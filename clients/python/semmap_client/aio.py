@@ -29,7 +29,8 @@ import grpc
 import grpc.aio
 from rdflib import Graph
 
-from .client import QueryAnswer, Row, _answer, _boolean, _graph, _odometry, _rows, _walk_result
+from . import _requests as rq
+from .client import QueryAnswer, Row, _answer, _boolean, _graph, _rows, _walk_result
 from .errors import SemmapError
 from .models import (
     EngineParams,
@@ -44,7 +45,6 @@ from .models import (
     RawResult,
     RdfFormat,
     Relatedness,
-    Relation,
     ResultFormat,
     SessionInfo,
     Step,
@@ -90,8 +90,7 @@ class AsyncWalker:
         """
         if self._closed:
             raise RuntimeError("this walk is closed")
-        odo = _odometry(legs, displacement).odometry_pb()
-        request = session_pb2.WalkRequest(session_id=self._session_id, odometry=odo, labels=list(labels))
+        request = rq.walk_step(self._session_id, labels, legs, displacement)
         try:
             await self._call.write(request)
             response = await self._call.read()
@@ -258,11 +257,8 @@ class AsyncClient:
         params: EngineParams | None = None,
     ) -> SessionInfo:
         """Create a session on the latest version of ``ontology``; an empty ``session_id`` is generated."""
-        req = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
-        if params is not None:
-            req.params.CopyFrom(params.to_pb())
-        r = await self._call("CreateSession", self._sessions.CreateSession, req)
-        return SessionInfo.from_pb(r.session)
+        req = rq.create_session(ontology, session_id, language, params)
+        return SessionInfo.from_pb((await self._call("CreateSession", self._sessions.CreateSession, req)).session)
 
     async def get_session(self, session_id: str) -> SessionInfo:
         """Describe one session."""
@@ -299,8 +295,7 @@ class AsyncClient:
         ``legs`` items are ``Leg`` or ``(heading_rad, distance_m)`` pairs
         (a ``Leg`` may carry its accuracy: ``heading_sd_rad``, ``distance_sd_m``).
         """
-        odo = _odometry(legs, displacement).odometry_pb()
-        req = session_pb2.LocalizeRequest(session_id=session_id, odometry=odo, labels=list(labels))
+        req = rq.localize(session_id, labels, legs, displacement)
         return Step.from_pb(await self._call("Localize", self._sessions.Localize, req))
 
     async def walk(
@@ -316,15 +311,12 @@ class AsyncClient:
         """
 
         async def requests() -> AsyncIterator[session_pb2.WalkRequest]:
-            def request(obs: Observation) -> session_pb2.WalkRequest:
-                return session_pb2.WalkRequest(session_id=session_id, odometry=obs.odometry_pb(), labels=list(obs.labels))
-
             if isinstance(steps, AsyncIterable):
                 async for obs in steps:
-                    yield request(obs)
+                    yield rq.walk_observation(session_id, obs)
             else:
                 for obs in steps:
-                    yield request(obs)
+                    yield rq.walk_observation(session_id, obs)
 
         # No per-call timeout: a walk lasts as long as the walker walks.
         call = self._sessions.Walk(requests(), metadata=self._metadata)
@@ -371,12 +363,7 @@ class AsyncClient:
         start_place_id: int = 0,
     ) -> SessionInfo:
         """A new session from an exported Turtle or JSON-LD map; ``start_place_id`` 0 means anywhere."""
-        create = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
-        if params is not None:
-            create.params.CopyFrom(params.to_pb())
-        req = session_pb2.ImportMapRequest(
-            content=content, format=pb_enum(format), session=create, start_place_id=start_place_id
-        )
+        req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id)
         return SessionInfo.from_pb((await self._call("ImportMap", self._sessions.ImportMap, req)).session)
 
     # -- ontologies ----------------------------------------------------------
@@ -391,11 +378,8 @@ class AsyncClient:
         graphs: Sequence[str] = (),
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (as ``Client.load_ontology``)."""
-        req = ontology_pb2.LoadOntologyRequest(
-            name=name, content=content, format=pb_enum(format), file_name=file_name, graphs=list(graphs)
-        )
-        r = await self._call("LoadOntology", self._ontologies.LoadOntology, req)
-        return OntologyInfo.from_pb(r.ontology)
+        req = rq.load_ontology(name, content, format, file_name, graphs)
+        return OntologyInfo.from_pb((await self._call("LoadOntology", self._ontologies.LoadOntology, req)).ontology)
 
     async def list_ontologies(self) -> list[OntologyInfo]:
         """Latest version of each loaded ontology, sorted by name."""
@@ -422,16 +406,14 @@ class AsyncClient:
     async def relate(self, ontology: str, a: str, b: str, *, language: str = "") -> Relatedness:
         """What ``a`` (observed) is to ``b`` (seen at a place) and its likelihood."""
         req = ontology_pb2.RelateRequest(ontology=ontology, a=a, b=b, language=language)
-        r = await self._call("Relate", self._ontologies.Relate, req)
-        return Relatedness(OntologyClass.from_pb(r.a), OntologyClass.from_pb(r.b), Relation.from_pb(r.relation), r.likelihood)
+        return rq.relatedness(await self._call("Relate", self._ontologies.Relate, req))
 
     async def likelihood(
         self, ontology: str, observed: str, seen: Sequence[str], *, language: str = ""
     ) -> LikelihoodResult:
         """The likelihood of ``observed`` at a place where ``seen`` were observed."""
         req = ontology_pb2.LikelihoodRequest(ontology=ontology, observed=observed, seen=list(seen), language=language)
-        r = await self._call("Likelihood", self._ontologies.Likelihood, req)
-        return LikelihoodResult(r.likelihood, OntologyClass.from_pb(r.matched), Relation.from_pb(r.relation), tuple(r.per_class))
+        return rq.likelihood_result(await self._call("Likelihood", self._ontologies.Likelihood, req))
 
     # -- SPARQL --------------------------------------------------------------
 
@@ -446,14 +428,7 @@ class AsyncClient:
         row_limit: int = 0,
     ) -> RawResult:
         """Run a read-only SPARQL query and return the serialised result, chunks joined."""
-        req = query_pb2.QueryRequest(
-            query=query,
-            sessions=list(sessions),
-            ontologies=list(ontologies),
-            format=pb_enum(format),
-            timeout_ms=timeout_ms,
-            row_limit=row_limit,
-        )
+        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit)
         data = bytearray()
         media_type = ""
         rows = 0

@@ -19,6 +19,7 @@ from rdflib import Graph
 from rdflib.query import Result
 from rdflib.term import Identifier
 
+from . import _requests as rq
 from .errors import SemmapError
 from .models import (
     EngineParams,
@@ -33,7 +34,6 @@ from .models import (
     RawResult,
     RdfFormat,
     Relatedness,
-    Relation,
     ResultFormat,
     SessionInfo,
     Step,
@@ -65,14 +65,6 @@ def _translated(method: str) -> Iterator[None]:
         yield
     except grpc.RpcError as err:
         raise SemmapError.from_rpc_error(err, method) from None
-
-
-def _odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tuple[float, float] | None) -> Observation:
-    return Observation(
-        labels=(),
-        legs=tuple(l if isinstance(l, Leg) else Leg(*l) for l in legs or ()),
-        displacement=displacement,
-    )
 
 
 _STATUS_BY_NUMBER = {code.value[0]: code for code in grpc.StatusCode}
@@ -147,8 +139,7 @@ class Walker:
         """
         if self._closed:
             raise RuntimeError("this walk is closed")
-        odo = _odometry(legs, displacement).odometry_pb()
-        self._queue.put(session_pb2.WalkRequest(session_id=self._session_id, odometry=odo, labels=list(labels)))
+        self._queue.put(rq.walk_step(self._session_id, labels, legs, displacement))
         with _translated("Walk"):
             try:
                 result = _walk_result(next(self._responses))
@@ -355,9 +346,7 @@ class Client:
         params: EngineParams | None = None,
     ) -> SessionInfo:
         """Create a session on the latest version of ``ontology``; an empty ``session_id`` is generated."""
-        req = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
-        if params is not None:
-            req.params.CopyFrom(params.to_pb())
+        req = rq.create_session(ontology, session_id, language, params)
         return SessionInfo.from_pb(self._call("CreateSession", self._sessions.CreateSession, req).session)
 
     def get_session(self, session_id: str) -> SessionInfo:
@@ -393,8 +382,7 @@ class Client:
         ``legs`` items are ``Leg`` or ``(heading_rad, distance_m)`` pairs
         (a ``Leg`` may carry its accuracy: ``heading_sd_rad``, ``distance_sd_m``).
         """
-        odo = _odometry(legs, displacement).odometry_pb()
-        req = session_pb2.LocalizeRequest(session_id=session_id, odometry=odo, labels=list(labels))
+        req = rq.localize(session_id, labels, legs, displacement)
         return Step.from_pb(self._call("Localize", self._sessions.Localize, req))
 
     def walk(self, session_id: str, steps: Iterable[Observation]) -> Iterator[Step | SemmapError]:
@@ -413,7 +401,7 @@ class Client:
 
         def requests() -> Iterator[session_pb2.WalkRequest]:
             for obs in steps:
-                yield session_pb2.WalkRequest(session_id=session_id, odometry=obs.odometry_pb(), labels=list(obs.labels))
+                yield rq.walk_observation(session_id, obs)
 
         # No per-call timeout: a walk lasts as long as the walker walks.
         with _translated("Walk"):
@@ -460,12 +448,7 @@ class Client:
         start_place_id: int = 0,
     ) -> SessionInfo:
         """A new session from an exported Turtle or JSON-LD map; ``start_place_id`` 0 means anywhere."""
-        create = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
-        if params is not None:
-            create.params.CopyFrom(params.to_pb())
-        req = session_pb2.ImportMapRequest(
-            content=content, format=pb_enum(format), session=create, start_place_id=start_place_id
-        )
+        req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id)
         return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req).session)
 
     # -- ontologies ----------------------------------------------------------
@@ -486,9 +469,7 @@ class Client:
         (IRIs, ``""`` for the default graph; every graph when empty), as one
         ontology. A subclass cycle loads as an equivalence, with a warning.
         """
-        req = ontology_pb2.LoadOntologyRequest(
-            name=name, content=content, format=pb_enum(format), file_name=file_name, graphs=list(graphs)
-        )
+        req = rq.load_ontology(name, content, format, file_name, graphs)
         return OntologyInfo.from_pb(self._call("LoadOntology", self._ontologies.LoadOntology, req).ontology)
 
     def list_ontologies(self) -> list[OntologyInfo]:
@@ -514,14 +495,12 @@ class Client:
     def relate(self, ontology: str, a: str, b: str, *, language: str = "") -> Relatedness:
         """What ``a`` (observed) is to ``b`` (seen at a place) and its likelihood."""
         req = ontology_pb2.RelateRequest(ontology=ontology, a=a, b=b, language=language)
-        r = self._call("Relate", self._ontologies.Relate, req)
-        return Relatedness(OntologyClass.from_pb(r.a), OntologyClass.from_pb(r.b), Relation.from_pb(r.relation), r.likelihood)
+        return rq.relatedness(self._call("Relate", self._ontologies.Relate, req))
 
     def likelihood(self, ontology: str, observed: str, seen: Sequence[str], *, language: str = "") -> LikelihoodResult:
         """The likelihood of ``observed`` at a place where ``seen`` were observed."""
         req = ontology_pb2.LikelihoodRequest(ontology=ontology, observed=observed, seen=list(seen), language=language)
-        r = self._call("Likelihood", self._ontologies.Likelihood, req)
-        return LikelihoodResult(r.likelihood, OntologyClass.from_pb(r.matched), Relation.from_pb(r.relation), tuple(r.per_class))
+        return rq.likelihood_result(self._call("Likelihood", self._ontologies.Likelihood, req))
 
     # -- SPARQL --------------------------------------------------------------
 
@@ -539,14 +518,7 @@ class Client:
 
         Only the named ``sessions`` (maps) and ``ontologies`` are visible to the query.
         """
-        req = query_pb2.QueryRequest(
-            query=query,
-            sessions=list(sessions),
-            ontologies=list(ontologies),
-            format=pb_enum(format),
-            timeout_ms=timeout_ms,
-            row_limit=row_limit,
-        )
+        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit)
         data = bytearray()
         media_type = ""
         rows = 0
