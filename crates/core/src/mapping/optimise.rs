@@ -178,7 +178,7 @@ pub(crate) struct Solution {
 /// [`SKIP_BELOW_WHITENED`] of the map, so no optimisation is due.
 pub(crate) fn closure_fits(map: &TopoMap, steps: &[WalkedStep], params: &EngineParams) -> bool {
     let Some(last) = steps.last() else { return true };
-    match odometry_residual(map, &BTreeMap::new(), &[], last, params) {
+    match odometry_residual(map, &BTreeMap::new(), &[], last, last.heading_offset_rad, params) {
         Some((r, w)) => w * r.norm_squared() < SKIP_BELOW_WHITENED,
         None => true,
     }
@@ -216,13 +216,15 @@ fn position(map: &TopoMap, index: &BTreeMap<PlaceId, usize>, x: &[f64], id: Plac
     }
 }
 
-/// rₖ = X(t) − X(f) − R(ψₖ)aₖ and its weight; None for a step that stays
-/// at one place (it says nothing of the geometry) or names a missing place.
+/// rₖ = X(t) − X(f) − R(ψ)aₖ and its weight, at the heading `psi` (the
+/// step's own, or the current iterate's); None for a step that stays at one
+/// place (it says nothing of the geometry) or names a missing place.
 fn odometry_residual(
     map: &TopoMap,
     index: &BTreeMap<PlaceId, usize>,
     x: &[f64],
     step: &WalkedStep,
+    psi: f64,
     params: &EngineParams,
 ) -> Option<(Vector2<f64>, f64)> {
     if step.from == step.to {
@@ -230,7 +232,7 @@ fn odometry_residual(
     }
     let xf = position(map, index, x, step.from)?;
     let xt = position(map, index, x, step.to)?;
-    let ra = rotate(step.heading_offset_rad, step.displacement_in_walker);
+    let ra = rotate(psi, step.displacement_in_walker);
     Some((xt - xf - ra, odometry_weight(step, params)))
 }
 
@@ -293,8 +295,7 @@ fn cost(
         if s.rejected || leave_out == Some(k) {
             continue;
         }
-        let step = WalkedStep { heading_offset_rad: psi, ..s.clone() };
-        if let Some((r, w)) = odometry_residual(map, &layout.index, x, &step, params) {
+        if let Some((r, w)) = odometry_residual(map, &layout.index, x, s, psi, params) {
             f += w * r.norm_squared();
         }
     }
@@ -426,8 +427,7 @@ fn normal_equations(
         if s.rejected || s.from == s.to {
             continue;
         }
-        let step = WalkedStep { heading_offset_rad: psi, ..s.clone() };
-        let Some((r, w)) = odometry_residual(map, &layout.index, x, &step, params) else { continue };
+        let Some((r, w)) = odometry_residual(map, &layout.index, x, s, psi, params) else { continue };
         // r = X(t) − X(f) − R(ψ)a: ∂r/∂X(t) = I, ∂r/∂X(f) = −I,
         // ∂r/∂ψ = −R′(ψ)a = ((Ra)_y, −(Ra)_x).
         let ra = rotate(psi, s.displacement_in_walker);
