@@ -17,7 +17,8 @@
 #                          headers; libclang-cpp is not it)
 #   SEMMAP_NEED_NODE=1     node >= 20 with npm (buf, the TypeScript client)
 #   SEMMAP_NEED_CLIENTS=1  python3 >= 3.10 with venv and ensurepip
-#                          (python3-venv), Debian's chromium (browser test)
+#                          (python3-venv), Debian's chromium (browser test),
+#                          gdal-bin (ogrinfo reads the GeoJSON export)
 #   SEMMAP_NEED_CONTAINER=1 podman and curl (the server's container image)
 # Env: SEMMAP_SETUP_QUIET=1 silences the "installing" line.
 set -euo pipefail
@@ -101,6 +102,10 @@ if [ "${SEMMAP_NEED_CLIENTS:-0}" = "1" ]; then
   if [ ! -x "${CHROMIUM_BIN:-/usr/bin/chromium}" ]; then
     semmap_apt+=(chromium)
     semmap_why+=("chromium: the browser test drives Debian's chromium (${CHROMIUM_BIN:-/usr/bin/chromium})")
+  fi
+  if ! semmap_runs ogrinfo --version; then
+    semmap_apt+=(gdal-bin)
+    semmap_why+=("gdal-bin: the Python client's test opens a georeferenced GeoJSON export with GDAL's ogrinfo")
   fi
 fi
 if [ "${SEMMAP_NEED_CONTAINER:-0}" = "1" ]; then

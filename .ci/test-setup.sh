@@ -109,6 +109,7 @@ run_case node "Node.js >= 20" root "mount --bind /dev/null '$(program_file node)
 run_case cargo "rustup" root "mount --bind /dev/null '$(program_file cargo)'"
 run_case podman "podman" root "mount --bind /dev/null '$(program_file podman)'"
 run_case curl "curl" root "mount --bind /dev/null '$(program_file curl)'"
+run_case ogrinfo "gdal-bin" root "mount --bind /dev/null '$(program_file ogrinfo)'"
 
 # Nothing hidden, inside a namespace with apt-get disabled too: must pass,
 # and must not have tried to install anything.

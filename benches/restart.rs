@@ -13,8 +13,8 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use semmap_app::{Caller, Durability, Hub, HubConfig, Journal};
-use semmap_core::mapping::{EngineParams, Leg, Odometry};
+use semmap_app::{Caller, Durability, Hub, HubConfig, Journal, SessionSpec};
+use semmap_core::mapping::{Leg, Odometry};
 use semmap_grpc::pb;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_ontology::RdfFormat;
@@ -56,7 +56,8 @@ fn build(data: &std::path::Path, sessions: usize, steps: usize) -> ! {
     let ttl = semmap_ontology::bundled("urban").unwrap();
     hub.load_ontology(&Caller::local(), "urban", ttl.as_bytes(), RdfFormat::Turtle).unwrap();
     for k in 0..sessions {
-        hub.create_session(&Caller::local(), "urban", EngineParams::default(), &format!("r{k:04}"), "").unwrap();
+        hub.create_session(&Caller::local(), SessionSpec { id: &format!("r{k:04}"), ..SessionSpec::on("urban") })
+            .unwrap();
     }
     std::thread::scope(|scope| {
         for part in 0..2 {

@@ -72,7 +72,13 @@ fn step(session: &str, odometry: Option<pb::Odometry>, labels: &[&str]) -> pb::L
 }
 
 fn create(id: &str, ontology: &str, params: Option<pb::EngineParams>) -> pb::CreateSessionRequest {
-    pb::CreateSessionRequest { ontology: ontology.into(), params, session_id: id.into(), language: String::new() }
+    pb::CreateSessionRequest {
+        ontology: ontology.into(),
+        params,
+        session_id: id.into(),
+        language: String::new(),
+        origin: None,
+    }
 }
 
 fn params(f: impl FnOnce(&mut pb::EngineParams)) -> Option<pb::EngineParams> {
@@ -454,6 +460,30 @@ async fn table(t: &mut Table) {
         .session
         .create_session(pb::CreateSessionRequest { language: "en; DROP".into(), ..create("s1", "urban", None) }));
 
+    let origin = |f: fn(&mut pb::GeoOrigin)| {
+        let mut o = pb::GeoOrigin { latitude_deg: 44.4056, longitude_deg: 8.9463, ..Default::default() };
+        f(&mut o);
+        pb::CreateSessionRequest { origin: Some(o), ..create("s1", "urban", None) }
+    };
+    row!(t, "create session latitude 91", Code::InvalidArgument, "origin: latitude_deg = 91", |c| c
+        .session
+        .create_session(origin(|o| o.latitude_deg = 91.0)));
+    row!(t, "create session longitude NaN", Code::InvalidArgument, "origin: longitude_deg = NaN", |c| c
+        .session
+        .create_session(origin(|o| o.longitude_deg = f64::NAN)));
+    row!(t, "create session longitude -181", Code::InvalidArgument, "longitude_deg = -181", |c| c
+        .session
+        .create_session(origin(|o| o.longitude_deg = -181.0)));
+    row!(t, "create session altitude 1e9", Code::InvalidArgument, "altitude_m = 1000000000", |c| c
+        .session
+        .create_session(origin(|o| o.altitude_m = 1e9)));
+    row!(t, "create session bearing 360", Code::InvalidArgument, "y_axis_bearing_deg = 360", |c| c
+        .session
+        .create_session(origin(|o| o.y_axis_bearing_deg = 360.0)));
+    row!(t, "create session bearing -inf", Code::InvalidArgument, "y_axis_bearing_deg = -inf", |c| c
+        .session
+        .create_session(origin(|o| o.y_axis_bearing_deg = f64::NEG_INFINITY)));
+
     // ----- Other session RPCs -----
     row!(t, "list sessions page_size 1001", Code::InvalidArgument, "page_size", |c| c
         .session
@@ -498,6 +528,9 @@ async fn table(t: &mut Table) {
         Some(create("imp", "urban", None)),
         0
     )));
+    row!(t, "import map latitude -90.5", Code::InvalidArgument, "origin: latitude_deg = -90.5", |c| c
+        .session
+        .import_map(import(exported.clone(), pb::MapFormat::Turtle, Some(origin(|o| o.latitude_deg = -90.5)), 0)));
     row!(t, "import map format 99", Code::InvalidArgument, "format: 99", |c| c.session.import_map(
         pb::ImportMapRequest {
             format: 99,

@@ -211,6 +211,7 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
         params: p,
         session_id: id.into(),
         language: "it".into(),
+        origin: None,
     };
     let mut seeds: Vec<(&str, u8, Vec<u8>)> = vec![
         ("localize-loop", 0, step("walk", legs(&[(std::f64::consts::PI, 100.0)]), &["bakery"]).encode_to_vec()),

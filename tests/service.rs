@@ -66,19 +66,18 @@ fn localize_req(id: &str, step: &Step) -> pb::LocalizeRequest {
     }
 }
 
+fn create_request(id: &str) -> pb::CreateSessionRequest {
+    pb::CreateSessionRequest {
+        ontology: "urban".into(),
+        params: None,
+        session_id: id.into(),
+        language: "en".into(),
+        origin: None,
+    }
+}
+
 async fn create(c: &mut Clients, id: &str) -> pb::SessionInfo {
-    c.session
-        .create_session(pb::CreateSessionRequest {
-            ontology: "urban".into(),
-            params: None,
-            session_id: id.into(),
-            language: "en".into(),
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .session
-        .unwrap()
+    c.session.create_session(create_request(id)).await.unwrap().into_inner().session.unwrap()
 }
 
 async fn walk_all(c: &mut Clients, id: &str, steps: &[Step]) -> Vec<pb::LocalizeResponse> {
@@ -212,6 +211,7 @@ async fn a_whole_walk_through_the_api() {
                 params: None,
                 session_id: "saved".into(),
                 language: String::new(),
+                origin: None,
             }),
             start_place_id: 1,
         })
@@ -310,6 +310,7 @@ async fn a_restart_with_map_optimisation_changes_no_answer() {
                 }),
                 session_id: "o".into(),
                 language: "en".into(),
+                origin: None,
             })
             .await
             .unwrap();
@@ -428,7 +429,12 @@ async fn sparql_golden_queries_and_isolation() {
     let dir = tempfile::tempdir().unwrap();
     let server = Server::start(dir.path()).await;
     let mut c = clients(&server).await;
-    create(&mut c, "golden-a").await;
+    // golden-a is georeferenced (tests/queries/places_east.rq), golden-b not.
+    let genoa = pb::GeoOrigin { latitude_deg: 44.40725, longitude_deg: 8.93389, ..Default::default() };
+    c.session
+        .create_session(pb::CreateSessionRequest { origin: Some(genoa), ..create_request("golden-a") })
+        .await
+        .unwrap();
     walk_all(&mut c, "golden-a", &square_walk()).await;
     create(&mut c, "golden-b").await;
     walk_all(&mut c, "golden-b", &square_walk()[..3]).await;
@@ -538,6 +544,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         params: Some(pb::EngineParams { threshold: Some(1.5), ..Default::default() }),
         session_id: "bad".into(),
         language: String::new(),
+        origin: None,
     };
     assert_status(c.session.create_session(bad_params).await, Code::InvalidArgument, "threshold = 1.5");
     let bad_gain = pb::CreateSessionRequest {
@@ -545,6 +552,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         params: Some(pb::EngineParams { heading_gain: Some(2.0), ..Default::default() }),
         session_id: "gain".into(),
         language: String::new(),
+        origin: None,
     };
     assert_status(c.session.create_session(bad_gain).await, Code::InvalidArgument, "heading_gain = 2");
     let gain = pb::CreateSessionRequest {
@@ -552,6 +560,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         params: Some(pb::EngineParams { heading_gain: Some(0.3), ..Default::default() }),
         session_id: "gain".into(),
         language: String::new(),
+        origin: None,
     };
     let info = c.session.create_session(gain).await.unwrap().into_inner().session.unwrap();
     assert!(info.params_json.contains("\"heading_gain\":0.3"), "{}", info.params_json);

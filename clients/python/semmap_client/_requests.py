@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 from .models import (
     EngineParams,
+    GeoOrigin,
     Leg,
     LikelihoodResult,
     MapFormat,
@@ -34,11 +35,13 @@ def odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tup
 
 
 def create_session(
-    ontology: str, session_id: str, language: str, params: EngineParams | None
+    ontology: str, session_id: str, language: str, params: EngineParams | None, origin: GeoOrigin | None
 ) -> session_pb2.CreateSessionRequest:
     req = session_pb2.CreateSessionRequest(ontology=ontology, session_id=session_id, language=language)
     if params is not None:
         req.params.CopyFrom(params.to_pb())
+    if origin is not None:
+        req.origin.CopyFrom(origin.to_pb())
     return req
 
 
@@ -74,11 +77,12 @@ def import_map(
     language: str,
     params: EngineParams | None,
     start_place_id: int,
+    origin: GeoOrigin | None,
 ) -> session_pb2.ImportMapRequest:
     return session_pb2.ImportMapRequest(
         content=content,
         format=pb_enum(format),
-        session=create_session(ontology, session_id, language, params),
+        session=create_session(ontology, session_id, language, params, origin),
         start_place_id=start_place_id,
     )
 

@@ -24,6 +24,7 @@ from .errors import SemmapError
 from .models import (
     EngineParams,
     ExportedMap,
+    GeoOrigin,
     Leg,
     LikelihoodResult,
     Map,
@@ -344,9 +345,14 @@ class Client:
         session_id: str = "",
         language: str = "",
         params: EngineParams | None = None,
+        origin: GeoOrigin | None = None,
     ) -> SessionInfo:
-        """Create a session on the latest version of ``ontology``; an empty ``session_id`` is generated."""
-        req = rq.create_session(ontology, session_id, language, params)
+        """Create a session on the latest version of ``ontology``; an empty ``session_id`` is generated.
+
+        With ``origin`` the session is georeferenced: its GeoJSON export is WGS 84
+        and its places get GeoSPARQL geometries; without, positions are local metres.
+        """
+        req = rq.create_session(ontology, session_id, language, params, origin)
         return SessionInfo.from_pb(self._call("CreateSession", self._sessions.CreateSession, req).session)
 
     def get_session(self, session_id: str) -> SessionInfo:
@@ -431,7 +437,7 @@ class Client:
         return MapWatch(self._sessions.WatchSession(req))
 
     def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
-        """The map as Turtle, JSON-LD or GeoJSON (metres in the local frame)."""
+        """The map as Turtle, JSON-LD or GeoJSON (WGS 84 if the session has an origin, else local metres)."""
         req = session_pb2.ExportMapRequest(session_id=session_id, format=pb_enum(format))
         r = self._call("ExportMap", self._sessions.ExportMap, req)
         return ExportedMap(r.content, r.media_type)
@@ -446,9 +452,13 @@ class Client:
         language: str = "",
         params: EngineParams | None = None,
         start_place_id: int = 0,
+        origin: GeoOrigin | None = None,
     ) -> SessionInfo:
-        """A new session from an exported Turtle or JSON-LD map; ``start_place_id`` 0 means anywhere."""
-        req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id)
+        """A new session from an exported Turtle or JSON-LD map; ``start_place_id`` 0 means anywhere.
+
+        ``origin`` None keeps the origin the document carries (if any).
+        """
+        req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id, origin)
         return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req).session)
 
     # -- ontologies ----------------------------------------------------------

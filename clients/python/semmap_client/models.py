@@ -108,6 +108,35 @@ class Leg:
 
 
 @dataclass(frozen=True)
+class GeoOrigin:
+    """Where a session's map frame lies on the Earth (WGS 84).
+
+    ``latitude_deg``/``longitude_deg`` place the map origin (the session's
+    first place); ``y_axis_bearing_deg`` is the compass bearing of the map's
+    +y axis, degrees clockwise from true north in [0, 360): 0 when the
+    odometry's frame is x east, y north. A georeferenced session exports
+    GeoJSON in WGS 84 and gives each place a GeoSPARQL ``geo:asWKT`` point.
+    """
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float = 0.0
+    y_axis_bearing_deg: float = 0.0
+
+    def to_pb(self) -> types_pb2.GeoOrigin:
+        return types_pb2.GeoOrigin(
+            latitude_deg=self.latitude_deg,
+            longitude_deg=self.longitude_deg,
+            altitude_m=self.altitude_m,
+            y_axis_bearing_deg=self.y_axis_bearing_deg,
+        )
+
+    @classmethod
+    def from_pb(cls, m: types_pb2.GeoOrigin) -> GeoOrigin:
+        return cls(m.latitude_deg, m.longitude_deg, m.altitude_m, m.y_axis_bearing_deg)
+
+
+@dataclass(frozen=True)
 class Point:
     """A position in a session's local map frame, metres (x east, y north)."""
 
@@ -254,6 +283,8 @@ class SessionInfo:
     place_count: int
     graph_iri: str
     language: str
+    origin: GeoOrigin | None = None
+    """Where the map lies on the Earth; None: not georeferenced (local metres only)."""
 
     @classmethod
     def from_pb(cls, m: session_pb2.SessionInfo) -> SessionInfo:
@@ -268,6 +299,7 @@ class SessionInfo:
             place_count=m.place_count,
             graph_iri=m.graph_iri,
             language=m.language,
+            origin=GeoOrigin.from_pb(m.origin) if m.HasField("origin") else None,
         )
 
 

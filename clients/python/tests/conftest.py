@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from semmap_client import Client, Leg, Observation, Step
+from semmap_client import Client, GeoOrigin, Leg, Observation, Step
 
 STARTUP_TIMEOUT_S = 60.0
 
@@ -135,7 +135,9 @@ SQUARE_WALK: list[Observation] = [
 ]
 
 
-def walk_square(client: Client, session_id: str, steps: list[Observation] = SQUARE_WALK) -> list[Step]:
-    """Create an urban session and localize every step; the list of ``Step`` results."""
-    client.create_session("urban", session_id=session_id, language="en")
+def walk_square(
+    client: Client, session_id: str, steps: list[Observation] = SQUARE_WALK, origin: GeoOrigin | None = None
+) -> list[Step]:
+    """Create an urban session (georeferenced at ``origin`` if given) and localize every step; the ``Step`` results."""
+    client.create_session("urban", session_id=session_id, language="en", origin=origin)
     return [client.localize(session_id, o.labels, legs=o.legs, displacement=o.displacement) for o in steps]

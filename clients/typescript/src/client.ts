@@ -89,6 +89,21 @@ export interface Observation {
   displacement?: { dx: number; dy: number };
 }
 
+/**
+ * Where a session's map frame lies on the Earth (WGS 84): the map origin's latitude and
+ * longitude, degrees, and the compass bearing of the map's +y axis, degrees clockwise from true
+ * north in [0, 360) (0 when the odometry is x east, y north). A georeferenced session exports
+ * GeoJSON in WGS 84 and gives each place a GeoSPARQL `geo:asWKT` point.
+ */
+export interface GeoOrigin {
+  latitudeDeg: number;
+  longitudeDeg: number;
+  /** Metres above the WGS 84 ellipsoid (default 0). */
+  altitudeM?: number;
+  /** Default 0: +y is north. */
+  yAxisBearingDeg?: number;
+}
+
 export interface SessionInfo {
   id: string;
   ontology: string;
@@ -101,6 +116,8 @@ export interface SessionInfo {
   placeCount: number;
   graphIri: string;
   language: string;
+  /** Where the map lies on the Earth; absent: not georeferenced (local metres only). */
+  origin?: Required<GeoOrigin>;
 }
 
 export interface LabelMatch {
@@ -211,6 +228,14 @@ export interface CreateSessionOptions {
   sessionId?: string;
   language?: string;
   params?: EngineParams;
+  /** Georeference the session; for importMap, left out keeps the document's origin. */
+  origin?: GeoOrigin;
+}
+
+function originInit(o: GeoOrigin | undefined) {
+  return o === undefined
+    ? undefined
+    : { latitudeDeg: o.latitudeDeg, longitudeDeg: o.longitudeDeg, altitudeM: o.altitudeM ?? 0, yAxisBearingDeg: o.yAxisBearingDeg ?? 0 };
 }
 
 const utf8 = new TextDecoder();
@@ -236,6 +261,16 @@ function sessionInfo(s: PbSessionInfo | undefined): SessionInfo {
     placeCount: s.placeCount,
     graphIri: s.graphIri,
     language: s.language,
+    ...(s.origin
+      ? {
+          origin: {
+            latitudeDeg: s.origin.latitudeDeg,
+            longitudeDeg: s.origin.longitudeDeg,
+            altitudeM: s.origin.altitudeM,
+            yAxisBearingDeg: s.origin.yAxisBearingDeg,
+          },
+        }
+      : {}),
   };
 }
 
@@ -347,6 +382,7 @@ export class SemmapClient {
         sessionId: opts.sessionId ?? "",
         language: opts.language ?? "",
         params: opts.params,
+        origin: originInit(opts.origin),
       }),
     );
     return sessionInfo(r.session);
@@ -425,7 +461,7 @@ export class SemmapClient {
     }
   }
 
-  /** The map as Turtle (default), JSON-LD or GeoJSON. */
+  /** The map as Turtle (default), JSON-LD or GeoJSON (WGS 84 if the session has an origin, else local metres). */
   async exportMap(sessionId: string, format: MapFormat = MapFormat.TURTLE): Promise<{ content: Uint8Array; mediaType: string; text: string }> {
     const r = await translated("ExportMap", () => this.sessions.exportMap({ sessionId, format }));
     return { content: r.content, mediaType: r.mediaType, text: utf8.decode(r.content) };
@@ -442,7 +478,13 @@ export class SemmapClient {
         content,
         format: opts.format ?? MapFormat.TURTLE,
         startPlaceId: BigInt(opts.startPlaceId ?? 0),
-        session: { ontology, sessionId: opts.sessionId ?? "", language: opts.language ?? "", params: opts.params },
+        session: {
+          ontology,
+          sessionId: opts.sessionId ?? "",
+          language: opts.language ?? "",
+          params: opts.params,
+          origin: originInit(opts.origin),
+        },
       }),
     );
     return sessionInfo(r.session);

@@ -269,6 +269,41 @@ for (const [name, makeTransport] of [
       assert.deepEqual([r.placeId, r.created, r.loopClosed], [2, false, true]);
     });
 
+    test("a georeferenced session: WGS 84 GeoJSON, the origin kept by get and import", async () => {
+      const origin = { latitudeDeg: 44.40725, longitudeDeg: 8.93389, yAxisBearingDeg: 30 };
+      const info = await c.createSession("urban", { sessionId: id("geo"), origin });
+      assert.deepEqual(info.origin, { ...origin, altitudeM: 0 });
+      for (const o of [
+        { labels: ["bakery"] },
+        { labels: ["church"], legs: [{ headingRad: 0.02, distanceM: 100 }] },
+        { labels: ["chemist"], legs: [{ headingRad: 1.6, distanceM: 101 }] },
+      ])
+        await c.localize(id("geo"), o);
+      const geo = JSON.parse((await c.exportMap(id("geo"), MapFormat.GEOJSON)).text) as {
+        bbox: number[];
+        features: { geometry: { type: string; coordinates: number[] }; properties: { x_m?: number } }[];
+      };
+      const points = geo.features.filter((f) => f.geometry.type === "Point");
+      assert.equal(points.length, 3);
+      for (const p of points) {
+        const [lon, lat] = p.geometry.coordinates as [number, number];
+        // ~140 m from the origin at most: within 0.002 degrees.
+        assert.ok(Math.abs(lat - 44.40725) < 0.002 && Math.abs(lon - 8.93389) < 0.003, `${lon} ${lat}`);
+        assert.equal(typeof p.properties.x_m, "number");
+      }
+      assert.equal(geo.bbox.length, 4);
+      const ttl = await c.exportMap(id("geo"));
+      assert.ok(ttl.text.includes("asWKT"));
+      const kept = await c.importMap(ttl.content, "urban", { sessionId: id("geo-kept") });
+      assert.deepEqual(kept.origin, info.origin);
+      assert.equal((await c.createSession("urban", { sessionId: id("geo-none") })).origin, undefined);
+      await rejectsWith(
+        c.createSession("urban", { origin: { latitudeDeg: 0, longitudeDeg: 200 } }),
+        Code.InvalidArgument,
+        "origin: longitude_deg = 200",
+      );
+    });
+
     test("sessions: params, get, list in pages, delete", async () => {
       const info = await c.createSession("urban", { sessionId: id("s"), params: { threshold: 0.3, topK: 2 }, language: "it" });
       assert.deepEqual([info.id, info.language, info.params.threshold, info.params.top_k], [id("s"), "it", 0.3, 2]);

@@ -26,7 +26,8 @@ pub enum MapFormat {
     Turtle,
     /// JSON-LD.
     JsonLd,
-    /// GeoJSON in local metres.
+    /// GeoJSON: WGS 84 (RFC 7946) for a georeferenced session, local
+    /// metres otherwise.
     GeoJson,
 }
 
@@ -57,7 +58,10 @@ impl Hub {
     }
 
     /// Create a session from an exported map (Turtle or JSON-LD). The walker
-    /// starts at `start` or, if none, anywhere (uniform belief).
+    /// starts at `start` or, if none, anywhere (uniform belief). The new
+    /// session's origin is `spec.origin` if given, else the one the
+    /// document's `smm:Session` node carries (an exported georeferenced map
+    /// stays georeferenced), else none.
     pub fn import_map(
         &self,
         caller: &Caller,
@@ -71,9 +75,13 @@ impl Hub {
             MapFormat::JsonLd => json_ld(),
             MapFormat::GeoJson => return Err(invalid("format", "GeoJSON cannot be imported: use Turtle or JSON-LD")),
         };
-        let (meta, o) = self.new_session_meta(caller, spec.ontology, spec.params, spec.id, spec.language)?;
         let subjects = rdf::parse_map_document(content, rdf_format, self.config.rdf_max_depth)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
+        let origin = match spec.origin {
+            Some(o) => Some(o),
+            None => rdf::document_origin(&subjects)?,
+        };
+        let (meta, o) = self.new_session_meta(caller, SessionSpec { origin, ..spec })?;
         // The limits a walk obeys, checked before anything is built or
         // stored: the place count, then (in read_map) ids, positions and
         // counts, then the words.
@@ -108,39 +116,68 @@ impl Hub {
 }
 
 /// GeoJSON of a map: places as Points, transitions as LineStrings.
-/// Coordinates are metres in the session's local frame (x east, y north),
-/// not WGS 84; the collection says so in its `properties.frame`.
+///
+/// A georeferenced session is exported as RFC 7946 GeoJSON: coordinates are
+/// WGS 84 `[longitude, latitude]` (rounded to 1e-8°, about a millimetre),
+/// through the local tangent plane at the session's origin, with the local
+/// metres kept as properties (`x_m`, `y_m`; `dx_m`, `dy_m` on transitions)
+/// and a `bbox`. A session without an origin keeps local metres (x east, y
+/// north) as coordinates, which GIS tools would misread as degrees: the
+/// collection's `properties.frame` says so.
 fn geojson(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> String {
     use serde_json::json;
+    let coordinates = |p: nalgebra::Point2<f64>| match &meta.origin {
+        Some(o) => {
+            let w = o.wgs84_of(p);
+            [rdf::degrees(w.longitude_deg), rdf::degrees(w.latitude_deg)]
+        }
+        None => [p.x, p.y],
+    };
     let mut features = Vec::new();
+    let mut bbox = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for p in state.map.places() {
         let classes: Vec<_> = p
             .classes
             .iter()
             .map(|(c, n)| json!({"iri": ontology.class_iri(*c), "label": ontology.display_label(*c, Some(&meta.language)), "count": n}))
             .collect();
+        let [lon, lat] = coordinates(p.position_in_map);
+        bbox = [bbox[0].min(lon), bbox[1].min(lat), bbox[2].max(lon), bbox[3].max(lat)];
         features.push(json!({
             "type": "Feature",
             "id": p.id.0,
-            "geometry": {"type": "Point", "coordinates": [p.position_in_map.x, p.position_in_map.y]},
+            "geometry": {"type": "Point", "coordinates": [lon, lat]},
             "properties": {"kind": "place", "classes": classes, "words": p.words, "visits": p.visits,
-                           "belief": state.belief.probability(p.id)},
+                           "belief": state.belief.probability(p.id),
+                           "x_m": p.position_in_map.x, "y_m": p.position_in_map.y},
         }));
     }
     for (f, t, tr) in state.map.transitions() {
         let (a, b) = (state.map.place(f).expect("edge end"), state.map.place(t).expect("edge end"));
         features.push(json!({
             "type": "Feature",
-            "geometry": {"type": "LineString", "coordinates": [[a.position_in_map.x, a.position_in_map.y], [b.position_in_map.x, b.position_in_map.y]]},
+            "geometry": {"type": "LineString", "coordinates": [coordinates(a.position_in_map), coordinates(b.position_in_map)]},
             "properties": {"kind": "transition", "from": f.0, "to": t.0, "count": tr.count,
                            "dx_m": tr.displacement_in_map.x, "dy_m": tr.displacement_in_map.y},
         }));
     }
-    json!({
+    let frame = match &meta.origin {
+        Some(_) => "WGS 84 longitude, latitude (RFC 7946) from the session's origin; x_m, y_m: local metres",
+        None => {
+            "local metres: x, y in the odometry's frame, origin at the session start; not georeferenced (no origin), not WGS 84"
+        }
+    };
+    let mut collection = json!({
         "type": "FeatureCollection",
-        "properties": {"session": public_id(&meta.id), "frame": "local metres: x east, y north, origin at the session start; not WGS 84",
-                       "current_place": state.current.map(|c| c.0)},
+        "properties": {"session": public_id(&meta.id), "frame": frame, "current_place": state.current.map(|c| c.0)},
         "features": features,
-    })
-    .to_string()
+    });
+    if let Some(o) = &meta.origin {
+        collection["properties"]["origin"] = json!({"latitude_deg": o.latitude_deg, "longitude_deg": o.longitude_deg,
+                                                    "altitude_m": o.altitude_m, "y_axis_bearing_deg": o.y_axis_bearing_deg});
+        if bbox[0].is_finite() {
+            collection["bbox"] = json!(bbox);
+        }
+    }
+    collection.to_string()
 }

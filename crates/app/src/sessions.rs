@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use semmap_core::geo::GeoOrigin;
 use semmap_core::mapping::{
     EngineParams, MapState, ObservedLabel, Odometry, StateSnapshot, StepChanges, StepError, StepInput, StepOutcome,
     StepRecord, undo_step,
@@ -64,6 +65,16 @@ pub struct SessionSpec<'a> {
     pub id: &'a str,
     /// Preferred label language; empty for English.
     pub language: &'a str,
+    /// Where the map frame lies on the Earth; `None`: not georeferenced.
+    pub origin: Option<GeoOrigin>,
+}
+
+impl<'a> SessionSpec<'a> {
+    /// A session on `ontology` with every other setting at its default: the
+    /// default engine, a generated id, English, not georeferenced.
+    pub fn on(ontology: &'a str) -> SessionSpec<'a> {
+        SessionSpec { ontology, params: EngineParams::default(), id: "", language: "", origin: None }
+    }
 }
 
 impl Hub {
@@ -106,16 +117,17 @@ impl Hub {
     pub(crate) fn new_session_meta(
         &self,
         caller: &Caller,
-        ontology: &str,
-        params: EngineParams,
-        id: &str,
-        language: &str,
+        spec: SessionSpec<'_>,
     ) -> Result<(SessionMeta, Arc<LoadedOntology>), HubError> {
+        let SessionSpec { ontology, params, id, language, origin } = spec;
         let o = self.ontology(ontology).map_err(|e| match e {
             HubError::NotFound { .. } => HubError::NotFound { kind: "ontology", name: ontology.to_string() },
             other => other,
         })?;
         params.validate().map_err(|e| invalid("params", e.to_string()))?;
+        if let Some(o) = &origin {
+            o.validate().map_err(|e| invalid("origin", e.to_string()))?;
+        }
         let id = if id.is_empty() {
             use rand::Rng;
             caller.session_key(&format!("s-{:016x}", rand::rng().random::<u64>()))?
@@ -135,6 +147,7 @@ impl Hub {
             params,
             language: if language.is_empty() { "en".into() } else { language.to_ascii_lowercase() },
             created_at: now_rfc3339(),
+            origin,
         };
         Ok((meta, o))
     }
@@ -191,15 +204,8 @@ impl Hub {
     }
 
     /// Create a session on the latest version of an ontology.
-    pub fn create_session(
-        &self,
-        caller: &Caller,
-        ontology: &str,
-        params: EngineParams,
-        id: &str,
-        language: &str,
-    ) -> Result<SessionSummary, HubError> {
-        let (meta, o) = self.new_session_meta(caller, ontology, params, id, language)?;
+    pub fn create_session(&self, caller: &Caller, spec: SessionSpec<'_>) -> Result<SessionSummary, HubError> {
+        let (meta, o) = self.new_session_meta(caller, spec)?;
         self.insert_session(meta, o, MapState::new())
     }
 

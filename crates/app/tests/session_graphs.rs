@@ -7,7 +7,7 @@
 use std::sync::Arc;
 
 use proptest::prelude::*;
-use semmap_app::{Caller, Durability, Hub, HubConfig, HubError, Journal, JournalError, StepLog};
+use semmap_app::{Caller, Durability, Hub, HubConfig, HubError, Journal, JournalError, SessionSpec, StepLog};
 use semmap_core::mapping::{EngineParams, Odometry, StateSnapshot};
 use semmap_ontology::RdfFormat;
 use semmap_store::Storage;
@@ -57,7 +57,8 @@ fn action() -> impl Strategy<Value = Action> {
 
 fn create(hub: &Hub, k: usize) {
     let params = EngineParams { heading_gain: if k == 1 { 0.3 } else { 0.0 }, ..EngineParams::default() };
-    hub.create_session(&Caller::local(), "urban", params, &format!("s{k}"), "").unwrap();
+    hub.create_session(&Caller::local(), SessionSpec { params, id: &format!("s{k}"), ..SessionSpec::on("urban") })
+        .unwrap();
 }
 
 fn apply(hub: &Hub, a: &Action) {

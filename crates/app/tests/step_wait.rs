@@ -8,8 +8,10 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use semmap_app::{Caller, Hub, HubConfig, HubError, JournalError, MemoryLog, Recovered, Step, StepLog, StepReport};
-use semmap_core::mapping::{EngineParams, Odometry, StateSnapshot};
+use semmap_app::{
+    Caller, Hub, HubConfig, HubError, JournalError, MemoryLog, Recovered, SessionSpec, Step, StepLog, StepReport,
+};
+use semmap_core::mapping::{Odometry, StateSnapshot};
 use semmap_journal::Done;
 use semmap_ontology::RdfFormat;
 use semmap_store::Storage;
@@ -72,7 +74,7 @@ fn hub_with(log: Arc<Gated>) -> Arc<Hub> {
     let hub = Hub::open_with_log(Storage::in_memory().unwrap(), Some(log), HubConfig::default()).unwrap();
     let ttl = semmap_ontology::bundled("urban").unwrap();
     hub.load_ontology(&Caller::local(), "urban", ttl.as_bytes(), RdfFormat::Turtle).unwrap();
-    hub.create_session(&Caller::local(), "urban", EngineParams::default(), "s", "").unwrap();
+    hub.create_session(&Caller::local(), SessionSpec { id: "s", ..SessionSpec::on("urban") }).unwrap();
     Arc::new(hub)
 }
 

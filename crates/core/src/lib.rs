@@ -7,6 +7,8 @@
 //! * [`mapping`]: the topological map, the belief, odometry, the engine's
 //!   parameters and [`localize`](mapping::localize), one step with the state
 //!   passed in and out.
+//! * [`geo`]: a map frame's place on the Earth ([`GeoOrigin`](geo::GeoOrigin)),
+//!   map positions to WGS 84 and back.
 //!
 //! No I/O, nothing async, no RDF and no RPC: this crate's dependency tree
 //! holds none of oxigraph, tonic, tokio or prost (checked by
@@ -14,6 +16,7 @@
 
 #![warn(missing_docs)]
 
+pub mod geo;
 pub mod mapping;
 pub mod semantics;
 

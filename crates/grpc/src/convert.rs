@@ -7,6 +7,7 @@ use tonic::Status;
 use super::pb;
 use super::status::invalid;
 use semmap_app::{LoadedOntology, MapFormat, MapSnapshot, OntologySummary, SessionSummary, StepReport};
+use semmap_core::geo::GeoOrigin;
 use semmap_core::mapping::{DecisionRule, EngineParams, LabelMatch, Leg, Odometry};
 use semmap_core::semantics::{ClassId, HopDecay, Likelihoods, PaperTable, Relation};
 use semmap_ontology::{RdfFormat, json_ld};
@@ -51,6 +52,28 @@ pub fn odometry(o: Option<pb::Odometry>) -> Result<Odometry, Status> {
                 )
             }
         })
+    }
+}
+
+/// A request's origin (none: not georeferenced). Validation happens in the
+/// core, when the session is made.
+pub fn geo_origin(o: Option<pb::GeoOrigin>) -> Option<GeoOrigin> {
+    o.map(|pb::GeoOrigin { latitude_deg, longitude_deg, altitude_m, y_axis_bearing_deg }| GeoOrigin {
+        latitude_deg,
+        longitude_deg,
+        altitude_m,
+        y_axis_bearing_deg,
+    })
+}
+
+impl From<&GeoOrigin> for pb::GeoOrigin {
+    fn from(o: &GeoOrigin) -> Self {
+        pb::GeoOrigin {
+            latitude_deg: o.latitude_deg,
+            longitude_deg: o.longitude_deg,
+            altitude_m: o.altitude_m,
+            y_axis_bearing_deg: o.y_axis_bearing_deg,
+        }
     }
 }
 
@@ -285,6 +308,7 @@ impl From<&SessionSummary> for pb::SessionInfo {
             place_count: s.places as u32,
             graph_iri: s.graph_iri(),
             language: s.meta.language.clone(),
+            origin: s.meta.origin.as_ref().map(Into::into),
         }
     }
 }

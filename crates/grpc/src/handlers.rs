@@ -180,8 +180,10 @@ impl pb::session_service_server::SessionService for SessionApi {
         let who = caller(&req);
         let r = req.into_inner();
         let params = convert::engine_params(r.params)?;
+        let origin = convert::geo_origin(r.origin);
         let s = blocking(&self.hub, &self.admit, move |h| {
-            h.create_session(&who, &r.ontology, params, &r.session_id, &r.language)
+            let spec = SessionSpec { ontology: &r.ontology, params, id: &r.session_id, language: &r.language, origin };
+            h.create_session(&who, spec)
         })
         .await?;
         Ok(Response::new(pb::CreateSessionResponse { session: Some((&s).into()) }))
@@ -413,10 +415,16 @@ impl pb::session_service_server::SessionService for SessionApi {
         let format = convert::map_format(r.format)?;
         let create = r.session.ok_or_else(|| invalid("session", "is required (ontology, params, id)"))?;
         let params = convert::engine_params(create.params)?;
+        let origin = convert::geo_origin(create.origin);
         let start = (r.start_place_id != 0).then_some(PlaceId(r.start_place_id));
         let s = blocking(&self.hub, &self.admit, move |h| {
-            let spec =
-                SessionSpec { ontology: &create.ontology, params, id: &create.session_id, language: &create.language };
+            let spec = SessionSpec {
+                ontology: &create.ontology,
+                params,
+                id: &create.session_id,
+                language: &create.language,
+                origin,
+            };
             h.import_map(&who, &r.content, format, spec, start)
         })
         .await?;

@@ -9,8 +9,8 @@ use axum::body::Body;
 use http::{Request, StatusCode, header};
 use tower::ServiceExt;
 
-use semmap_app::{Caller, Hub, HubConfig, Tokens};
-use semmap_core::mapping::{EngineParams, Odometry};
+use semmap_app::{Caller, Hub, HubConfig, SessionSpec, Tokens};
+use semmap_core::mapping::Odometry;
 use semmap_http::{HttpFace, MAX_REQUEST_BYTES, router};
 use semmap_ontology::RdfFormat;
 use semmap_store::Storage;
@@ -26,7 +26,7 @@ fn face(max_inflight: usize) -> HttpFace {
     let hub = Arc::new(Hub::open(Storage::in_memory().unwrap(), HubConfig::default()).unwrap());
     let ttl = semmap_ontology::bundled("urban").unwrap();
     hub.load_ontology(&Caller::local(), "urban", ttl.as_bytes(), RdfFormat::Turtle).unwrap();
-    hub.create_session(&alice(), "urban", EngineParams::default(), "walk", "").unwrap();
+    hub.create_session(&alice(), SessionSpec { id: "walk", ..SessionSpec::on("urban") }).unwrap();
     for (dx, word) in [(0.0, "bakery"), (40.0, "church"), (40.0, "pharmacy")] {
         let odo = Odometry::Displacement { dx_m: dx, dy_m: 0.0 };
         hub.localize(&alice(), "walk", odo, &[word.to_string()]).unwrap();

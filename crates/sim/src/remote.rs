@@ -152,6 +152,7 @@ impl Mapper for RemoteMapper<'_> {
             params: Some(self.params),
             session_id: id.clone(),
             language: self.lang.clone(),
+            origin: None,
         };
         let mut c = self.client.clone();
         self.block(c.create_session(req)).map_err(|s| status("CreateSession", s))?;

@@ -61,6 +61,7 @@ fn meta() -> SessionMeta {
         params: EngineParams::default(),
         language: "en".into(),
         created_at: "2026-01-01T00:00:00.000Z".into(),
+        origin: None,
     }
 }
 

@@ -142,7 +142,7 @@ pub(crate) fn session_graph_quads(meta: &SessionMeta, state: &MapState, ontology
         state.heading_offset_rad,
     ));
     for p in state.map.places() {
-        quads.extend(rdf::place_quads(&meta.id, p, ontology));
+        quads.extend(rdf::place_quads(&meta.id, p, ontology, meta.origin.as_ref()));
     }
     for (from, to, t) in state.map.transitions() {
         quads.extend(rdf::transition_quads(&meta.id, from, to, t));

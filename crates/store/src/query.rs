@@ -1218,6 +1218,14 @@ fn prepare_here(
         .with_custom_function(NamedNode::new_unchecked(ALIVE), move |_| {
             (!alive.expired()).then(|| Term::from(Literal::from(true)))
         });
+    // GeoSPARQL's functions (geof:sfWithin, geof:distance, ...; spargeo,
+    // oxigraph's own implementation, CRS84 WKT and GeoJSON literals): the
+    // places of georeferenced sessions carry geo:asWKT points. A function
+    // that panics on a strange geometry is caught with the query's other
+    // panics (QueryError::Eval), never the server's.
+    for (name, function) in spargeo::GEOSPARQL_EXTENSION_FUNCTIONS {
+        evaluator = evaluator.with_custom_function(name.into_owned(), function);
+    }
     if found.patterns > OPTIMISE_MAX_PATTERNS
         || found.widest_join > OPTIMISE_MAX_JOIN
         || found.expressions > OPTIMISE_MAX_EXPRESSIONS

@@ -13,6 +13,7 @@ use nalgebra::{Point2, Vector2};
 use oxigraph::model::vocab::{rdf, xsd};
 use oxigraph::model::{GraphName, Literal, NamedNode, NamedOrBlankNode, Quad, Term};
 
+use semmap_core::geo::GeoOrigin;
 use semmap_core::mapping::{Belief, EngineParams, MapState, Place, PlaceId, TopoMap, Transition};
 use semmap_ontology::Ontology;
 
@@ -26,6 +27,14 @@ pub const VOCABULARY_GRAPH: &str = "urn:semmap:vocabulary";
 /// A term of the vocabulary.
 pub fn smm(local: &str) -> NamedNode {
     NamedNode::new_unchecked(format!("{SMM}{local}"))
+}
+
+/// The GeoSPARQL ontology namespace (`geo:`).
+pub const GEO: &str = "http://www.opengis.net/ont/geosparql#";
+
+/// A term of GeoSPARQL.
+pub fn geo(local: &str) -> NamedNode {
+    NamedNode::new_unchecked(format!("{GEO}{local}"))
 }
 
 /// The graph (and node) of a session.
@@ -66,6 +75,11 @@ pub struct SessionMeta {
     pub language: String,
     /// RFC 3339 creation time.
     pub created_at: String,
+    /// Where the map frame lies on the Earth; `None`: not georeferenced
+    /// (positions are local metres only). Absent in snapshots written
+    /// before sessions could have one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<GeoOrigin>,
 }
 
 fn double(v: f64) -> Literal {
@@ -80,7 +94,7 @@ fn quad(s: &NamedNode, p: NamedNode, o: impl Into<Term>, g: &NamedNode) -> Quad 
 pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
     let g = session_iri(&meta.id);
     let params = serde_json::to_string(&meta.params).expect("params serialise");
-    vec![
+    let mut v = vec![
         quad(&g, rdf::TYPE.into_owned(), smm("Session"), &g),
         quad(&g, smm("sessionId"), Literal::from(meta.id.as_str()), &g),
         quad(&g, smm("ontologyName"), Literal::from(meta.ontology_name.as_str()), &g),
@@ -90,6 +104,37 @@ pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
         quad(&g, smm("params"), Literal::from(params), &g),
         quad(&g, smm("language"), Literal::from(meta.language.as_str()), &g),
         quad(&g, smm("createdAt"), Literal::new_typed_literal(meta.created_at.as_str(), xsd::DATE_TIME), &g),
+    ];
+    if let Some(o) = &meta.origin {
+        v.extend([
+            quad(&g, smm("originLatitude"), double(o.latitude_deg), &g),
+            quad(&g, smm("originLongitude"), double(o.longitude_deg), &g),
+            quad(&g, smm("originAltitude"), double(o.altitude_m), &g),
+            quad(&g, smm("yAxisBearing"), double(o.y_axis_bearing_deg), &g),
+        ]);
+    }
+    v
+}
+
+/// A WGS 84 coordinate in degrees, rounded to 1e-8° (about a millimetre):
+/// the digits a GIS can use, not the tangent plane's rounding noise.
+pub fn degrees(v: f64) -> f64 {
+    (v * 1e8).round() / 1e8
+}
+
+/// A place's GeoSPARQL geometry: the place is a `geo:Feature` whose
+/// `geo:hasGeometry` node carries `geo:asWKT "POINT(lon lat)"` (WGS 84
+/// longitude first, as CRS84, the default CRS of `geo:wktLiteral`).
+fn place_geometry_quads(id: &str, place: &Place, origin: &GeoOrigin, g: &NamedNode) -> Vec<Quad> {
+    let p = place_iri(id, place.id);
+    let geometry = NamedNode::new_unchecked(format!("{}:geometry", p.as_str()));
+    let w = origin.wgs84_of(place.position_in_map);
+    let wkt = format!("POINT({} {})", degrees(w.longitude_deg), degrees(w.latitude_deg));
+    vec![
+        quad(&p, rdf::TYPE.into_owned(), geo("Feature"), g),
+        quad(&p, geo("hasGeometry"), geometry.clone(), g),
+        quad(&geometry, rdf::TYPE.into_owned(), geo("Geometry"), g),
+        quad(&geometry, geo("asWKT"), Literal::new_typed_literal(wkt, geo("wktLiteral")), g),
     ]
 }
 
@@ -121,8 +166,9 @@ pub fn session_state_quads(
 }
 
 /// A place's triples: its node (typed with every class observed), its
-/// observations and its utterances.
-pub fn place_quads(id: &str, place: &Place, ontology: &Ontology) -> Vec<Quad> {
+/// observations and its utterances, and in a georeferenced session its
+/// GeoSPARQL geometry.
+pub fn place_quads(id: &str, place: &Place, ontology: &Ontology, origin: Option<&GeoOrigin>) -> Vec<Quad> {
     let g = session_iri(id);
     let p = place_iri(id, place.id);
     let mut v = vec![
@@ -148,6 +194,9 @@ pub fn place_quads(id: &str, place: &Place, ontology: &Ontology) -> Vec<Quad> {
         v.push(quad(&u, rdf::TYPE.into_owned(), smm("Utterance"), &g));
         v.push(quad(&u, smm("said"), Literal::from(word.as_str()), &g));
         v.push(quad(&u, smm("count"), Literal::from(count), &g));
+    }
+    if let Some(origin) = origin {
+        v.extend(place_geometry_quads(id, place, origin, &g));
     }
     v
 }
@@ -252,6 +301,49 @@ fn object_iri<'a>(props: &'a [(String, Term)], local: &str) -> Option<&'a str> {
 fn has_type(props: &[(String, Term)], local: &str) -> bool {
     let t = format!("{SMM}{local}");
     props.iter().any(|(p, o)| p == rdf::TYPE.as_str() && matches!(o, Term::NamedNode(n) if n.as_str() == t))
+}
+
+/// A session node's origin, if it has one: all four numbers or none, each
+/// in range.
+fn read_origin(subject: &str, props: &[(String, Term)]) -> Result<Option<GeoOrigin>, MapReadError> {
+    if get(props, "originLatitude").is_none() {
+        return Ok(None);
+    }
+    let o = GeoOrigin {
+        latitude_deg: literal(subject, props, "originLatitude")?,
+        longitude_deg: literal(subject, props, "originLongitude")?,
+        altitude_m: literal(subject, props, "originAltitude")?,
+        y_axis_bearing_deg: literal(subject, props, "yAxisBearing")?,
+    };
+    o.validate().map_err(|e| {
+        let property = match &e {
+            semmap_core::geo::GeoError::NotFinite { field, .. }
+            | semmap_core::geo::GeoError::OutOfRange { field, .. } => field,
+        };
+        MapReadError::Malformed { subject: subject.to_string(), property: (*property).into(), problem: e.to_string() }
+    })?;
+    Ok(Some(o))
+}
+
+/// The origin an exported map document carries on its `smm:Session` node,
+/// if any (a document with several session nodes must agree on it).
+pub fn document_origin(subjects: &Subjects) -> Result<Option<GeoOrigin>, MapReadError> {
+    let mut found: Option<(String, Option<GeoOrigin>)> = None;
+    for (subject, props) in subjects.iter().filter(|(_, props)| has_type(props, "Session")) {
+        let origin = read_origin(subject, props)?;
+        match &found {
+            Some((first, o)) if *o != origin => {
+                return Err(MapReadError::Malformed {
+                    subject: subject.clone(),
+                    property: "originLatitude".into(),
+                    problem: format!("the document's sessions <{first}> and <{subject}> have different origins"),
+                });
+            }
+            Some(_) => {}
+            None => found = Some((subject.clone(), origin)),
+        }
+    }
+    Ok(found.and_then(|(_, o)| o))
 }
 
 /// How many subjects are typed `smm:Place`: what [`read_map`] would build,
@@ -381,6 +473,7 @@ pub fn read_session(
         params,
         language: string(s, props, "language")?,
         created_at: string(s, props, "createdAt")?,
+        origin: read_origin(s, props)?,
     };
     let (map, ids) = read_map(subjects, ontology)?;
     let mut entries = Vec::new();
@@ -460,6 +553,7 @@ mod tests {
             params: EngineParams::default(),
             language: "en".into(),
             created_at: "2026-01-01T00:00:00Z".into(),
+            origin: None,
         };
         let mut quads = session_fixed_quads(&meta);
         quads.extend(session_state_quads("s", 0, &Belief::default(), None, 0.25));
@@ -468,5 +562,52 @@ mod tests {
         quads.retain(|q| q.predicate != smm("headingOffset"));
         let (_, state) = read_session("s", &group_by_subject(quads), &ontology).unwrap();
         assert_eq!(state.heading_offset_rad.to_bits(), 0.0f64.to_bits());
+    }
+
+    /// An origin goes through the session node and back exactly; a place of
+    /// a georeferenced session is a geo:Feature with a CRS84 WKT point; an
+    /// exported document's origin is found; a half-written one is refused.
+    #[test]
+    fn an_origin_round_trips_and_places_get_wkt_points() {
+        let store = Store::new().unwrap();
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/small.ttl");
+        let ontology =
+            Ontology::load_file(&store, NamedNode::new_unchecked("urn:semmap:test:small"), &path, None).unwrap();
+        let origin =
+            GeoOrigin { latitude_deg: 0.1 + 0.2, longitude_deg: -179.5, altitude_m: 12.25, y_axis_bearing_deg: 359.75 };
+        let meta = SessionMeta {
+            id: "s".into(),
+            ontology_name: "small".into(),
+            ontology_version: 1,
+            ontology_hash: "0".into(),
+            params: EngineParams::default(),
+            language: "en".into(),
+            created_at: "2026-01-01T00:00:00Z".into(),
+            origin: Some(origin),
+        };
+        let mut quads = session_fixed_quads(&meta);
+        quads.extend(session_state_quads("s", 0, &Belief::default(), None, 0.0));
+        let subjects = group_by_subject(quads.clone());
+        let (back, _) = read_session("s", &subjects, &ontology).unwrap();
+        assert_eq!(back, meta, "bit for bit");
+        assert_eq!(document_origin(&subjects), Ok(Some(origin)));
+
+        let mut map = TopoMap::new();
+        let id = map.add_place(Point2::new(0.0, 1000.0));
+        let place = map.place(id).unwrap();
+        let with = place_quads("s", place, &ontology, Some(&origin));
+        let without = place_quads("s", place, &ontology, None);
+        assert_eq!(with.len(), without.len() + 4);
+        let wkt = with.iter().find(|q| q.predicate == geo("asWKT")).expect("a WKT point");
+        let Term::Literal(l) = &wkt.object else { panic!("{wkt}") };
+        assert_eq!(l.datatype().as_str(), "http://www.opengis.net/ont/geosparql#wktLiteral");
+        let w = origin.wgs84_of(Point2::new(0.0, 1000.0));
+        assert_eq!(l.value(), format!("POINT({} {})", degrees(w.longitude_deg), degrees(w.latitude_deg)));
+        assert!(with.iter().any(|q| q.predicate == rdf::TYPE && q.object == Term::from(geo("Feature"))));
+
+        // All four numbers or none.
+        let partial: Vec<Quad> = quads.into_iter().filter(|q| q.predicate != smm("yAxisBearing")).collect();
+        let e = read_session("s", &group_by_subject(partial), &ontology).unwrap_err();
+        assert!(e.to_string().contains("yAxisBearing: missing"), "{e}");
     }
 }

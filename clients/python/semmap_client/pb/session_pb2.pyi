@@ -86,7 +86,7 @@ class EngineParams(_message.Message):
     def __init__(self, semantic: _Optional[bool] = ..., sigma0_m: _Optional[float] = ..., sigma_per_m: _Optional[float] = ..., gate_sigmas: _Optional[float] = ..., threshold: _Optional[float] = ..., rule: _Optional[_Union[DecisionRule, str]] = ..., likelihood_model: _Optional[_Union[LikelihoodModel, str]] = ..., same: _Optional[float] = ..., parent_child: _Optional[float] = ..., sibling: _Optional[float] = ..., unrelated: _Optional[float] = ..., new_place_likelihood: _Optional[float] = ..., top_k: _Optional[int] = ..., heading_gain: _Optional[float] = ..., prune_below: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., run_sigma_scale: _Optional[float] = ..., keep_belief_on_create: _Optional[bool] = ..., new_place_sigmas: _Optional[float] = ..., map_optimisation: _Optional[bool] = ..., heading_drift_sd_rad: _Optional[float] = ..., length_sd: _Optional[float] = ...) -> None: ...
 
 class SessionInfo(_message.Message):
-    __slots__ = ("id", "ontology", "ontology_version", "ontology_hash", "params_json", "created_at", "steps", "place_count", "graph_iri", "language")
+    __slots__ = ("id", "ontology", "ontology_version", "ontology_hash", "params_json", "created_at", "steps", "place_count", "graph_iri", "language", "origin")
     ID_FIELD_NUMBER: _ClassVar[int]
     ONTOLOGY_FIELD_NUMBER: _ClassVar[int]
     ONTOLOGY_VERSION_FIELD_NUMBER: _ClassVar[int]
@@ -97,6 +97,7 @@ class SessionInfo(_message.Message):
     PLACE_COUNT_FIELD_NUMBER: _ClassVar[int]
     GRAPH_IRI_FIELD_NUMBER: _ClassVar[int]
     LANGUAGE_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_FIELD_NUMBER: _ClassVar[int]
     id: str
     ontology: str
     ontology_version: int
@@ -107,19 +108,22 @@ class SessionInfo(_message.Message):
     place_count: int
     graph_iri: str
     language: str
-    def __init__(self, id: _Optional[str] = ..., ontology: _Optional[str] = ..., ontology_version: _Optional[int] = ..., ontology_hash: _Optional[str] = ..., params_json: _Optional[str] = ..., created_at: _Optional[str] = ..., steps: _Optional[int] = ..., place_count: _Optional[int] = ..., graph_iri: _Optional[str] = ..., language: _Optional[str] = ...) -> None: ...
+    origin: _types_pb2.GeoOrigin
+    def __init__(self, id: _Optional[str] = ..., ontology: _Optional[str] = ..., ontology_version: _Optional[int] = ..., ontology_hash: _Optional[str] = ..., params_json: _Optional[str] = ..., created_at: _Optional[str] = ..., steps: _Optional[int] = ..., place_count: _Optional[int] = ..., graph_iri: _Optional[str] = ..., language: _Optional[str] = ..., origin: _Optional[_Union[_types_pb2.GeoOrigin, _Mapping]] = ...) -> None: ...
 
 class CreateSessionRequest(_message.Message):
-    __slots__ = ("ontology", "params", "session_id", "language")
+    __slots__ = ("ontology", "params", "session_id", "language", "origin")
     ONTOLOGY_FIELD_NUMBER: _ClassVar[int]
     PARAMS_FIELD_NUMBER: _ClassVar[int]
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     LANGUAGE_FIELD_NUMBER: _ClassVar[int]
+    ORIGIN_FIELD_NUMBER: _ClassVar[int]
     ontology: str
     params: EngineParams
     session_id: str
     language: str
-    def __init__(self, ontology: _Optional[str] = ..., params: _Optional[_Union[EngineParams, _Mapping]] = ..., session_id: _Optional[str] = ..., language: _Optional[str] = ...) -> None: ...
+    origin: _types_pb2.GeoOrigin
+    def __init__(self, ontology: _Optional[str] = ..., params: _Optional[_Union[EngineParams, _Mapping]] = ..., session_id: _Optional[str] = ..., language: _Optional[str] = ..., origin: _Optional[_Union[_types_pb2.GeoOrigin, _Mapping]] = ...) -> None: ...
 
 class CreateSessionResponse(_message.Message):
     __slots__ = ("session",)

@@ -24,27 +24,29 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x15semmap/v1/types.proto\x12\tsemmap.v1\"?\n\x08Relation\x12%\n\x04kind\x18\x01 \x01(\x0e\x32\x17.semmap.v1.RelationKind\x12\x0c\n\x04hops\x18\x02 \x01(\r\"\x8c\x01\n\x03Leg\x12\x13\n\x0bheading_rad\x18\x01 \x01(\x01\x12\x12\n\ndistance_m\x18\x02 \x01(\x01\x12\x1b\n\x0eheading_sd_rad\x18\x03 \x01(\x01H\x00\x88\x01\x01\x12\x1a\n\rdistance_sd_m\x18\x04 \x01(\x01H\x01\x88\x01\x01\x42\x11\n\x0f_heading_sd_radB\x10\n\x0e_distance_sd_m\"*\n\x0c\x44isplacement\x12\x0c\n\x04\x64x_m\x18\x01 \x01(\x01\x12\x0c\n\x04\x64y_m\x18\x02 \x01(\x01\"f\n\x08Odometry\x12/\n\x0c\x64isplacement\x18\x01 \x01(\x0b\x32\x17.semmap.v1.DisplacementH\x00\x12\x1f\n\x04legs\x18\x02 \x01(\x0b\x32\x0f.semmap.v1.LegsH\x00\x42\x08\n\x06motion\"$\n\x04Legs\x12\x1c\n\x04legs\x18\x01 \x03(\x0b\x32\x0e.semmap.v1.Leg\"!\n\x05Point\x12\x0b\n\x03x_m\x18\x01 \x01(\x01\x12\x0b\n\x03y_m\x18\x02 \x01(\x01\"+\n\rOntologyClass\x12\x0b\n\x03iri\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t*\xea\x01\n\x0cRelationKind\x12\x1d\n\x19RELATION_KIND_UNSPECIFIED\x10\x00\x12\x16\n\x12RELATION_KIND_SAME\x10\x01\x12\x18\n\x14RELATION_KIND_PARENT\x10\x02\x12\x17\n\x13RELATION_KIND_CHILD\x10\x03\x12\x19\n\x15RELATION_KIND_SIBLING\x10\x04\x12\x1a\n\x16RELATION_KIND_ANCESTOR\x10\x05\x12\x1c\n\x18RELATION_KIND_DESCENDANT\x10\x06\x12\x1b\n\x17RELATION_KIND_UNRELATED\x10\x07\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x15semmap/v1/types.proto\x12\tsemmap.v1\"?\n\x08Relation\x12%\n\x04kind\x18\x01 \x01(\x0e\x32\x17.semmap.v1.RelationKind\x12\x0c\n\x04hops\x18\x02 \x01(\r\"\x8c\x01\n\x03Leg\x12\x13\n\x0bheading_rad\x18\x01 \x01(\x01\x12\x12\n\ndistance_m\x18\x02 \x01(\x01\x12\x1b\n\x0eheading_sd_rad\x18\x03 \x01(\x01H\x00\x88\x01\x01\x12\x1a\n\rdistance_sd_m\x18\x04 \x01(\x01H\x01\x88\x01\x01\x42\x11\n\x0f_heading_sd_radB\x10\n\x0e_distance_sd_m\"h\n\tGeoOrigin\x12\x14\n\x0clatitude_deg\x18\x01 \x01(\x01\x12\x15\n\rlongitude_deg\x18\x02 \x01(\x01\x12\x12\n\naltitude_m\x18\x03 \x01(\x01\x12\x1a\n\x12y_axis_bearing_deg\x18\x04 \x01(\x01\"*\n\x0c\x44isplacement\x12\x0c\n\x04\x64x_m\x18\x01 \x01(\x01\x12\x0c\n\x04\x64y_m\x18\x02 \x01(\x01\"f\n\x08Odometry\x12/\n\x0c\x64isplacement\x18\x01 \x01(\x0b\x32\x17.semmap.v1.DisplacementH\x00\x12\x1f\n\x04legs\x18\x02 \x01(\x0b\x32\x0f.semmap.v1.LegsH\x00\x42\x08\n\x06motion\"$\n\x04Legs\x12\x1c\n\x04legs\x18\x01 \x03(\x0b\x32\x0e.semmap.v1.Leg\"!\n\x05Point\x12\x0b\n\x03x_m\x18\x01 \x01(\x01\x12\x0b\n\x03y_m\x18\x02 \x01(\x01\"+\n\rOntologyClass\x12\x0b\n\x03iri\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t*\xea\x01\n\x0cRelationKind\x12\x1d\n\x19RELATION_KIND_UNSPECIFIED\x10\x00\x12\x16\n\x12RELATION_KIND_SAME\x10\x01\x12\x18\n\x14RELATION_KIND_PARENT\x10\x02\x12\x17\n\x13RELATION_KIND_CHILD\x10\x03\x12\x19\n\x15RELATION_KIND_SIBLING\x10\x04\x12\x1a\n\x16RELATION_KIND_ANCESTOR\x10\x05\x12\x1c\n\x18RELATION_KIND_DESCENDANT\x10\x06\x12\x1b\n\x17RELATION_KIND_UNRELATED\x10\x07\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'semmap.v1.types_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_RELATIONKIND']._serialized_start=511
-  _globals['_RELATIONKIND']._serialized_end=745
+  _globals['_RELATIONKIND']._serialized_start=617
+  _globals['_RELATIONKIND']._serialized_end=851
   _globals['_RELATION']._serialized_start=36
   _globals['_RELATION']._serialized_end=99
   _globals['_LEG']._serialized_start=102
   _globals['_LEG']._serialized_end=242
-  _globals['_DISPLACEMENT']._serialized_start=244
-  _globals['_DISPLACEMENT']._serialized_end=286
-  _globals['_ODOMETRY']._serialized_start=288
-  _globals['_ODOMETRY']._serialized_end=390
-  _globals['_LEGS']._serialized_start=392
-  _globals['_LEGS']._serialized_end=428
-  _globals['_POINT']._serialized_start=430
-  _globals['_POINT']._serialized_end=463
-  _globals['_ONTOLOGYCLASS']._serialized_start=465
-  _globals['_ONTOLOGYCLASS']._serialized_end=508
+  _globals['_GEOORIGIN']._serialized_start=244
+  _globals['_GEOORIGIN']._serialized_end=348
+  _globals['_DISPLACEMENT']._serialized_start=350
+  _globals['_DISPLACEMENT']._serialized_end=392
+  _globals['_ODOMETRY']._serialized_start=394
+  _globals['_ODOMETRY']._serialized_end=496
+  _globals['_LEGS']._serialized_start=498
+  _globals['_LEGS']._serialized_end=534
+  _globals['_POINT']._serialized_start=536
+  _globals['_POINT']._serialized_end=569
+  _globals['_ONTOLOGYCLASS']._serialized_start=571
+  _globals['_ONTOLOGYCLASS']._serialized_end=614
 # @@protoc_insertion_point(module_scope)

@@ -46,6 +46,18 @@ class Leg(_message.Message):
     distance_sd_m: float
     def __init__(self, heading_rad: _Optional[float] = ..., distance_m: _Optional[float] = ..., heading_sd_rad: _Optional[float] = ..., distance_sd_m: _Optional[float] = ...) -> None: ...
 
+class GeoOrigin(_message.Message):
+    __slots__ = ("latitude_deg", "longitude_deg", "altitude_m", "y_axis_bearing_deg")
+    LATITUDE_DEG_FIELD_NUMBER: _ClassVar[int]
+    LONGITUDE_DEG_FIELD_NUMBER: _ClassVar[int]
+    ALTITUDE_M_FIELD_NUMBER: _ClassVar[int]
+    Y_AXIS_BEARING_DEG_FIELD_NUMBER: _ClassVar[int]
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    y_axis_bearing_deg: float
+    def __init__(self, latitude_deg: _Optional[float] = ..., longitude_deg: _Optional[float] = ..., altitude_m: _Optional[float] = ..., y_axis_bearing_deg: _Optional[float] = ...) -> None: ...
+
 class Displacement(_message.Message):
     __slots__ = ("dx_m", "dy_m")
     DX_M_FIELD_NUMBER: _ClassVar[int]

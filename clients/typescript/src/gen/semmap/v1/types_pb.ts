@@ -12,7 +12,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/types.proto.
  */
 export const file_semmap_v1_types: GenFile = /*@__PURE__*/
-  fileDesc("ChVzZW1tYXAvdjEvdHlwZXMucHJvdG8SCXNlbW1hcC52MSI/CghSZWxhdGlvbhIlCgRraW5kGAEgASgOMhcuc2VtbWFwLnYxLlJlbGF0aW9uS2luZBIMCgRob3BzGAIgASgNIowBCgNMZWcSEwoLaGVhZGluZ19yYWQYASABKAESEgoKZGlzdGFuY2VfbRgCIAEoARIbCg5oZWFkaW5nX3NkX3JhZBgDIAEoAUgAiAEBEhoKDWRpc3RhbmNlX3NkX20YBCABKAFIAYgBAUIRCg9faGVhZGluZ19zZF9yYWRCEAoOX2Rpc3RhbmNlX3NkX20iKgoMRGlzcGxhY2VtZW50EgwKBGR4X20YASABKAESDAoEZHlfbRgCIAEoASJmCghPZG9tZXRyeRIvCgxkaXNwbGFjZW1lbnQYASABKAsyFy5zZW1tYXAudjEuRGlzcGxhY2VtZW50SAASHwoEbGVncxgCIAEoCzIPLnNlbW1hcC52MS5MZWdzSABCCAoGbW90aW9uIiQKBExlZ3MSHAoEbGVncxgBIAMoCzIOLnNlbW1hcC52MS5MZWciIQoFUG9pbnQSCwoDeF9tGAEgASgBEgsKA3lfbRgCIAEoASIrCg1PbnRvbG9neUNsYXNzEgsKA2lyaRgBIAEoCRINCgVsYWJlbBgCIAEoCSrqAQoMUmVsYXRpb25LaW5kEh0KGVJFTEFUSU9OX0tJTkRfVU5TUEVDSUZJRUQQABIWChJSRUxBVElPTl9LSU5EX1NBTUUQARIYChRSRUxBVElPTl9LSU5EX1BBUkVOVBACEhcKE1JFTEFUSU9OX0tJTkRfQ0hJTEQQAxIZChVSRUxBVElPTl9LSU5EX1NJQkxJTkcQBBIaChZSRUxBVElPTl9LSU5EX0FOQ0VTVE9SEAUSHAoYUkVMQVRJT05fS0lORF9ERVNDRU5EQU5UEAYSGwoXUkVMQVRJT05fS0lORF9VTlJFTEFURUQQB2IGcHJvdG8z");
+  fileDesc("ChVzZW1tYXAvdjEvdHlwZXMucHJvdG8SCXNlbW1hcC52MSI/CghSZWxhdGlvbhIlCgRraW5kGAEgASgOMhcuc2VtbWFwLnYxLlJlbGF0aW9uS2luZBIMCgRob3BzGAIgASgNIowBCgNMZWcSEwoLaGVhZGluZ19yYWQYASABKAESEgoKZGlzdGFuY2VfbRgCIAEoARIbCg5oZWFkaW5nX3NkX3JhZBgDIAEoAUgAiAEBEhoKDWRpc3RhbmNlX3NkX20YBCABKAFIAYgBAUIRCg9faGVhZGluZ19zZF9yYWRCEAoOX2Rpc3RhbmNlX3NkX20iaAoJR2VvT3JpZ2luEhQKDGxhdGl0dWRlX2RlZxgBIAEoARIVCg1sb25naXR1ZGVfZGVnGAIgASgBEhIKCmFsdGl0dWRlX20YAyABKAESGgoSeV9heGlzX2JlYXJpbmdfZGVnGAQgASgBIioKDERpc3BsYWNlbWVudBIMCgRkeF9tGAEgASgBEgwKBGR5X20YAiABKAEiZgoIT2RvbWV0cnkSLwoMZGlzcGxhY2VtZW50GAEgASgLMhcuc2VtbWFwLnYxLkRpc3BsYWNlbWVudEgAEh8KBGxlZ3MYAiABKAsyDy5zZW1tYXAudjEuTGVnc0gAQggKBm1vdGlvbiIkCgRMZWdzEhwKBGxlZ3MYASADKAsyDi5zZW1tYXAudjEuTGVnIiEKBVBvaW50EgsKA3hfbRgBIAEoARILCgN5X20YAiABKAEiKwoNT250b2xvZ3lDbGFzcxILCgNpcmkYASABKAkSDQoFbGFiZWwYAiABKAkq6gEKDFJlbGF0aW9uS2luZBIdChlSRUxBVElPTl9LSU5EX1VOU1BFQ0lGSUVEEAASFgoSUkVMQVRJT05fS0lORF9TQU1FEAESGAoUUkVMQVRJT05fS0lORF9QQVJFTlQQAhIXChNSRUxBVElPTl9LSU5EX0NISUxEEAMSGQoVUkVMQVRJT05fS0lORF9TSUJMSU5HEAQSGgoWUkVMQVRJT05fS0lORF9BTkNFU1RPUhAFEhwKGFJFTEFUSU9OX0tJTkRfREVTQ0VOREFOVBAGEhsKF1JFTEFUSU9OX0tJTkRfVU5SRUxBVEVEEAdiBnByb3RvMw");
 
 /**
  * A relation with its hop count.
@@ -96,6 +96,58 @@ export const LegSchema: GenMessage<Leg> = /*@__PURE__*/
   messageDesc(file_semmap_v1_types, 1);
 
 /**
+ * Where a session's map frame lies on the Earth: the WGS 84 position of
+ * its origin (the session's first place) and the compass bearing of its +y
+ * axis. A georeferenced session's GeoJSON export is in WGS 84 (RFC 7946)
+ * and its RDF graph gives every place a GeoSPARQL geometry (geo:asWKT).
+ * Map positions become WGS 84 through the local tangent plane (east,
+ * north, up) at the origin.
+ *
+ * @generated from message semmap.v1.GeoOrigin
+ */
+export type GeoOrigin = Message<"semmap.v1.GeoOrigin"> & {
+  /**
+   * Latitude of the map origin, degrees north, in [-90, 90].
+   *
+   * @generated from field: double latitude_deg = 1;
+   */
+  latitudeDeg: number;
+
+  /**
+   * Longitude of the map origin, degrees east, in [-180, 180].
+   *
+   * @generated from field: double longitude_deg = 2;
+   */
+  longitudeDeg: number;
+
+  /**
+   * Height of the origin above the WGS 84 ellipsoid, metres, within
+   * +-100000 (0 is fine for a walk: it moves positions by micrometres).
+   *
+   * @generated from field: double altitude_m = 3;
+   */
+  altitudeM: number;
+
+  /**
+   * The heading reference: compass bearing of the map's +y axis, degrees
+   * clockwise from true north, in [0, 360). 0 when the odometry's frame is
+   * x east, y north (headings counter-clockwise from east); 90 when its +y
+   * points east. A compass-less dead reckoning that starts facing bearing
+   * B with heading 0 rad along +x has y_axis_bearing_deg = B - 90 (mod 360).
+   *
+   * @generated from field: double y_axis_bearing_deg = 4;
+   */
+  yAxisBearingDeg: number;
+};
+
+/**
+ * Describes the message semmap.v1.GeoOrigin.
+ * Use `create(GeoOriginSchema)` to create a new message.
+ */
+export const GeoOriginSchema: GenMessage<GeoOrigin> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_types, 2);
+
+/**
  * A displacement already integrated, metres, map frame.
  *
  * @generated from message semmap.v1.Displacement
@@ -121,7 +173,7 @@ export type Displacement = Message<"semmap.v1.Displacement"> & {
  * Use `create(DisplacementSchema)` to create a new message.
  */
 export const DisplacementSchema: GenMessage<Displacement> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_types, 2);
+  messageDesc(file_semmap_v1_types, 3);
 
 /**
  * Dead reckoning since the last place: a displacement or the legs walked.
@@ -158,7 +210,7 @@ export type Odometry = Message<"semmap.v1.Odometry"> & {
  * Use `create(OdometrySchema)` to create a new message.
  */
 export const OdometrySchema: GenMessage<Odometry> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_types, 3);
+  messageDesc(file_semmap_v1_types, 4);
 
 /**
  * A list of legs.
@@ -179,7 +231,7 @@ export type Legs = Message<"semmap.v1.Legs"> & {
  * Use `create(LegsSchema)` to create a new message.
  */
 export const LegsSchema: GenMessage<Legs> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_types, 4);
+  messageDesc(file_semmap_v1_types, 5);
 
 /**
  * A point in a session's local map frame, metres; the session's first place
@@ -208,7 +260,7 @@ export type Point = Message<"semmap.v1.Point"> & {
  * Use `create(PointSchema)` to create a new message.
  */
 export const PointSchema: GenMessage<Point> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_types, 5);
+  messageDesc(file_semmap_v1_types, 6);
 
 /**
  * A class of an ontology.
@@ -236,7 +288,7 @@ export type OntologyClass = Message<"semmap.v1.OntologyClass"> & {
  * Use `create(OntologyClassSchema)` to create a new message.
  */
 export const OntologyClassSchema: GenMessage<OntologyClass> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_types, 6);
+  messageDesc(file_semmap_v1_types, 7);
 
 /**
  * How one class relates to another in an ontology: what the first is to the
