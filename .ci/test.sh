@@ -24,3 +24,5 @@ echo "== fuzz: each cargo fuzz target for 30 s from the seed corpus"
 bash .ci/fuzz.sh 30
 echo "== clients: Python (pytest), TypeScript (node --test, gRPC and gRPC-Web), browser page (Chromium)"
 bash clients/test.sh
+echo "== READMEs: every shell command of every README as written, one shell per README (.ci/readme.py)"
+python3 .ci/readme.py

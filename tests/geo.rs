@@ -285,3 +285,63 @@ async fn an_exported_map_keeps_its_origin_unless_the_import_names_another() {
     assert!(e.message().contains("latitude_deg = 94.40725"), "{}", e.message());
     server.stop().await;
 }
+
+/// GeoSPARQL's functions on geometries a caller makes up (a self-crossing
+/// "bow tie", unparsable WKT, a point with NaN, a huge ring) end the query
+/// with an answer or an error status, never the server: the next query is
+/// answered.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn strange_geometries_cannot_take_the_server_down() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let ch = server.channel().await;
+    let (mut c, mut q) = (SessionServiceClient::new(ch.clone()), QueryServiceClient::new(ch));
+    walk(&mut c, "genoa", Some(GENOA)).await;
+    let ring: Vec<String> = (0..=20_000)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::TAU / 20_000.0;
+            format!("{} {}", 8.9 + 0.1 * a.cos(), 44.4 + 0.1 * a.sin())
+        })
+        .collect();
+    let huge = format!("POLYGON(({}))", ring.join(", "));
+    let odd = [
+        "POLYGON((0 0, 1 1, 1 0, 0 1, 0 0))",
+        "POLYGON((",
+        "POINT(NaN NaN)",
+        "LINESTRING(0 0)",
+        "GEOMETRYCOLLECTION(POINT(1 1), POLYGON EMPTY)",
+        huge.as_str(),
+    ];
+    for wkt in odd {
+        for function in ["sfIntersects", "sfWithin", "relate", "intersection", "convexHull", "area"] {
+            let call = if function == "relate" {
+                format!("geof:relate(?wkt, \"{wkt}\"^^geo:wktLiteral, \"T*F**FFF*\")")
+            } else if function == "convexHull" || function == "area" {
+                format!("geof:{function}(\"{wkt}\"^^geo:wktLiteral)")
+            } else {
+                format!("geof:{function}(?wkt, \"{wkt}\"^^geo:wktLiteral)")
+            };
+            let text = format!(
+                "PREFIX geo: <http://www.opengis.net/ont/geosparql#>
+PREFIX geof: <http://www.opengis.net/def/function/geosparql/>
+SELECT ?x WHERE {{ ?p geo:hasGeometry/geo:asWKT ?wkt . BIND({call} AS ?x) }}"
+            );
+            let r = q
+                .query(pb::QueryRequest {
+                    query: text,
+                    sessions: vec!["genoa".into()],
+                    format: pb::ResultFormat::Json as i32,
+                    ..Default::default()
+                })
+                .await;
+            if let Ok(stream) = r {
+                let mut stream = stream.into_inner();
+                while let Ok(Some(_)) = stream.message().await {}
+            }
+        }
+    }
+    // Still serving: the places are where they were.
+    let rows = select(&mut q, PLACES_WKT, "genoa").await;
+    assert_eq!(rows.len(), 4);
+    server.stop().await;
+}
