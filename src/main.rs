@@ -368,15 +368,21 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let served = runtime.block_on(async move {
         let listener = semmap_grpc::bind(args.listen).await.with_context(|| format!("binding {}", args.listen))?;
         let addr = listener.local_addr()?;
+        // The handlers are installed before "listening on" is printed: a
+        // future installs nothing until first polled, and tonic polls its
+        // shutdown future only between accepts, so a client quick enough
+        // (or an accept loop preempted on a loaded machine) could be served
+        // and send SIGTERM while the default action, death, still held.
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
+        let mut interrupt = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
         tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
         // Printed for scripts and tests that start the server on port 0.
         println!("listening on {addr}");
         let grace = std::time::Duration::from_millis(args.shutdown_grace_ms);
         let shutdown = async move {
-            let mut term =
-                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
             tokio::select! {
-                _ = tokio::signal::ctrl_c() => {},
+                _ = interrupt.recv() => {},
                 _ = term.recv() => {},
             }
             tracing::info!(grace_ms = grace.as_millis() as u64, "shutting down: finishing in-flight calls");

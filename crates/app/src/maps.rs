@@ -75,13 +75,15 @@ impl Hub {
             MapFormat::JsonLd => json_ld(),
             MapFormat::GeoJson => return Err(invalid("format", "GeoJSON cannot be imported: use Turtle or JSON-LD")),
         };
+        // The request first (cheap checks, the request's origin too), then
+        // the document.
+        let (mut meta, o) = self.new_session_meta(caller, spec)?;
         let subjects = rdf::parse_map_document(content, rdf_format, self.config.rdf_max_depth)
             .map_err(|source| HubError::Ontology { field: "content".into(), source })?;
-        let origin = match spec.origin {
-            Some(o) => Some(o),
-            None => rdf::document_origin(&subjects)?,
-        };
-        let (meta, o) = self.new_session_meta(caller, SessionSpec { origin, ..spec })?;
+        if meta.origin.is_none() {
+            // Checked as it is read (rdf::read_origin validates it).
+            meta.origin = rdf::document_origin(&subjects)?;
+        }
         // The limits a walk obeys, checked before anything is built or
         // stored: the place count, then (in read_map) ids, positions and
         // counts, then the words.
@@ -128,8 +130,8 @@ fn geojson(meta: &SessionMeta, state: &MapState, ontology: &Ontology) -> String 
     use serde_json::json;
     let coordinates = |p: nalgebra::Point2<f64>| match &meta.origin {
         Some(o) => {
-            let w = o.wgs84_of(p);
-            [rdf::degrees(w.longitude_deg), rdf::degrees(w.latitude_deg)]
+            let w = o.wgs84_of(p).rounded();
+            [w.longitude_deg, w.latitude_deg]
         }
         None => [p.x, p.y],
     };

@@ -30,6 +30,16 @@ pub struct Wgs84 {
     pub longitude_deg: f64,
 }
 
+impl Wgs84 {
+    /// Both coordinates rounded to 1e-8° (about a millimetre): the digits a
+    /// GIS can use, not the tangent plane's rounding noise. What the GeoJSON
+    /// export and the RDF map's WKT points both write.
+    pub fn rounded(self) -> Wgs84 {
+        let r = |v: f64| (v * 1e8).round() / 1e8;
+        Wgs84 { latitude_deg: r(self.latitude_deg), longitude_deg: r(self.longitude_deg) }
+    }
+}
+
 /// Where a map frame lies on the Earth: the WGS 84 position of its origin
 /// and which way its axes point.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -76,6 +86,15 @@ pub enum GeoError {
         /// The range it must lie in, as written in the API.
         range: &'static str,
     },
+}
+
+impl GeoError {
+    /// The field the error is about (`latitude_deg`, ...).
+    pub fn field(&self) -> &'static str {
+        match self {
+            GeoError::NotFinite { field, .. } | GeoError::OutOfRange { field, .. } => field,
+        }
+    }
 }
 
 impl GeoOrigin {
@@ -225,6 +244,12 @@ mod tests {
                 assert!((back - p).norm() < 1e-3, "{lat} {lon} {bearing}: {p} -> {back}");
             }
         }
+    }
+
+    #[test]
+    fn rounding_keeps_eight_decimals() {
+        let w = Wgs84 { latitude_deg: 44.407_250_004_9, longitude_deg: -8.933_889_995_1 }.rounded();
+        assert_eq!((w.latitude_deg, w.longitude_deg), (44.40725, -8.93389));
     }
 
     #[test]

@@ -1218,7 +1218,7 @@ fn prepare_here(
         .with_custom_function(NamedNode::new_unchecked(ALIVE), move |_| {
             (!alive.expired()).then(|| Term::from(Literal::from(true)))
         });
-    // GeoSPARQL's functions (geof:sfWithin, geof:distance, ...; spargeo,
+    // GeoSPARQL's functions (geof:sfWithin, geof:sfIntersects, ...; spargeo,
     // oxigraph's own implementation, CRS84 WKT and GeoJSON literals): the
     // places of georeferenced sessions carry geo:asWKT points. A function
     // that panics on a strange geometry is caught with the query's other

@@ -116,20 +116,14 @@ pub fn session_fixed_quads(meta: &SessionMeta) -> Vec<Quad> {
     v
 }
 
-/// A WGS 84 coordinate in degrees, rounded to 1e-8° (about a millimetre):
-/// the digits a GIS can use, not the tangent plane's rounding noise.
-pub fn degrees(v: f64) -> f64 {
-    (v * 1e8).round() / 1e8
-}
-
 /// A place's GeoSPARQL geometry: the place is a `geo:Feature` whose
 /// `geo:hasGeometry` node carries `geo:asWKT "POINT(lon lat)"` (WGS 84
 /// longitude first, as CRS84, the default CRS of `geo:wktLiteral`).
 fn place_geometry_quads(id: &str, place: &Place, origin: &GeoOrigin, g: &NamedNode) -> Vec<Quad> {
     let p = place_iri(id, place.id);
     let geometry = NamedNode::new_unchecked(format!("{}:geometry", p.as_str()));
-    let w = origin.wgs84_of(place.position_in_map);
-    let wkt = format!("POINT({} {})", degrees(w.longitude_deg), degrees(w.latitude_deg));
+    let w = origin.wgs84_of(place.position_in_map).rounded();
+    let wkt = format!("POINT({} {})", w.longitude_deg, w.latitude_deg);
     vec![
         quad(&p, rdf::TYPE.into_owned(), geo("Feature"), g),
         quad(&p, geo("hasGeometry"), geometry.clone(), g),
@@ -315,12 +309,10 @@ fn read_origin(subject: &str, props: &[(String, Term)]) -> Result<Option<GeoOrig
         altitude_m: literal(subject, props, "originAltitude")?,
         y_axis_bearing_deg: literal(subject, props, "yAxisBearing")?,
     };
-    o.validate().map_err(|e| {
-        let property = match &e {
-            semmap_core::geo::GeoError::NotFinite { field, .. }
-            | semmap_core::geo::GeoError::OutOfRange { field, .. } => field,
-        };
-        MapReadError::Malformed { subject: subject.to_string(), property: (*property).into(), problem: e.to_string() }
+    o.validate().map_err(|e| MapReadError::Malformed {
+        subject: subject.to_string(),
+        property: e.field().into(),
+        problem: e.to_string(),
     })?;
     Ok(Some(o))
 }
@@ -601,8 +593,8 @@ mod tests {
         let wkt = with.iter().find(|q| q.predicate == geo("asWKT")).expect("a WKT point");
         let Term::Literal(l) = &wkt.object else { panic!("{wkt}") };
         assert_eq!(l.datatype().as_str(), "http://www.opengis.net/ont/geosparql#wktLiteral");
-        let w = origin.wgs84_of(Point2::new(0.0, 1000.0));
-        assert_eq!(l.value(), format!("POINT({} {})", degrees(w.longitude_deg), degrees(w.latitude_deg)));
+        let w = origin.wgs84_of(Point2::new(0.0, 1000.0)).rounded();
+        assert_eq!(l.value(), format!("POINT({} {})", w.longitude_deg, w.latitude_deg));
         assert!(with.iter().any(|q| q.predicate == rdf::TYPE && q.object == Term::from(geo("Feature"))));
 
         // All four numbers or none.
