@@ -373,7 +373,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         // shutdown future only between accepts, so a client quick enough
         // (or an accept loop preempted on a loaded machine) could be served
         // and send SIGTERM while the default action, death, still held.
-        use tokio::signal::unix::{signal, SignalKind};
+        use tokio::signal::unix::{SignalKind, signal};
         let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
         let mut interrupt = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
         tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
