@@ -67,6 +67,19 @@ struct ServeArgs {
     /// the process keeps it, a power loss may not).
     #[arg(long, env = "SEMMAP_DURABILITY", default_value = "fsync")]
     durability: semmap_app::Durability,
+    /// Keep the step log on a NATS JetStream cluster instead of DATA_DIR
+    /// (NATS URLs separated by commas, e.g.
+    /// nats://127.0.0.1:4222,nats://127.0.0.1:4223): many `semmap serve`
+    /// processes then serve the same sessions, each reading a session when
+    /// a call for it first arrives, and JetStream lets only one of them
+    /// append each step (docs/cluster.md). --durability does not apply:
+    /// a step is answered once a quorum of the stream's replicas has it.
+    #[arg(long, env = "SEMMAP_CLUSTER")]
+    cluster: Option<String>,
+    /// With --cluster: replicas of the step log's stream and snapshot
+    /// store, when this process creates them (3 in production).
+    #[arg(long, env = "SEMMAP_CLUSTER_REPLICAS", default_value_t = 3)]
+    cluster_replicas: usize,
     /// Ontologies to load at start, as NAME=FILE (repeatable). The bundled
     /// `urban` and `indoor` are always available unless --no-bundled.
     #[arg(long = "preload", env = "SEMMAP_PRELOAD", value_delimiter = ',')]
@@ -349,10 +362,26 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         query_max_parse_work: args.query_max_parse_work,
         ..semmap_app::HubConfig::default()
     };
-    let journal_dir = args.data_dir.join("journal");
-    let journal = semmap_app::Journal::open(&journal_dir, args.durability)
-        .with_context(|| format!("opening the step log in {}", journal_dir.display()))?;
-    let hub = Arc::new(semmap_app::Hub::open_with_log(storage, Some(Arc::new(journal)), config)?);
+    let log: Arc<dyn semmap_app::StepLog> = match &args.cluster {
+        Some(urls) => {
+            let cluster = semmap_cluster::ClusterConfig {
+                replicas: args.cluster_replicas,
+                ..semmap_cluster::ClusterConfig::from_urls(urls)
+            };
+            Arc::new(
+                semmap_cluster::NatsLog::connect(&cluster)
+                    .with_context(|| format!("opening the step log on the NATS cluster {urls}"))?,
+            )
+        }
+        None => {
+            let journal_dir = args.data_dir.join("journal");
+            Arc::new(
+                semmap_app::Journal::open(&journal_dir, args.durability)
+                    .with_context(|| format!("opening the step log in {}", journal_dir.display()))?,
+            )
+        }
+    };
+    let hub = Arc::new(semmap_app::Hub::open_with_log(storage, Some(log), config)?);
     if !args.no_bundled {
         semmap_grpc::preload_bundled(&hub)?;
     }

@@ -72,7 +72,7 @@ fn tree(package: &str) -> BTreeSet<String> {
 /// Layers, bottom up: a crate may depend only on crates of lower layers.
 const LAYERS: &[&[&str]] = &[
     &["semmap-core", "semmap-journal", "semmap-testkit"],
-    &["semmap-ontology"],
+    &["semmap-ontology", "semmap-cluster"],
     &["semmap-store", "semmap-sim"],
     &["semmap-app"],
     &["semmap-http"],
@@ -121,7 +121,13 @@ fn outward_facing_crates_are_used_only_where_they_belong() {
         assert!(u.is_subset(&set(&["semmap-grpc", "semmap-sim", "semmap"])), "{rpc} is used by {u:?}");
     }
     let u = users("tokio");
-    assert!(u.is_subset(&set(&["semmap-http", "semmap-grpc", "semmap-sim", "semmap"])), "tokio is used by {u:?}");
+    assert!(
+        u.is_subset(&set(&["semmap-http", "semmap-grpc", "semmap-sim", "semmap-cluster", "semmap"])),
+        "tokio is used by {u:?}"
+    );
+    // The NATS client: the cluster's step log only (and the tests that
+    // tamper with its streams).
+    assert_eq!(users("async-nats"), set(&["semmap-cluster"]), "async-nats");
     // HTTP routing: the HTTP face, and nothing else names axum.
     assert_eq!(users("axum"), set(&["semmap-http"]), "axum");
 }

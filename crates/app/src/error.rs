@@ -98,6 +98,10 @@ pub enum ErrorCode {
     DeadlineExceeded,
     /// The store or the step log cannot serve now; retry later.
     Unavailable,
+    /// Another process changed what the call acted on first (a session
+    /// stepped by another localizer on a shared log); nothing was done, and
+    /// the same call may be retried at once.
+    Aborted,
     /// A bug or corrupt data.
     Internal,
 }
@@ -105,6 +109,7 @@ pub enum ErrorCode {
 impl HubError {
     /// This error's kind. Every variant is matched here, once.
     pub fn code(&self) -> ErrorCode {
+        use semmap_journal::JournalError;
         use semmap_store::query::QueryError as Q;
         match self {
             HubError::InvalidArgument { .. } => ErrorCode::InvalidArgument,
@@ -148,7 +153,15 @@ impl HubError {
             HubError::PermissionDenied(_) => ErrorCode::PermissionDenied,
             HubError::Map(_) => ErrorCode::InvalidArgument,
             HubError::Internal(_) => ErrorCode::Internal,
-            HubError::Journal(_) | HubError::Unavailable(_) => ErrorCode::Unavailable,
+            HubError::Journal(j) => match j {
+                JournalError::Fenced { .. } => ErrorCode::Aborted,
+                JournalError::Store(_)
+                | JournalError::Poisoned(_)
+                | JournalError::Corrupt(_)
+                | JournalError::BadStreamName(_)
+                | JournalError::Unavailable(_) => ErrorCode::Unavailable,
+            },
+            HubError::Unavailable(_) => ErrorCode::Unavailable,
             HubError::Storage(s) => match s {
                 StorageError::Store(_) | StorageError::Serialize(_) | StorageError::Dir { .. } => {
                     ErrorCode::Unavailable

@@ -90,6 +90,10 @@ struct SessionSlot {
     cell: Mutex<Session>,
     /// Signalled when a step stops `stepping`.
     idle: Condvar,
+    /// With a shared step log: an append of this session was fenced or its
+    /// outcome is unknown, so memory may be behind the log. The next call
+    /// that finds the slot replaces it with the session read again.
+    stale: std::sync::atomic::AtomicBool,
 }
 
 impl SessionSlot {
@@ -120,12 +124,19 @@ impl SessionSlot {
 pub(crate) fn slot(session: Session) -> Arc<SessionSlot> {
     static NEXT_INSTANCE: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
     let instance = NEXT_INSTANCE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    slot_of(session, instance)
+}
+
+/// A slot for `session` as instance `instance` (a session read again from a
+/// shared log keeps the instance of the slot it replaces).
+pub(crate) fn slot_of(session: Session, instance: u64) -> Arc<SessionSlot> {
     Arc::new(SessionSlot {
         ontology_name: session.meta.ontology_name.clone(),
         instance,
         unrestored: Mutex::new(None),
         cell: Mutex::new(session),
         idle: Condvar::new(),
+        stale: std::sync::atomic::AtomicBool::new(false),
     })
 }
 
@@ -398,6 +409,12 @@ impl Hub {
     }
 
     fn restore_from_log(&self, log: &dyn StepLog) -> Result<(), HubError> {
+        if log.shared() {
+            // Many processes serve the sessions of a shared log: each reads
+            // a session when a call for it first arrives (`read_shared`),
+            // none reads them all at start.
+            return Ok(());
+        }
         let started = std::time::Instant::now();
         // Heads only (names and snapshots): each stream's records are read
         // when it is replayed (`restore_slot`).
@@ -430,20 +447,13 @@ impl Hub {
             if r.stream == log::ADOPTED_STREAM {
                 continue;
             }
-            let placeholder = log::snapshot_meta(&r).and_then(|meta| {
-                let ontology =
-                    self.ontology_version(&meta.ontology_name, meta.ontology_version).map_err(|e| e.to_string())?;
-                Ok(Session::new(meta, ontology, MapState::new()))
-            });
-            match placeholder {
-                Ok(session) => {
-                    let key = r.stream.clone();
-                    let new = slot(session);
-                    *lock(&new.unrestored) = Some(r);
+            let key = r.stream.clone();
+            match self.placeholder(r, None) {
+                Ok(new) => {
                     self.registry.write().expect("registry lock").sessions.insert(key.clone(), new.clone());
                     waiting.push((key, new));
                 }
-                Err(why) => self.quarantine_at_start(r.stream.clone(), why),
+                Err(why) => self.quarantine_at_start(key, why),
             }
         }
         tracing::info!(
@@ -476,6 +486,21 @@ impl Hub {
             .map_err(|e| HubError::Internal(format!("starting the restore thread: {e}")))?;
         *lock(&self.restorer) = Some(thread);
         self.remove_stored_session_graphs()
+    }
+
+    /// A slot for a stream's head, its session registered from the
+    /// snapshot's metadata and replayed when first needed (`restore_slot`);
+    /// the error says why it cannot be.
+    pub(crate) fn placeholder(&self, r: Recovered, instance: Option<u64>) -> Result<Arc<SessionSlot>, String> {
+        let meta = log::snapshot_meta(&r)?;
+        let ontology = self.ontology_version(&meta.ontology_name, meta.ontology_version).map_err(|e| e.to_string())?;
+        let session = Session::new(meta, ontology, MapState::new());
+        let new = match instance {
+            Some(i) => slot_of(session, i),
+            None => slot(session),
+        };
+        *lock(&new.unrestored) = Some(r);
+        Ok(new)
     }
 
     /// Session graphs in the store are from versions that stored them (a

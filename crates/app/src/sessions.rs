@@ -86,14 +86,50 @@ impl Hub {
         if let Some(why) = reg.quarantined.get(&key) {
             return Err(crate::quarantined_error(id, why));
         }
-        let s = reg
-            .sessions
-            .get(&key)
-            .cloned()
-            .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?;
+        let found = reg.sessions.get(&key).cloned();
         drop(reg);
+        let s = match found {
+            Some(s) if !s.stale.load(std::sync::atomic::Ordering::Acquire) => s,
+            found => self
+                .read_shared(&key, found)?
+                .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?,
+        };
         self.ready(&key, &s)?;
         Ok((key, s))
+    }
+
+    /// With a shared step log, a session this process does not have, or
+    /// has stale (see [`crate::SessionSlot::stale`]), is read from the log:
+    /// another process may have made or stepped it. `None`: it is not
+    /// there (or the log is not shared). The new slot replaces the stale
+    /// one and is replayed by [`Hub::ready`].
+    fn read_shared(&self, key: &str, stale: Option<Arc<SessionSlot>>) -> Result<Option<Arc<SessionSlot>>, HubError> {
+        let Some(log) = self.log.as_ref().filter(|l| l.shared()) else {
+            return Ok(stale);
+        };
+        let head = log.head(key)?;
+        let mut reg = self.registry.write().expect("registry lock");
+        // Another call may have read it meanwhile.
+        if let Some(current) = reg.sessions.get(key)
+            && !current.stale.load(std::sync::atomic::Ordering::Acquire)
+            && stale.as_ref().is_none_or(|s| !Arc::ptr_eq(s, current))
+        {
+            return Ok(Some(current.clone()));
+        }
+        let Some(r) = head else {
+            // Deleted by another process.
+            if let Some(s) = &stale
+                && reg.sessions.get(key).is_some_and(|x| Arc::ptr_eq(x, s))
+            {
+                reg.sessions.remove(key);
+            }
+            return Ok(None);
+        };
+        let new = self
+            .placeholder(r, stale.as_ref().map(|s| s.instance))
+            .map_err(|why| HubError::Internal(format!("session {:?} in the step log: {why}", crate::public_id(key))))?;
+        reg.sessions.insert(key.to_string(), new.clone());
+        Ok(Some(new))
     }
 
     /// [`Hub::session`], or `None` if the session is not yet replayed since
@@ -105,10 +141,13 @@ impl Hub {
             if let Some(why) = reg.quarantined.get(&key) {
                 return Err(crate::quarantined_error(id, why));
             }
-            reg.sessions
-                .get(&key)
-                .cloned()
-                .ok_or_else(|| HubError::NotFound { kind: "session", name: id.to_string() })?
+            match reg.sessions.get(&key) {
+                Some(s) if !s.stale.load(std::sync::atomic::Ordering::Acquire) => s.clone(),
+                // To be read from a shared log: the waiting way.
+                _ if self.log.as_ref().is_some_and(|l| l.shared()) => return Ok(None),
+                Some(s) => s.clone(),
+                None => return Err(HubError::NotFound { kind: "session", name: id.to_string() }),
+            }
         };
         let ready = slot.unrestored.try_lock().is_ok_and(|u| u.is_none());
         Ok(ready.then_some((key, slot)))
@@ -158,6 +197,13 @@ impl Hub {
         ontology: Arc<LoadedOntology>,
         state: MapState,
     ) -> Result<SessionSummary, HubError> {
+        // On a shared log another process may have made the session: it is
+        // there if its stream has a head (a new stream would purge it).
+        if let Some(log) = self.log.as_ref().filter(|l| l.shared())
+            && log.head(&meta.id)?.is_some()
+        {
+            return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
+        }
         let mut reg = self.registry.write().expect("registry lock");
         if reg.sessions.contains_key(&meta.id) || reg.quarantined.contains_key(&meta.id) {
             return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
@@ -314,15 +360,29 @@ impl Hub {
         odometry: Odometry,
         labels: &[String],
     ) -> Result<StepReport, HubError> {
-        let (tx, rx) = std::sync::mpsc::channel();
-        let done: StepDone = Box::new(move |r| {
-            let _ = tx.send(r);
-        });
-        let step = Step { caller, id, expected_instance, odometry, labels };
-        if let Err(done) = self.step_then(step, true, done) {
-            done(Err(HubError::Internal("a step that may wait was refused for waiting".into())));
+        // A step fenced on a shared log (another localizer stepped the
+        // session first) changed nothing and left the session stale: taken
+        // again on the session read again, it follows that step, as in a
+        // serial run. Bounded: each retry needs another writer to win.
+        let mut attempts = 0;
+        loop {
+            let (tx, rx) = std::sync::mpsc::channel();
+            let done: StepDone = Box::new(move |r| {
+                let _ = tx.send(r);
+            });
+            let step = Step { caller, id, expected_instance, odometry: odometry.clone(), labels };
+            if let Err(done) = self.step_then(step, true, done) {
+                done(Err(HubError::Internal("a step that may wait was refused for waiting".into())));
+            }
+            let result =
+                rx.recv().unwrap_or_else(|_| Err(HubError::Internal("the step log dropped a step unanswered".into())));
+            attempts += 1;
+            match result {
+                Err(HubError::Journal(semmap_journal::JournalError::Fenced { .. }))
+                    if attempts < MAX_FENCED_RETRIES => {}
+                other => return other,
+            }
         }
-        rx.recv().unwrap_or_else(|_| Err(HubError::Internal("the step log dropped a step unanswered".into())))
     }
 
     /// A step that never waits for the step log on this thread: `done` is
@@ -501,6 +561,10 @@ impl Hub {
     }
 }
 
+/// How many times [`Hub::localize`] takes a step that a shared log fenced
+/// before it answers ABORTED.
+pub const MAX_FENCED_RETRIES: u32 = 4;
+
 /// A step's request, as [`Hub::try_localize_then`] takes it.
 pub struct Step<'a> {
     /// Who asks.
@@ -580,6 +644,15 @@ impl Finish {
                     Ok(report)
                 }
                 Err(e) => {
+                    // Another writer stepped the session on a shared log, or
+                    // the append's outcome is unknown: memory may be behind
+                    // the log, so the next call reads the session again.
+                    if matches!(
+                        e,
+                        semmap_journal::JournalError::Fenced { .. } | semmap_journal::JournalError::Unavailable(_)
+                    ) {
+                        self.slot.stale.store(true, std::sync::atomic::Ordering::Release);
+                    }
                     // Not durable, so not taken: the state goes back (a
                     // trial copy is simply dropped).
                     if self.trial.is_none()

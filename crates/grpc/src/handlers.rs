@@ -248,12 +248,27 @@ impl pb::session_service_server::SessionService for SessionApi {
             labels: &r.labels,
         };
         if let Err(done) = self.hub.try_localize_then(step, done) {
-            // The session must be replayed first, or another step of it is
-            // waiting for the log: the waiting way, off the async threads.
-            let hub = self.hub.clone();
-            tokio::task::spawn_blocking(move || done(hub.localize(&who, &r.session_id, odometry, &r.labels)));
+            // The session must be replayed (or read from a shared log)
+            // first, or another step of it is waiting for the log: the
+            // waiting way, off the async threads.
+            let (hub, who, id, odometry, labels) =
+                (self.hub.clone(), who.clone(), r.session_id.clone(), odometry.clone(), r.labels.clone());
+            tokio::task::spawn_blocking(move || done(hub.localize(&who, &id, odometry, &labels)));
         }
-        let report = rx.await.map_err(|_| Status::internal("the step was dropped unanswered"))?.map_err(to_status)?;
+        let result = rx.await.map_err(|_| Status::internal("the step was dropped unanswered"))?;
+        let result = match result {
+            // Fenced on a shared log (another localizer stepped the session
+            // first): nothing was taken; the waiting way reads the session
+            // again and takes the step after the other's.
+            Err(e) if e.code() == semmap_app::ErrorCode::Aborted => {
+                let hub = self.hub.clone();
+                tokio::task::spawn_blocking(move || hub.localize(&who, &r.session_id, odometry, &r.labels))
+                    .await
+                    .map_err(|e| Status::internal(format!("the step's thread failed: {e}")))?
+            }
+            other => other,
+        };
+        let report = result.map_err(to_status)?;
         Ok(Response::new((&report).into()))
     }
 

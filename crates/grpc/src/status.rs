@@ -16,6 +16,7 @@ pub fn to_status(e: HubError) -> Status {
         ErrorCode::ResourceExhausted => Code::ResourceExhausted,
         ErrorCode::DeadlineExceeded => Code::DeadlineExceeded,
         ErrorCode::Unavailable => Code::Unavailable,
+        ErrorCode::Aborted => Code::Aborted,
         ErrorCode::Internal => Code::Internal,
     };
     if matches!(code, Code::Internal | Code::Unavailable) {

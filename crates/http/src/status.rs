@@ -35,7 +35,7 @@ pub fn to_response(e: HubError, missing: StatusCode) -> Response {
     let status = match e.code() {
         ErrorCode::InvalidArgument | ErrorCode::FailedPrecondition => StatusCode::BAD_REQUEST,
         ErrorCode::NotFound => missing,
-        ErrorCode::AlreadyExists => StatusCode::CONFLICT,
+        ErrorCode::AlreadyExists | ErrorCode::Aborted => StatusCode::CONFLICT,
         ErrorCode::PermissionDenied => StatusCode::FORBIDDEN,
         // A result over the row or size limit: the query asks too much.
         ErrorCode::ResourceExhausted => StatusCode::UNPROCESSABLE_ENTITY,

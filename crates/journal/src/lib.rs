@@ -93,6 +93,23 @@ pub enum JournalError {
     /// A stream name that cannot be stored.
     #[error("stream name of {0} bytes: 1 to 1024 bytes allowed")]
     BadStreamName(usize),
+    /// Another writer appended to the stream since this log last read it
+    /// (a shared log: two processes serving one session). Nothing was
+    /// appended; the stream must be read again before the next append.
+    #[error(
+        "stream {stream:?} was written by another writer since it was read (expected its last record at {expected})"
+    )]
+    Fenced {
+        /// The stream.
+        stream: String,
+        /// Where this log believed the stream's last record was.
+        expected: Lsn,
+    },
+    /// A shared log cannot be reached or did not answer in time. Unlike
+    /// [`JournalError::Poisoned`] it may pass; the append's outcome is
+    /// unknown until the stream is read again.
+    #[error("step log unavailable: {0}")]
+    Unavailable(String),
 }
 
 /// One stream as recovery finds it: its snapshot, if any, and the records
@@ -139,6 +156,20 @@ pub trait StepLog: Send + Sync {
     /// The records of `stream` after LSN `after`, oldest first (none for a
     /// stream that does not exist).
     fn tail(&self, stream: &str, after: Lsn) -> Result<Vec<(Lsn, Vec<u8>)>, JournalError>;
+    /// One stream's head (as [`StepLog::heads`] gives it), if it exists,
+    /// for a stream this process has not seen: with a log shared by many
+    /// processes, another one may have made it since start-up. A log only
+    /// this process writes knows every stream at start and finds nothing
+    /// new here (this default).
+    fn head(&self, _stream: &str) -> Result<Option<Recovered>, JournalError> {
+        Ok(None)
+    }
+    /// Whether other processes write this log too (so a stream may change
+    /// or appear behind this one's back: an append may be
+    /// [`JournalError::Fenced`], and a stream unknown here may exist).
+    fn shared(&self) -> bool {
+        false
+    }
     /// Every stream with its snapshot and tail, by name.
     fn recover(&self) -> Result<Vec<Recovered>, JournalError> {
         let mut streams = self.heads()?;

@@ -18,6 +18,8 @@
 
 #![warn(missing_docs)]
 
+pub mod nats;
+
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
