@@ -107,7 +107,14 @@ impl Hub {
         let Some(log) = self.log.as_ref().filter(|l| l.shared()) else {
             return Ok(stale);
         };
-        let head = log.head(key)?;
+        // The placeholder is made before the registry is locked for
+        // writing: making it reads the registry (the ontology version).
+        let placeholder = match log.head(key)? {
+            None => None,
+            Some(r) => Some(self.placeholder(r, stale.as_ref().map(|s| s.instance)).map_err(|why| {
+                HubError::Internal(format!("session {:?} in the step log: {why}", crate::public_id(key)))
+            })?),
+        };
         let mut reg = self.registry.write().expect("registry lock");
         // Another call may have read it meanwhile.
         if let Some(current) = reg.sessions.get(key)
@@ -116,7 +123,7 @@ impl Hub {
         {
             return Ok(Some(current.clone()));
         }
-        let Some(r) = head else {
+        let Some(new) = placeholder else {
             // Deleted by another process.
             if let Some(s) = &stale
                 && reg.sessions.get(key).is_some_and(|x| Arc::ptr_eq(x, s))
@@ -125,9 +132,6 @@ impl Hub {
             }
             return Ok(None);
         };
-        let new = self
-            .placeholder(r, stale.as_ref().map(|s| s.instance))
-            .map_err(|why| HubError::Internal(format!("session {:?} in the step log: {why}", crate::public_id(key))))?;
         reg.sessions.insert(key.to_string(), new.clone());
         Ok(Some(new))
     }
