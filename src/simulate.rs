@@ -191,13 +191,14 @@ fn variants(args: &SimulateOptions, config: &SimConfig) -> anyhow::Result<Vec<Va
 /// there is one, else the bundled ontology of that name; with the name a
 /// server knows it by (the file's stem, or the bundled name) and its bytes
 /// (which the server's copy must equal).
-fn simulator_ontology(arg: &Path) -> anyhow::Result<(Ontology, String, Vec<u8>)> {
+fn simulator_ontology(arg: &Path) -> anyhow::Result<(Ontology, String, String)> {
     if arg.is_file() {
         let bytes = std::fs::read(arg).with_context(|| format!("reading {}", arg.display()))?;
         let format = semmap_ontology::format_from_name(&arg.to_string_lossy())?;
         let ontology = Ontology::read(&bytes, format).with_context(|| format!("loading {}", arg.display()))?;
         let name = arg.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-        return Ok((ontology, name, bytes));
+        let hash = semmap_ontology::canonical_hash_of_document(&bytes, format)?;
+        return Ok((ontology, name, hash));
     }
     let name = arg.to_string_lossy().to_string();
     let Some(ttl) = semmap_ontology::bundled(&name) else {
@@ -206,14 +207,15 @@ fn simulator_ontology(arg: &Path) -> anyhow::Result<(Ontology, String, Vec<u8>)>
     };
     let ontology = Ontology::read(ttl.as_bytes(), semmap_ontology::RdfFormat::Turtle)
         .with_context(|| format!("loading the bundled ontology {name}"))?;
-    Ok((ontology, name, ttl.as_bytes().to_vec()))
+    let hash = semmap_ontology::canonical_hash_of_document(ttl.as_bytes(), semmap_ontology::RdfFormat::Turtle)?;
+    Ok((ontology, name, hash))
 }
 
 /// Run `semmap simulate`: in process, or through the server of `--server`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let args = *args.options;
     let started = Instant::now();
-    let (ontology, ontology_name, ontology_bytes) = simulator_ontology(&args.ontology)?;
+    let (ontology, ontology_name, ontology_hash) = simulator_ontology(&args.ontology)?;
     let features = user::feature_classes(&ontology);
 
     let family = Family::from_name(&args.family).expect("clap checked the family");
@@ -281,7 +283,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         None => Box::new(InProcess),
         Some(url) => {
             let name = args.server_ontology.clone().unwrap_or_else(|| ontology_name.clone());
-            Box::new(RemoteFactory::connect(url, args.token.as_deref(), &name, &ontology_bytes)?)
+            Box::new(RemoteFactory::connect(url, args.token.as_deref(), &name, &ontology_hash)?)
         }
     };
     let outcome =

@@ -94,6 +94,7 @@ fn load(name: &str, content: impl Into<Vec<u8>>, format: pb::RdfFormat) -> pb::L
         format: format as i32,
         file_name: String::new(),
         graphs: Vec::new(),
+        reasoning: 0,
     }
 }
 
@@ -601,6 +602,9 @@ async fn table(t: &mut Table) {
     row!(t, "load ontology format 99", Code::InvalidArgument, "format: 99", |c| c
         .ontology
         .load_ontology(pb::LoadOntologyRequest { format: 99, ..load("x", small.clone(), pb::RdfFormat::Turtle) }));
+    row!(t, "load ontology reasoning 99", Code::InvalidArgument, "reasoning: 99", |c| c
+        .ontology
+        .load_ontology(pb::LoadOntologyRequest { reasoning: 99, ..load("x", small.clone(), pb::RdfFormat::Turtle) }));
     row!(t, "load ontology no format, no file name", Code::InvalidArgument, "format", |c| c
         .ontology
         .load_ontology(load("x", small.clone(), pb::RdfFormat::Unspecified)));

@@ -579,8 +579,7 @@ async fn deeply_nested_rdf_is_refused_before_parsing() {
         name: "deep".into(),
         content: content.into_bytes(),
         format: format as i32,
-        file_name: String::new(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     for (content, format) in
         [(nested_json(5_000), pb::RdfFormat::JsonLd), (turtle, pb::RdfFormat::Turtle), (rdfxml, pb::RdfFormat::RdfXml)]

@@ -177,8 +177,7 @@ async fn oversized_messages_are_refused() {
         name: "big".into(),
         content: vec![b' '; 100 * 1024],
         format: pb::RdfFormat::Turtle as i32,
-        file_name: String::new(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     let e = o.load_ontology(big).await.unwrap_err();
     assert_eq!(e.code(), Code::OutOfRange, "{e:?}");

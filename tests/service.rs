@@ -577,7 +577,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         content: b"@prefix ex: <http://e/> .\nex:a ex:b .\n".to_vec(),
         format: pb::RdfFormat::Turtle as i32,
         file_name: String::new(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     assert_status(c.ontology.load_ontology(broken).await, Code::InvalidArgument, "line 2");
     let cyclic = pb::LoadOntologyRequest {
@@ -585,7 +585,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         content: std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/cycle.ttl")).unwrap(),
         format: 0,
         file_name: "cycle.ttl".into(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     // A subclass cycle is an equivalence in OWL: it loads, with a warning.
     let loaded = c.ontology.load_ontology(cyclic).await.unwrap().into_inner().ontology.unwrap();
@@ -600,7 +600,7 @@ async fn every_error_has_its_status_and_changes_nothing() {
         content: std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bad/cycle_long.ttl")).unwrap(),
         format: 0,
         file_name: "cycle_long.ttl".into(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     let loaded = c.ontology.load_ontology(five).await.unwrap().into_inner().ontology.unwrap();
     assert!(

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
-use semmap_ontology::Ontology;
+use semmap_ontology::{Ontology, RdfFormat};
 use semmap_sim::experiment::{SimParams, Variant, run_experiment, run_experiment_with};
 use semmap_sim::remote::RemoteFactory;
 use semmap_sim::{World, builtin_worlds, feature_classes};
@@ -34,7 +34,15 @@ fn the_experiment_through_the_service_equals_the_in_process_run() {
     let server = rt.block_on(Server::start(dir.path()));
     let url = format!("http://{}", server.addr);
     let content = std::fs::read(path).unwrap();
-    let factory = RemoteFactory::connect(&url, None, "urban", &content).unwrap();
+    // The simulator's ontology re-serialised as N-Triples, statements
+    // reversed: another document, the same graph, so the same identity.
+    let graph = NamedNode::new("urn:test:g").unwrap();
+    let quads = semmap_ontology::parse(&content, RdfFormat::Turtle, &graph).unwrap();
+    let ntriples: String =
+        quads.iter().rev().map(|q| format!("{} {} {} .\n", q.subject, q.predicate, q.object)).collect();
+    let hash = semmap_ontology::canonical_hash_of_document(ntriples.as_bytes(), RdfFormat::NTriples).unwrap();
+    assert_eq!(hash, semmap_ontology::canonical_hash_of_document(&content, RdfFormat::Turtle).unwrap());
+    let factory = RemoteFactory::connect(&url, None, "urban", &hash).unwrap();
     let remote = run_experiment_with(&factory, &o, &worlds, &variants, &sim, &|| {}).unwrap();
 
     assert_eq!(remote.runs.len(), local.runs.len());
@@ -46,9 +54,11 @@ fn the_experiment_through_the_service_equals_the_in_process_run() {
     assert_eq!(remote.cells, local.cells);
 
     // A different ontology under the name is refused before any session.
-    let e = RemoteFactory::connect(&url, None, "urban", b"@prefix x: <urn:x#> .").err().expect("refused");
+    let indoor = semmap_ontology::bundled("indoor").unwrap();
+    let other = semmap_ontology::canonical_hash_of_document(indoor.as_bytes(), RdfFormat::Turtle).unwrap();
+    let e = RemoteFactory::connect(&url, None, "urban", &other).err().expect("refused");
     assert!(e.to_string().contains("is not the simulator's"), "{e}");
-    let e = RemoteFactory::connect(&url, None, "no-such", &content).err().expect("refused");
+    let e = RemoteFactory::connect(&url, None, "no-such", &hash).err().expect("refused");
     assert!(e.to_string().contains("NotFound"), "{e}");
     drop(factory);
     rt.block_on(server.stop());

@@ -185,8 +185,7 @@ async fn tenants_see_only_their_own_sessions() {
         name: "mine".into(),
         content: std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/small.ttl")).unwrap(),
         format: pb::RdfFormat::Turtle as i32,
-        file_name: String::new(),
-        graphs: Vec::new(),
+        ..Default::default()
     };
     let e = alice_onto.load_ontology(load.clone()).await.unwrap_err();
     assert_eq!(e.code(), Code::PermissionDenied, "{e:?}");

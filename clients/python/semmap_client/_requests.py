@@ -17,6 +17,7 @@ from .models import (
     Observation,
     OntologyClass,
     RdfFormat,
+    Reasoning,
     Relatedness,
     Relation,
     ResultFormat,
@@ -88,10 +89,15 @@ def import_map(
 
 
 def load_ontology(
-    name: str, content: bytes, format: RdfFormat, file_name: str, graphs: Sequence[str]
+    name: str, content: bytes, format: RdfFormat, file_name: str, graphs: Sequence[str], reasoning: Reasoning
 ) -> ontology_pb2.LoadOntologyRequest:
     return ontology_pb2.LoadOntologyRequest(
-        name=name, content=content, format=pb_enum(format), file_name=file_name, graphs=list(graphs)
+        name=name,
+        content=content,
+        format=pb_enum(format),
+        file_name=file_name,
+        graphs=list(graphs),
+        reasoning=pb_enum(reasoning),
     )
 
 

@@ -45,6 +45,7 @@ from .models import (
     OntologyInfo,
     RawResult,
     RdfFormat,
+    Reasoning,
     Relatedness,
     ResultFormat,
     SessionInfo,
@@ -386,10 +387,12 @@ class AsyncClient:
         format: RdfFormat = RdfFormat.UNSPECIFIED,
         file_name: str = "",
         graphs: Sequence[str] = (),
+        reasoning: Reasoning = Reasoning.UNSPECIFIED,
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (as ``Client.load_ontology``)."""
-        req = rq.load_ontology(name, content, format, file_name, graphs)
-        return OntologyInfo.from_pb((await self._call("LoadOntology", self._ontologies.LoadOntology, req)).ontology)
+        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning)
+        r = await self._call("LoadOntology", self._ontologies.LoadOntology, req)
+        return OntologyInfo.from_pb(r.ontology, unchanged=r.unchanged)
 
     async def list_ontologies(self) -> list[OntologyInfo]:
         """Latest version of each loaded ontology, sorted by name."""

@@ -34,6 +34,7 @@ from .models import (
     OntologyInfo,
     RawResult,
     RdfFormat,
+    Reasoning,
     Relatedness,
     ResultFormat,
     SessionInfo,
@@ -471,6 +472,7 @@ class Client:
         format: RdfFormat = RdfFormat.UNSPECIFIED,
         file_name: str = "",
         graphs: Sequence[str] = (),
+        reasoning: Reasoning = Reasoning.UNSPECIFIED,
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (a new version if the name exists).
 
@@ -478,9 +480,14 @@ class Client:
         extension. From N-Quads or TriG, ``graphs`` chooses the graphs to take
         (IRIs, ``""`` for the default graph; every graph when empty), as one
         ontology. A subclass cycle loads as an equivalence, with a warning.
+        ``reasoning`` materialises the entailed class structure (RDFS or OWL 2
+        RL) before the relation index is built. The same graph again (in any
+        syntax or order: the same canonical hash) makes no version and comes
+        back with ``unchanged`` set.
         """
-        req = rq.load_ontology(name, content, format, file_name, graphs)
-        return OntologyInfo.from_pb(self._call("LoadOntology", self._ontologies.LoadOntology, req).ontology)
+        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning)
+        r = self._call("LoadOntology", self._ontologies.LoadOntology, req)
+        return OntologyInfo.from_pb(r.ontology, unchanged=r.unchanged)
 
     def list_ontologies(self) -> list[OntologyInfo]:
         """Latest version of each loaded ontology, sorted by name."""

@@ -59,6 +59,15 @@ class RdfFormat(enum.IntEnum):
     TRIG = ontology_pb2.RDF_FORMAT_TRIG
 
 
+class Reasoning(enum.IntEnum):
+    """What loading materialises of the entailed class structure (semmap.v1.Reasoning)."""
+
+    UNSPECIFIED = ontology_pb2.REASONING_UNSPECIFIED
+    NONE = ontology_pb2.REASONING_NONE
+    RDFS = ontology_pb2.REASONING_RDFS
+    OWL_RL = ontology_pb2.REASONING_OWL_RL
+
+
 class ResultFormat(enum.IntEnum):
     """Serialisations of SPARQL results (semmap.v1.ResultFormat)."""
 
@@ -526,12 +535,17 @@ class OntologyInfo:
     triple_count: int
     max_depth: int
     content_hash: str
+    """The graph's identity: SHA-256 of its RDFC-1.0 canonical N-Quads."""
     warnings: tuple[str, ...]
     graph_iri: str
     session_count: int
+    reasoning: Reasoning = Reasoning.NONE
+    entailed_triples: int = 0
+    unchanged: bool = False
+    """Set by ``load_ontology`` only: the latest version already had this content; no version was made."""
 
     @classmethod
-    def from_pb(cls, m: ontology_pb2.OntologyInfo) -> OntologyInfo:
+    def from_pb(cls, m: ontology_pb2.OntologyInfo, unchanged: bool = False) -> OntologyInfo:
         return cls(
             name=m.name,
             version=m.version,
@@ -544,6 +558,9 @@ class OntologyInfo:
             warnings=tuple(m.warnings),
             graph_iri=m.graph_iri,
             session_count=m.session_count,
+            reasoning=Reasoning(m.reasoning) if m.reasoning else Reasoning.NONE,
+            entailed_triples=m.entailed_triples,
+            unchanged=unchanged,
         )
 
 

@@ -20,6 +20,7 @@ from semmap_client import (
     MapFormat,
     Observation,
     RdfFormat,
+    Reasoning,
     RelationKind,
     ResultFormat,
     SemmapError,
@@ -67,9 +68,14 @@ def test_load_ontology_versions_relate_and_delete(client: Client) -> None:
     first = client.load_ontology("garden", GARDEN_TTL, file_name="garden.ttl")
     assert (first.name, first.version, first.class_count) == ("garden", 1, 5)
     assert first.version_info == "0.1"
-    # The same bytes again are recognised by their hash: no new version.
-    again = client.load_ontology("garden", GARDEN_TTL, format=RdfFormat.TURTLE)
-    assert (again.version, again.content_hash) == (1, first.content_hash)
+    assert not first.unchanged and first.reasoning is Reasoning.NONE
+    # The same graph again, as rdflib writes it in N-Triples, is recognised
+    # by its canonical hash: no new version.
+    import rdflib
+
+    ntriples = rdflib.Graph().parse(data=GARDEN_TTL, format="turtle").serialize(format="nt", encoding="utf-8")
+    again = client.load_ontology("garden", ntriples, format=RdfFormat.N_TRIPLES)
+    assert (again.version, again.content_hash, again.unchanged) == (1, first.content_hash, True)
     grown = GARDEN_TTL + b'g:Rose a owl:Class ; rdfs:subClassOf g:Plant ; rdfs:label "rose"@en .\n'
     second = client.load_ontology("garden", grown, format=RdfFormat.TURTLE)
     assert (second.version, second.class_count) == (2, 6)

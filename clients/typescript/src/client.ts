@@ -12,7 +12,12 @@ import { Code, createClient, type Client as ConnectClient, type Transport } from
 import type { MessageInitShape } from "@bufbuild/protobuf";
 
 import { SemmapError, translated } from "./errors.js";
-import { OntologyService, RdfFormat, type OntologyInfo as PbOntologyInfo } from "./gen/semmap/v1/ontology_pb.js";
+import {
+  OntologyService,
+  RdfFormat,
+  Reasoning,
+  type OntologyInfo as PbOntologyInfo,
+} from "./gen/semmap/v1/ontology_pb.js";
 import { QueryService, ResultFormat } from "./gen/semmap/v1/query_pb.js";
 import {
   DecisionRule,
@@ -34,7 +39,7 @@ import {
 // DecisionRule and LikelihoodModel are the types of EngineParams.rule and
 // .likelihoodModel: exported here because src/gen is not in the package's
 // exports, so callers could not set those fields by name otherwise.
-export { DecisionRule, LikelihoodModel, MapFormat, RdfFormat, RelationKind, ResultFormat };
+export { DecisionRule, LikelihoodModel, MapFormat, RdfFormat, Reasoning, RelationKind, ResultFormat };
 
 /**
  * Engine parameters: any field left out takes the server's default.
@@ -185,10 +190,17 @@ export interface OntologyInfo {
   classCount: number;
   tripleCount: number;
   maxDepth: number;
+  /** The graph's identity: SHA-256 of its RDFC-1.0 canonical N-Quads. */
   contentHash: string;
   warnings: string[];
   graphIri: string;
   sessionCount: number;
+  /** The reasoning it was loaded with. */
+  reasoning: Reasoning;
+  /** How many of `tripleCount` reasoning added. */
+  entailedTriples: number;
+  /** Set by `loadOntology` only: the latest version already had this content, no version was made. */
+  unchanged: boolean;
 }
 
 export interface Relatedness {
@@ -288,6 +300,9 @@ function ontologyInfo(o: PbOntologyInfo | undefined): OntologyInfo {
     warnings: [...o.warnings],
     graphIri: o.graphIri,
     sessionCount: o.sessionCount,
+    reasoning: o.reasoning === Reasoning.UNSPECIFIED ? Reasoning.NONE : o.reasoning,
+    entailedTriples: Number(o.entailedTriples),
+    unchanged: false,
   };
 }
 
@@ -495,12 +510,14 @@ export class SemmapClient {
   /**
    * Load a document under `name`; with no `format` the server takes it from
    * `fileName`. From N-Quads or TriG, `graphs` chooses the graphs to take
-   * ("" for the default graph; all when empty), as one ontology.
+   * ("" for the default graph; all when empty), as one ontology. `reasoning`
+   * materialises the entailed class structure (RDFS or OWL 2 RL). The same
+   * graph again (in any syntax or order) makes no version: `unchanged`.
    */
   async loadOntology(
     name: string,
     content: Uint8Array | string,
-    opts: { format?: RdfFormat; fileName?: string; graphs?: string[] } = {},
+    opts: { format?: RdfFormat; fileName?: string; graphs?: string[]; reasoning?: Reasoning } = {},
   ): Promise<OntologyInfo> {
     const bytes = typeof content === "string" ? new TextEncoder().encode(content) : content;
     const r = await translated("LoadOntology", () =>
@@ -510,9 +527,10 @@ export class SemmapClient {
         format: opts.format ?? RdfFormat.UNSPECIFIED,
         fileName: opts.fileName ?? "",
         graphs: opts.graphs ?? [],
+        reasoning: opts.reasoning ?? Reasoning.UNSPECIFIED,
       }),
     );
-    return ontologyInfo(r.ontology);
+    return { ...ontologyInfo(r.ontology), unchanged: r.unchanged };
   }
 
   async listOntologies(): Promise<OntologyInfo[]> {

@@ -124,7 +124,9 @@ impl HubError {
                 | OntologyError::TooLarge(_)
                 | OntologyError::TooDeep { .. }
                 | OntologyError::GraphsOfTriples { .. }
-                | OntologyError::UnknownGraph { .. } => ErrorCode::InvalidArgument,
+                | OntologyError::UnknownGraph { .. }
+                | OntologyError::Canonical { .. }
+                | OntologyError::Reasoning { .. } => ErrorCode::InvalidArgument,
                 OntologyError::Io { .. } | OntologyError::Query(_) => ErrorCode::Internal,
                 OntologyError::Storage(_) | OntologyError::Thread(_) => ErrorCode::Unavailable,
             },

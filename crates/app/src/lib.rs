@@ -32,7 +32,7 @@ pub use config::HubConfig;
 pub(crate) use error::invalid;
 pub use error::{ErrorCode, HubError};
 pub use maps::{MapFormat, MapSnapshot};
-pub use ontologies::{BestMatch, LoadedOntology, ObservationFactor, OntologySummary, Relatedness};
+pub use ontologies::{BestMatch, LoadOptions, LoadedOntology, ObservationFactor, OntologySummary, Relatedness};
 pub use semmap_core::shown;
 pub use sessions::{SessionSpec, SessionSummary, Step, StepDone, StepReport};
 pub(crate) use tenants::tenant_of;
@@ -369,7 +369,7 @@ impl Hub {
         {
             let mut reg = hub.registry.write().expect("registry lock");
             for record in records {
-                let ontology = hub.storage.read_ontology(&record.name, record.version)?;
+                let ontology = hub.storage.read_ontology(&record)?;
                 reg.ontologies
                     .entry(record.name.clone())
                     .or_default()
@@ -623,8 +623,4 @@ impl Hub {
 
 pub(crate) fn lang_opt(lang: &str) -> Option<&str> {
     if lang.is_empty() { None } else { Some(lang) }
-}
-
-pub(crate) fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

@@ -3,14 +3,12 @@
 
 use std::sync::Arc;
 
-use sha2::{Digest, Sha256};
-
 use semmap_core::semantics::{ClassId, ClassRelations, LikelihoodModel, PaperTable, Relation};
-use semmap_ontology::{Ontology, RdfFormat};
+use semmap_ontology::{Ontology, RdfFormat, Reasoning};
 use semmap_store::OntologyRecord;
 use semmap_store::rdf;
 
-use crate::{Caller, Hub, HubError, check_label, hex, invalid, lang_opt, lock, now_rfc3339, validate_name};
+use crate::{Caller, Hub, HubError, check_label, invalid, lang_opt, lock, now_rfc3339, validate_name};
 
 /// A loaded ontology version.
 #[derive(Debug)]
@@ -35,6 +33,19 @@ pub struct OntologySummary {
     pub loaded: Arc<LoadedOntology>,
     /// Sessions using any version of the name.
     pub session_count: usize,
+    /// For a load: the latest version already had this content (the same
+    /// canonical hash), so no version was made and this is that one.
+    pub unchanged: bool,
+}
+
+/// How [`Hub::load_ontology_with`] reads a document.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// For N-Quads and TriG: the graphs to take (IRIs, `""` for the default
+    /// graph); every graph when empty.
+    pub graphs: Vec<String>,
+    /// What to materialise of the entailed class structure.
+    pub reasoning: Reasoning,
 }
 
 /// How two classes are related, and the paper's likelihood for it.
@@ -94,7 +105,8 @@ impl Hub {
     }
 
     /// Load an ontology under `name` as a new version. If the latest version
-    /// has the same content hash, nothing is loaded and it is returned.
+    /// has the same content (canonical hash), nothing is loaded and it is
+    /// returned, marked `unchanged`.
     pub fn load_ontology(
         &self,
         caller: &Caller,
@@ -107,7 +119,7 @@ impl Hub {
 
     /// [`Hub::load_ontology`] from an N-Quads or TriG document, taking the
     /// quads of `graphs` (IRIs, `""` for the default graph; every graph
-    /// when empty) as one ontology. The version's hash covers the choice.
+    /// when empty) as one ontology.
     pub fn load_ontology_graphs(
         &self,
         caller: &Caller,
@@ -116,6 +128,24 @@ impl Hub {
         format: RdfFormat,
         graphs: &[String],
     ) -> Result<OntologySummary, HubError> {
+        let options = LoadOptions { graphs: graphs.to_vec(), ..LoadOptions::default() };
+        self.load_ontology_with(caller, name, content, format, &options)
+    }
+
+    /// [`Hub::load_ontology`] with every option. The version's identity is
+    /// the canonical hash of what is stored: the triples taken (whatever
+    /// graphs of the document held them, in whatever syntax and order) plus
+    /// what reasoning added, so the same document loaded with another
+    /// reasoning level is another version.
+    pub fn load_ontology_with(
+        &self,
+        caller: &Caller,
+        name: &str,
+        content: &[u8],
+        format: RdfFormat,
+        options: &LoadOptions,
+    ) -> Result<OntologySummary, HubError> {
+        let graphs = &options.graphs[..];
         caller.require_admin("LoadOntology")?;
         validate_name("name", name)?;
         if graphs.len() > MAX_LOAD_GRAPHS {
@@ -124,39 +154,42 @@ impl Hub {
         if let Some(long) = graphs.iter().find(|g| g.len() > 4096) {
             return Err(crate::invalid("graphs", format!("an IRI of {} bytes; at most 4096", long.len())));
         }
-        let mut digest = Sha256::new();
-        digest.update(content);
-        // Another choice of graphs from the same bytes is another ontology.
-        let mut chosen: Vec<&String> = graphs.iter().collect();
-        chosen.sort();
-        chosen.dedup();
-        for g in &chosen {
-            digest.update(b"\0graph\0");
-            digest.update(g.as_bytes());
-        }
-        let hash = hex(&digest.finalize());
         // Loads are serialised by `loading` (so versions are numbered in
         // order); the registry is locked only to read the latest version and
         // to publish the new one, never while parsing or storing, so a large
         // load does not stall other tenants' calls.
         let _loading = lock(&self.loading);
-        if let Ok(last) = self.ontology(name)
-            && last.record.hash == hash
-        {
-            return Ok(self.summary(caller, last));
-        }
-        let version = self.ontology(name).map(|o| o.record.version + 1).unwrap_or(1);
+        let latest = self.ontology(name).ok();
+        let version = latest.as_ref().map(|o| o.record.version + 1).unwrap_or(1);
         let graph = rdf::ontology_iri(name, version);
-        let (ontology, quads) = Ontology::prepare_selected(content, format, graph, self.config.rdf_max_depth, graphs)
-            .map_err(|source| {
-            use semmap_ontology::OntologyError as E;
-            let field = match source {
-                E::UnknownGraph { .. } | E::GraphsOfTriples { .. } => "graphs",
-                _ => "content",
-            };
-            HubError::Ontology { field: field.into(), source }
-        })?;
-        let record = OntologyRecord { name: name.to_string(), version, hash, loaded_at: now_rfc3339() };
+        let prepared =
+            Ontology::prepare_reasoned(content, format, graph, self.config.rdf_max_depth, graphs, options.reasoning)
+                .map_err(|source| {
+                    use semmap_ontology::OntologyError as E;
+                    let field = match source {
+                        E::UnknownGraph { .. } | E::GraphsOfTriples { .. } => "graphs",
+                        E::Reasoning { .. } => "reasoning",
+                        _ => "content",
+                    };
+                    HubError::Ontology { field: field.into(), source }
+                })?;
+        if let Some(last) = latest
+            && last.record.hash == prepared.canonical_hash
+        {
+            let mut summary = self.summary(caller, last);
+            summary.unchanged = true;
+            return Ok(summary);
+        }
+        let (ontology, quads) = (prepared.ontology, prepared.quads);
+        let hash = prepared.canonical_hash;
+        let record = OntologyRecord {
+            name: name.to_string(),
+            version,
+            hash,
+            loaded_at: now_rfc3339(),
+            reasoning: options.reasoning,
+            entailed: prepared.entailed as u64,
+        };
         self.storage.save_ontology(&record, &quads)?;
         if self.log.is_some() {
             // Sessions in the step log name this version: it must survive
@@ -176,7 +209,7 @@ impl Hub {
 
     pub(crate) fn summary(&self, caller: &Caller, loaded: Arc<LoadedOntology>) -> OntologySummary {
         let session_count = self.sessions_using(caller, &loaded.record.name);
-        OntologySummary { loaded, session_count }
+        OntologySummary { loaded, session_count, unchanged: false }
     }
 
     /// The caller's sessions on any version of `name` (other tenants'

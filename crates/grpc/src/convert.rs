@@ -10,7 +10,7 @@ use semmap_app::{LoadedOntology, MapFormat, MapSnapshot, OntologySummary, Sessio
 use semmap_core::geo::GeoOrigin;
 use semmap_core::mapping::{DecisionRule, EngineParams, LabelMatch, Leg, Odometry};
 use semmap_core::semantics::{ClassId, HopDecay, Likelihoods, PaperTable, Relation};
-use semmap_ontology::{RdfFormat, json_ld};
+use semmap_ontology::{RdfFormat, Reasoning, json_ld};
 use semmap_store::query::ResultFormat;
 
 impl From<Relation> for pb::Relation {
@@ -291,6 +291,30 @@ impl From<&OntologySummary> for pb::OntologyInfo {
             warnings: o.ontology.warnings().iter().map(|w| w.to_string()).collect(),
             graph_iri: o.graph_iri(),
             session_count: s.session_count as u32,
+            reasoning: pb::Reasoning::from(o.record.reasoning) as i32,
+            entailed_triples: o.record.entailed,
+        }
+    }
+}
+
+impl From<Reasoning> for pb::Reasoning {
+    fn from(r: Reasoning) -> Self {
+        match r {
+            Reasoning::None => pb::Reasoning::None,
+            Reasoning::Rdfs => pb::Reasoning::Rdfs,
+            Reasoning::OwlRl => pb::Reasoning::OwlRl,
+        }
+    }
+}
+
+/// The reasoning level of a LoadOntologyRequest (UNSPECIFIED is none).
+pub fn reasoning(value: i32) -> Result<Reasoning, Status> {
+    match pb::Reasoning::try_from(value) {
+        Ok(pb::Reasoning::Unspecified | pb::Reasoning::None) => Ok(Reasoning::None),
+        Ok(pb::Reasoning::Rdfs) => Ok(Reasoning::Rdfs),
+        Ok(pb::Reasoning::OwlRl) => Ok(Reasoning::OwlRl),
+        Err(_) => {
+            Err(invalid("reasoning", format!("{value} is not a Reasoning (0 unspecified, 1 none, 2 rdfs, 3 owl-rl)")))
         }
     }
 }

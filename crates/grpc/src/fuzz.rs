@@ -103,6 +103,7 @@ impl Fixture {
             format: pb::RdfFormat::Turtle as i32,
             file_name: String::new(),
             graphs: Vec::new(),
+            reasoning: 0,
         };
         f.ontology.load_ontology(Request::new(load)).await.expect("fixture ontology");
         let create =

@@ -66,11 +66,12 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         let who = caller(&req);
         let r = req.into_inner();
         let format = convert::rdf_format(r.format, &r.file_name)?;
+        let options = semmap_app::LoadOptions { graphs: r.graphs, reasoning: convert::reasoning(r.reasoning)? };
         let s = blocking(&self.hub, &self.admit, move |h| {
-            h.load_ontology_graphs(&who, &r.name, &r.content, format, &r.graphs)
+            h.load_ontology_with(&who, &r.name, &r.content, format, &options)
         })
         .await?;
-        Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()) }))
+        Ok(Response::new(pb::LoadOntologyResponse { ontology: Some((&s).into()), unchanged: s.unchanged }))
     }
 
     async fn list_ontologies(

@@ -102,6 +102,21 @@ pub enum OntologyError {
     /// No thread could be started for a parser (out of threads or memory).
     #[error("no thread to parse JSON-LD on: {0}")]
     Thread(#[source] std::io::Error),
+    /// The graph could not be canonicalised (RDFC-1.0): its blank nodes are
+    /// too symmetric to label within the algorithm's limits.
+    #[error("the content cannot be canonicalised (RDFC-1.0): {reason}")]
+    Canonical {
+        /// What the canonicalisation reported.
+        reason: String,
+    },
+    /// Reasoning at load was refused or failed.
+    #[error("reasoning {level} at load: {reason}")]
+    Reasoning {
+        /// The level asked for (`rdfs`, `owl-rl`).
+        level: &'static str,
+        /// Why.
+        reason: String,
+    },
     /// A built-in query failed to run; a bug or a storage fault.
     #[error("query error: {0}")]
     Query(String),

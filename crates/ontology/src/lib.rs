@@ -14,7 +14,9 @@
 
 #![warn(missing_docs)]
 
+pub mod canonical;
 mod depth;
+pub mod entail;
 mod error;
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
@@ -28,10 +30,12 @@ use oxigraph::io::{JsonLdProfileSet, RdfParser};
 use oxigraph::model::{GraphName, GraphNameRef, NamedNode, Quad, Term};
 use oxigraph::store::Store;
 
+pub use canonical::{canonical_hash, canonical_hash_of_document, isomorphic};
 pub use depth::{
     DEFAULT_RDF_MAX_DEPTH, MAX_RDF_MAX_DEPTH, RDF_MAX_DEPTH_SETTING, check_depth, jsonld_buffer_budget,
     jsonld_buffered_bytes, jsonld_stack_bytes, nesting_depth, nesting_kind,
 };
+pub use entail::{MAX_REASONING_TRIPLES, Reasoning, entailed_class_structure};
 pub use error::{MAX_WARNING_BYTES, MAX_WARNING_CLASSES, MAX_WARNINGS, OntologyError, OntologyWarning};
 pub use labels::{LabelEntry, LabelIndex, LabelKind, normalize};
 /// The RDF syntaxes documents arrive in, re-exported so that callers name
@@ -87,6 +91,23 @@ pub struct Ontology {
     relations: RelationTable,
     warnings: Vec<OntologyWarning>,
     triples: usize,
+    reasoning: Reasoning,
+}
+
+/// What [`Ontology::prepare_reasoned`] makes of a document: the index, the
+/// quads to store (asserted, then entailed), and the version's identity.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The index.
+    pub ontology: Ontology,
+    /// The quads to store, in the graph asked for: the document's, then
+    /// `entailed` more from reasoning.
+    pub quads: Vec<Quad>,
+    /// How many of `quads` reasoning added (0 for [`Reasoning::None`]).
+    pub entailed: usize,
+    /// [`canonical_hash`] of `quads`: the same graph, however serialised,
+    /// has the same hash.
+    pub canonical_hash: String,
 }
 
 /// The RDF format for a format name (`turtle`, `rdfxml`, `ntriples`,
@@ -275,6 +296,41 @@ fn equivalence_groups(names: &[String], uf: &mut [usize]) -> (Vec<ClassInfo>, Ha
     (classes, by_iri)
 }
 
+/// The transitive reduction of a DAG's (child, parent) edges: (c, p) is
+/// kept unless p is an ancestor of another parent of c. For each class, one
+/// search upwards from its parents' parents marks what they reach, so the
+/// cost is the (class, ancestor) pairs, bounded as the index bounds them.
+fn transitive_reduction(
+    class_count: usize,
+    edges: &[(ClassId, ClassId)],
+    max_pairs: usize,
+) -> Result<Vec<(ClassId, ClassId)>, OntologyError> {
+    let mut parents: Vec<Vec<ClassId>> = vec![Vec::new(); class_count];
+    for &(c, p) in edges {
+        parents[c.index()].push(p);
+    }
+    let mut mark = vec![usize::MAX; class_count];
+    let mut kept = Vec::with_capacity(edges.len());
+    let mut pairs = 0usize;
+    for c in 0..class_count {
+        let mut stack: Vec<ClassId> = parents[c].iter().flat_map(|p| parents[p.index()].iter().copied()).collect();
+        while let Some(a) = stack.pop() {
+            if mark[a.index()] == c {
+                continue;
+            }
+            mark[a.index()] = c;
+            pairs += 1;
+            if pairs > max_pairs {
+                return Err(semmap_core::semantics::TooManyAncestors { limit: max_pairs, class_count }.into());
+            }
+            stack.extend(parents[a.index()].iter().copied());
+        }
+        kept.extend(parents[c].iter().filter(|p| mark[p.index()] != c).map(|&p| (ClassId(c as u32), p)));
+    }
+    kept.sort_unstable();
+    Ok(kept)
+}
+
 /// The representative of `x`'s group, halving the path on the way.
 fn find(uf: &mut [usize], mut x: usize) -> usize {
     while uf[x] != x {
@@ -325,12 +381,62 @@ impl Ontology {
         graphs: &[String],
     ) -> Result<(Ontology, Vec<Quad>), OntologyError> {
         let quads = parse_selected(data, format, &graph, max_depth, graphs)?;
+        let ontology = Ontology::index_quads(&quads, graph, Reasoning::None)?;
+        Ok((ontology, quads))
+    }
+
+    /// [`Ontology::prepare_selected`] with reasoning at load: the document's
+    /// quads plus what `reasoning` entails of its class structure
+    /// ([`entailed_class_structure`]), indexed as
+    /// [`Ontology::from_store_reasoned`] does, and their canonical hash
+    /// (computed on a thread of its own, beside the index).
+    pub fn prepare_reasoned(
+        data: &[u8],
+        format: RdfFormat,
+        graph: NamedNode,
+        max_depth: usize,
+        graphs: &[String],
+        reasoning: Reasoning,
+    ) -> Result<Prepared, OntologyError> {
+        let mut quads = parse_selected(data, format, &graph, max_depth, graphs)?;
         let staging = Store::new()?;
         let mut loader = staging.bulk_loader();
         loader.load_quads(quads.iter().cloned())?;
         loader.commit()?;
-        let ontology = Ontology::from_store(&staging, graph)?;
-        Ok((ontology, quads))
+        let mut added = 0;
+        if reasoning != Reasoning::None {
+            let classes: Vec<String> = sparql::select(&staging, &graph, sparql::CLASSES, &[], &["class"])?
+                .iter()
+                .filter_map(|r| iri_of(&r[0]).map(str::to_string))
+                .collect();
+            let entailed = entailed_class_structure(&quads, &classes, reasoning, &graph)?;
+            added = entailed.len();
+            let mut loader = staging.bulk_loader();
+            loader.load_quads(entailed.iter().cloned())?;
+            loader.commit()?;
+            quads.extend(entailed);
+        }
+        let (ontology, hash) = std::thread::scope(|scope| {
+            // The hash does not depend on the index: on a 2-core machine the
+            // two take about as long as the slower one.
+            let hash = std::thread::Builder::new()
+                .name("semmap-c14n".into())
+                .spawn_scoped(scope, || canonical_hash(&quads))
+                .map_err(OntologyError::Thread)?;
+            let ontology = Ontology::from_store_reasoned(&staging, graph, reasoning);
+            let hash = hash.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            Ok::<_, OntologyError>((ontology?, hash?))
+        })?;
+        Ok(Prepared { ontology, quads, entailed: added, canonical_hash: hash })
+    }
+
+    /// The index of `quads` (all in `graph`), on a scratch in-memory store.
+    fn index_quads(quads: &[Quad], graph: NamedNode, reasoning: Reasoning) -> Result<Ontology, OntologyError> {
+        let staging = Store::new()?;
+        let mut loader = staging.bulk_loader();
+        loader.load_quads(quads.iter().cloned())?;
+        loader.commit()?;
+        Ontology::from_store_reasoned(&staging, graph, reasoning)
     }
 
     /// [`Ontology::load`] from a file; the format comes from its name unless
@@ -360,6 +466,21 @@ impl Ontology {
 
     /// Build the index of an ontology already stored in `graph`.
     pub fn from_store(store: &Store, graph: NamedNode) -> Result<Ontology, OntologyError> {
+        Ontology::from_store_reasoned(store, graph, Reasoning::None)
+    }
+
+    /// [`Ontology::from_store`] for a graph that holds what `reasoning`
+    /// entailed as well ([`Ontology::prepare_reasoned`] stores it so). With
+    /// reasoning, the graph's subclass edges include entailed shortcuts
+    /// (`Room ⊑ Location` beside `Room ⊑ Space ⊑ Location`), so the direct
+    /// parents are the transitive reduction of the class DAG: an edge c → p
+    /// is dropped when p is also reached through another parent of c.
+    /// Without, they are the asserted edges, as they always were.
+    pub fn from_store_reasoned(
+        store: &Store,
+        graph: NamedNode,
+        reasoning: Reasoning,
+    ) -> Result<Ontology, OntologyError> {
         let iris = |text: &str| -> Result<Vec<(String, String)>, OntologyError> {
             Ok(sparql::select(store, &graph, text, &[], &["a", "b"])?
                 .iter()
@@ -438,6 +559,11 @@ impl Ontology {
         // The closure by breadth-first search over the parent edges, which is
         // what ancestor.rq defines; the property-path query itself costs about
         // the cube of the depth (2,000 levels: 28 s), the search O(pairs).
+        let parent_edges = if reasoning == Reasoning::None {
+            parent_edges
+        } else {
+            transitive_reduction(classes.len(), &parent_edges, MAX_ANCESTOR_PAIRS)?
+        };
         let relations = RelationTable::from_parent_edges(classes.len(), &parent_edges, MAX_ANCESTOR_PAIRS)?;
 
         // Labels, plus each IRI's local name.
@@ -519,7 +645,12 @@ impl Ontology {
             None => (None, None),
         };
         let triples = store.quads_for_pattern(None, None, None, Some(GraphNameRef::NamedNode(graph.as_ref()))).count();
-        Ok(Ontology { graph, iri, version, classes, by_iri, labels, relations, warnings, triples })
+        Ok(Ontology { graph, iri, version, classes, by_iri, labels, relations, warnings, triples, reasoning })
+    }
+
+    /// The reasoning its graph was loaded with.
+    pub fn reasoning(&self) -> Reasoning {
+        self.reasoning
     }
 
     /// The named graph holding it.

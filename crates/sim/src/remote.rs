@@ -53,13 +53,14 @@ pub struct RemoteFactory {
 
 impl RemoteFactory {
     /// Connect to `url` (`http://` or `https://`), check that the server's
-    /// ontology `ontology` is byte for byte the one the simulator uses
-    /// (`local_content`, by SHA-256), and name sessions `sim-<pid>-<n>`.
+    /// ontology `ontology` is the graph the simulator uses (`local_hash`, its
+    /// canonical hash: the same triples in any syntax or order), and name
+    /// sessions `sim-<pid>-<n>`.
     pub fn connect(
         url: &str,
         token: Option<&str>,
         ontology: &str,
-        local_content: &[u8],
+        local_hash: &str,
     ) -> Result<RemoteFactory, MapperError> {
         let runtime =
             tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().map_err(remote)?;
@@ -80,14 +81,10 @@ impl RemoteFactory {
             .into_inner()
             .ontology
             .ok_or_else(|| MapperError::Remote("GetOntology answered no ontology".into()))?;
-        let local: String = {
-            use sha2::{Digest, Sha256};
-            Sha256::digest(local_content).iter().map(|b| format!("{b:02x}")).collect()
-        };
-        if info.content_hash != local {
+        if info.content_hash != local_hash {
             return Err(MapperError::Remote(format!(
-                "the server's ontology {ontology:?} (version {}, SHA-256 {}) is not the simulator's (SHA-256 {local}); \
-                 load the same file on the server",
+                "the server's ontology {ontology:?} (version {}, canonical SHA-256 {}) is not the simulator's \
+                 (canonical SHA-256 {local_hash}); load the same graph on the server, without reasoning",
                 info.version, info.content_hash
             )));
         }

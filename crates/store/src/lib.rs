@@ -32,7 +32,7 @@ use oxigraph::store::{Store, Transaction};
 
 use rdf::{REGISTRY_GRAPH, SMM, SessionMeta, Subjects, VOCABULARY_GRAPH, smm};
 use semmap_core::mapping::MapState;
-use semmap_ontology::Ontology;
+use semmap_ontology::{Ontology, Reasoning};
 
 /// The vocabulary, bundled.
 pub const VOCABULARY_TTL: &str = include_str!("../../../ontologies/semmap.ttl");
@@ -79,10 +79,16 @@ pub struct OntologyRecord {
     pub name: String,
     /// Version, from 1.
     pub version: u32,
-    /// SHA-256 of the loaded bytes.
+    /// Its identity: the SHA-256 of the RDFC-1.0 canonical N-Quads of its
+    /// triples (versions stored before canonical identity hold the SHA-256
+    /// of their bytes).
     pub hash: String,
     /// RFC 3339 load time.
     pub loaded_at: String,
+    /// The reasoning it was loaded with (the graph holds what it entailed).
+    pub reasoning: Reasoning,
+    /// How many of the graph's triples reasoning added.
+    pub entailed: u64,
 }
 
 /// A session's graph as stored, with the ontology version it was mapped on.
@@ -271,6 +277,15 @@ impl Storage {
                 version: lit("ontologyVersion").and_then(|v| v.parse().ok()).ok_or_else(corrupt)?,
                 hash: lit("ontologyHash").ok_or_else(corrupt)?,
                 loaded_at: lit("createdAt").ok_or_else(corrupt)?,
+                // Absent from versions stored before reasoning at load.
+                reasoning: match lit("reasoning") {
+                    None => Reasoning::None,
+                    Some(r) => Reasoning::from_name(&r).ok_or_else(corrupt)?,
+                },
+                entailed: match lit("entailedTriples") {
+                    None => 0,
+                    Some(n) => n.parse().map_err(|_| corrupt())?,
+                },
             });
         }
         out.sort_by(|a, b| (&a.name, a.version).cmp(&(&b.name, b.version)));
@@ -292,6 +307,8 @@ impl Storage {
                 smm("createdAt"),
                 Literal::new_typed_literal(record.loaded_at.as_str(), oxigraph::model::vocab::xsd::DATE_TIME).into(),
             ),
+            rq(smm("reasoning"), Literal::from(record.reasoning.name()).into()),
+            rq(smm("entailedTriples"), Literal::from(record.entailed).into()),
         ];
         self.transaction(|tx| {
             tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
@@ -324,11 +341,13 @@ impl Storage {
         })
     }
 
-    /// Load a stored ontology version's index.
-    pub fn read_ontology(&self, name: &str, version: u32) -> Result<Ontology, StorageError> {
-        Ontology::from_store(&self.store, rdf::ontology_iri(name, version)).map_err(|source| StorageError::Ontology {
-            name: name.to_string(),
-            version,
+    /// Load a stored ontology version's index (its graph holds what the
+    /// record's reasoning entailed: see [`Ontology::from_store_reasoned`]).
+    pub fn read_ontology(&self, record: &OntologyRecord) -> Result<Ontology, StorageError> {
+        let graph = rdf::ontology_iri(&record.name, record.version);
+        Ontology::from_store_reasoned(&self.store, graph, record.reasoning).map_err(|source| StorageError::Ontology {
+            name: record.name.clone(),
+            version: record.version,
             source,
         })
     }

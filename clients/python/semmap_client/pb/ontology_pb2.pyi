@@ -17,6 +17,13 @@ class RdfFormat(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     RDF_FORMAT_JSON_LD: _ClassVar[RdfFormat]
     RDF_FORMAT_N_QUADS: _ClassVar[RdfFormat]
     RDF_FORMAT_TRIG: _ClassVar[RdfFormat]
+
+class Reasoning(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    REASONING_UNSPECIFIED: _ClassVar[Reasoning]
+    REASONING_NONE: _ClassVar[Reasoning]
+    REASONING_RDFS: _ClassVar[Reasoning]
+    REASONING_OWL_RL: _ClassVar[Reasoning]
 RDF_FORMAT_UNSPECIFIED: RdfFormat
 RDF_FORMAT_TURTLE: RdfFormat
 RDF_FORMAT_RDF_XML: RdfFormat
@@ -24,9 +31,13 @@ RDF_FORMAT_N_TRIPLES: RdfFormat
 RDF_FORMAT_JSON_LD: RdfFormat
 RDF_FORMAT_N_QUADS: RdfFormat
 RDF_FORMAT_TRIG: RdfFormat
+REASONING_UNSPECIFIED: Reasoning
+REASONING_NONE: Reasoning
+REASONING_RDFS: Reasoning
+REASONING_OWL_RL: Reasoning
 
 class OntologyInfo(_message.Message):
-    __slots__ = ("name", "version", "ontology_iri", "version_info", "class_count", "triple_count", "max_depth", "content_hash", "warnings", "graph_iri", "session_count")
+    __slots__ = ("name", "version", "ontology_iri", "version_info", "class_count", "triple_count", "max_depth", "content_hash", "warnings", "graph_iri", "session_count", "reasoning", "entailed_triples")
     NAME_FIELD_NUMBER: _ClassVar[int]
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ONTOLOGY_IRI_FIELD_NUMBER: _ClassVar[int]
@@ -38,6 +49,8 @@ class OntologyInfo(_message.Message):
     WARNINGS_FIELD_NUMBER: _ClassVar[int]
     GRAPH_IRI_FIELD_NUMBER: _ClassVar[int]
     SESSION_COUNT_FIELD_NUMBER: _ClassVar[int]
+    REASONING_FIELD_NUMBER: _ClassVar[int]
+    ENTAILED_TRIPLES_FIELD_NUMBER: _ClassVar[int]
     name: str
     version: int
     ontology_iri: str
@@ -49,27 +62,33 @@ class OntologyInfo(_message.Message):
     warnings: _containers.RepeatedScalarFieldContainer[str]
     graph_iri: str
     session_count: int
-    def __init__(self, name: _Optional[str] = ..., version: _Optional[int] = ..., ontology_iri: _Optional[str] = ..., version_info: _Optional[str] = ..., class_count: _Optional[int] = ..., triple_count: _Optional[int] = ..., max_depth: _Optional[int] = ..., content_hash: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ..., graph_iri: _Optional[str] = ..., session_count: _Optional[int] = ...) -> None: ...
+    reasoning: Reasoning
+    entailed_triples: int
+    def __init__(self, name: _Optional[str] = ..., version: _Optional[int] = ..., ontology_iri: _Optional[str] = ..., version_info: _Optional[str] = ..., class_count: _Optional[int] = ..., triple_count: _Optional[int] = ..., max_depth: _Optional[int] = ..., content_hash: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ..., graph_iri: _Optional[str] = ..., session_count: _Optional[int] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ..., entailed_triples: _Optional[int] = ...) -> None: ...
 
 class LoadOntologyRequest(_message.Message):
-    __slots__ = ("name", "content", "format", "file_name", "graphs")
+    __slots__ = ("name", "content", "format", "file_name", "graphs", "reasoning")
     NAME_FIELD_NUMBER: _ClassVar[int]
     CONTENT_FIELD_NUMBER: _ClassVar[int]
     FORMAT_FIELD_NUMBER: _ClassVar[int]
     FILE_NAME_FIELD_NUMBER: _ClassVar[int]
     GRAPHS_FIELD_NUMBER: _ClassVar[int]
+    REASONING_FIELD_NUMBER: _ClassVar[int]
     name: str
     content: bytes
     format: RdfFormat
     file_name: str
     graphs: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ..., graphs: _Optional[_Iterable[str]] = ...) -> None: ...
+    reasoning: Reasoning
+    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ..., graphs: _Optional[_Iterable[str]] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ...) -> None: ...
 
 class LoadOntologyResponse(_message.Message):
-    __slots__ = ("ontology",)
+    __slots__ = ("ontology", "unchanged")
     ONTOLOGY_FIELD_NUMBER: _ClassVar[int]
+    UNCHANGED_FIELD_NUMBER: _ClassVar[int]
     ontology: OntologyInfo
-    def __init__(self, ontology: _Optional[_Union[OntologyInfo, _Mapping]] = ...) -> None: ...
+    unchanged: bool
+    def __init__(self, ontology: _Optional[_Union[OntologyInfo, _Mapping]] = ..., unchanged: _Optional[bool] = ...) -> None: ...
 
 class ListOntologiesRequest(_message.Message):
     __slots__ = ()

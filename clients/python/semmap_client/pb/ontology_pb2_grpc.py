@@ -78,7 +78,8 @@ class OntologyServiceServicer:
 
     def LoadOntology(self, request, context):
         """Load an ontology under a name. New content under an existing name makes a
-        new version; the same content (same SHA-256) returns the latest version.
+        new version; the same content (the same graph, in any syntax or order:
+        the same canonical hash) returns the latest version, marked unchanged.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

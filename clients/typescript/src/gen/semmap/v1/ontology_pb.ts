@@ -14,7 +14,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/ontology.proto.
  */
 export const file_semmap_v1_ontology: GenFile = /*@__PURE__*/
-  fileDesc("ChhzZW1tYXAvdjEvb250b2xvZ3kucHJvdG8SCXNlbW1hcC52MSLpAQoMT250b2xvZ3lJbmZvEgwKBG5hbWUYASABKAkSDwoHdmVyc2lvbhgCIAEoDRIUCgxvbnRvbG9neV9pcmkYAyABKAkSFAoMdmVyc2lvbl9pbmZvGAQgASgJEhMKC2NsYXNzX2NvdW50GAUgASgNEhQKDHRyaXBsZV9jb3VudBgGIAEoBBIRCgltYXhfZGVwdGgYByABKA0SFAoMY29udGVudF9oYXNoGAggASgJEhAKCHdhcm5pbmdzGAkgAygJEhEKCWdyYXBoX2lyaRgKIAEoCRIVCg1zZXNzaW9uX2NvdW50GAsgASgNIn0KE0xvYWRPbnRvbG9neVJlcXVlc3QSDAoEbmFtZRgBIAEoCRIPCgdjb250ZW50GAIgASgMEiQKBmZvcm1hdBgDIAEoDjIULnNlbW1hcC52MS5SZGZGb3JtYXQSEQoJZmlsZV9uYW1lGAQgASgJEg4KBmdyYXBocxgFIAMoCSJBChRMb2FkT250b2xvZ3lSZXNwb25zZRIpCghvbnRvbG9neRgBIAEoCzIXLnNlbW1hcC52MS5PbnRvbG9neUluZm8iFwoVTGlzdE9udG9sb2dpZXNSZXF1ZXN0IkUKFkxpc3RPbnRvbG9naWVzUmVzcG9uc2USKwoKb250b2xvZ2llcxgBIAMoCzIXLnNlbW1hcC52MS5PbnRvbG9neUluZm8iMwoSR2V0T250b2xvZ3lSZXF1ZXN0EgwKBG5hbWUYASABKAkSDwoHdmVyc2lvbhgCIAEoDSJAChNHZXRPbnRvbG9neVJlc3BvbnNlEikKCG9udG9sb2d5GAEgASgLMhcuc2VtbWFwLnYxLk9udG9sb2d5SW5mbyIlChVEZWxldGVPbnRvbG9neVJlcXVlc3QSDAoEbmFtZRgBIAEoCSIyChZEZWxldGVPbnRvbG9neVJlc3BvbnNlEhgKEHZlcnNpb25zX2RlbGV0ZWQYASABKA0iSAoTUmVzb2x2ZUxhYmVsUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRINCgVsYWJlbBgCIAEoCRIQCghsYW5ndWFnZRgDIAEoCSJBChRSZXNvbHZlTGFiZWxSZXNwb25zZRIpCgdjbGFzc2VzGAEgAygLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MiSQoNUmVsYXRlUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRIJCgFhGAIgASgJEgkKAWIYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkilQEKDlJlbGF0ZVJlc3BvbnNlEiMKAWEYASABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIjCgFiGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEgoKbGlrZWxpaG9vZBgEIAEoASJXChFMaWtlbGlob29kUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRIQCghvYnNlcnZlZBgCIAEoCRIMCgRzZWVuGAMgAygJEhAKCGxhbmd1YWdlGAQgASgJIo0BChJMaWtlbGlob29kUmVzcG9uc2USEgoKbGlrZWxpaG9vZBgBIAEoARIpCgdtYXRjaGVkGAIgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSJQoIcmVsYXRpb24YAyABKAsyEy5zZW1tYXAudjEuUmVsYXRpb24SEQoJcGVyX2NsYXNzGAQgAygBKrUBCglSZGZGb3JtYXQSGgoWUkRGX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhUKEVJERl9GT1JNQVRfVFVSVExFEAESFgoSUkRGX0ZPUk1BVF9SREZfWE1MEAISGAoUUkRGX0ZPUk1BVF9OX1RSSVBMRVMQAxIWChJSREZfRk9STUFUX0pTT05fTEQQBBIWChJSREZfRk9STUFUX05fUVVBRFMQBRITCg9SREZfRk9STUFUX1RSSUcQBjK5BAoPT250b2xvZ3lTZXJ2aWNlEk8KDExvYWRPbnRvbG9neRIeLnNlbW1hcC52MS5Mb2FkT250b2xvZ3lSZXF1ZXN0Gh8uc2VtbWFwLnYxLkxvYWRPbnRvbG9neVJlc3BvbnNlElUKDkxpc3RPbnRvbG9naWVzEiAuc2VtbWFwLnYxLkxpc3RPbnRvbG9naWVzUmVxdWVzdBohLnNlbW1hcC52MS5MaXN0T250b2xvZ2llc1Jlc3BvbnNlEkwKC0dldE9udG9sb2d5Eh0uc2VtbWFwLnYxLkdldE9udG9sb2d5UmVxdWVzdBoeLnNlbW1hcC52MS5HZXRPbnRvbG9neVJlc3BvbnNlElUKDkRlbGV0ZU9udG9sb2d5EiAuc2VtbWFwLnYxLkRlbGV0ZU9udG9sb2d5UmVxdWVzdBohLnNlbW1hcC52MS5EZWxldGVPbnRvbG9neVJlc3BvbnNlEk8KDFJlc29sdmVMYWJlbBIeLnNlbW1hcC52MS5SZXNvbHZlTGFiZWxSZXF1ZXN0Gh8uc2VtbWFwLnYxLlJlc29sdmVMYWJlbFJlc3BvbnNlEj0KBlJlbGF0ZRIYLnNlbW1hcC52MS5SZWxhdGVSZXF1ZXN0Ghkuc2VtbWFwLnYxLlJlbGF0ZVJlc3BvbnNlEkkKCkxpa2VsaWhvb2QSHC5zZW1tYXAudjEuTGlrZWxpaG9vZFJlcXVlc3QaHS5zZW1tYXAudjEuTGlrZWxpaG9vZFJlc3BvbnNlYgZwcm90bzM", [file_semmap_v1_types]);
+  fileDesc("ChhzZW1tYXAvdjEvb250b2xvZ3kucHJvdG8SCXNlbW1hcC52MSKsAgoMT250b2xvZ3lJbmZvEgwKBG5hbWUYASABKAkSDwoHdmVyc2lvbhgCIAEoDRIUCgxvbnRvbG9neV9pcmkYAyABKAkSFAoMdmVyc2lvbl9pbmZvGAQgASgJEhMKC2NsYXNzX2NvdW50GAUgASgNEhQKDHRyaXBsZV9jb3VudBgGIAEoBBIRCgltYXhfZGVwdGgYByABKA0SFAoMY29udGVudF9oYXNoGAggASgJEhAKCHdhcm5pbmdzGAkgAygJEhEKCWdyYXBoX2lyaRgKIAEoCRIVCg1zZXNzaW9uX2NvdW50GAsgASgNEicKCXJlYXNvbmluZxgMIAEoDjIULnNlbW1hcC52MS5SZWFzb25pbmcSGAoQZW50YWlsZWRfdHJpcGxlcxgNIAEoBCKmAQoTTG9hZE9udG9sb2d5UmVxdWVzdBIMCgRuYW1lGAEgASgJEg8KB2NvbnRlbnQYAiABKAwSJAoGZm9ybWF0GAMgASgOMhQuc2VtbWFwLnYxLlJkZkZvcm1hdBIRCglmaWxlX25hbWUYBCABKAkSDgoGZ3JhcGhzGAUgAygJEicKCXJlYXNvbmluZxgGIAEoDjIULnNlbW1hcC52MS5SZWFzb25pbmciVAoUTG9hZE9udG9sb2d5UmVzcG9uc2USKQoIb250b2xvZ3kYASABKAsyFy5zZW1tYXAudjEuT250b2xvZ3lJbmZvEhEKCXVuY2hhbmdlZBgCIAEoCCIXChVMaXN0T250b2xvZ2llc1JlcXVlc3QiRQoWTGlzdE9udG9sb2dpZXNSZXNwb25zZRIrCgpvbnRvbG9naWVzGAEgAygLMhcuc2VtbWFwLnYxLk9udG9sb2d5SW5mbyIzChJHZXRPbnRvbG9neVJlcXVlc3QSDAoEbmFtZRgBIAEoCRIPCgd2ZXJzaW9uGAIgASgNIkAKE0dldE9udG9sb2d5UmVzcG9uc2USKQoIb250b2xvZ3kYASABKAsyFy5zZW1tYXAudjEuT250b2xvZ3lJbmZvIiUKFURlbGV0ZU9udG9sb2d5UmVxdWVzdBIMCgRuYW1lGAEgASgJIjIKFkRlbGV0ZU9udG9sb2d5UmVzcG9uc2USGAoQdmVyc2lvbnNfZGVsZXRlZBgBIAEoDSJIChNSZXNvbHZlTGFiZWxSZXF1ZXN0EhAKCG9udG9sb2d5GAEgASgJEg0KBWxhYmVsGAIgASgJEhAKCGxhbmd1YWdlGAMgASgJIkEKFFJlc29sdmVMYWJlbFJlc3BvbnNlEikKB2NsYXNzZXMYASADKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcyJJCg1SZWxhdGVSZXF1ZXN0EhAKCG9udG9sb2d5GAEgASgJEgkKAWEYAiABKAkSCQoBYhgDIAEoCRIQCghsYW5ndWFnZRgEIAEoCSKVAQoOUmVsYXRlUmVzcG9uc2USIwoBYRgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEiMKAWIYAiABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIlCghyZWxhdGlvbhgDIAEoCzITLnNlbW1hcC52MS5SZWxhdGlvbhISCgpsaWtlbGlob29kGAQgASgBIlcKEUxpa2VsaWhvb2RSZXF1ZXN0EhAKCG9udG9sb2d5GAEgASgJEhAKCG9ic2VydmVkGAIgASgJEgwKBHNlZW4YAyADKAkSEAoIbGFuZ3VhZ2UYBCABKAkijQEKEkxpa2VsaWhvb2RSZXNwb25zZRISCgpsaWtlbGlob29kGAEgASgBEikKB21hdGNoZWQYAiABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIlCghyZWxhdGlvbhgDIAEoCzITLnNlbW1hcC52MS5SZWxhdGlvbhIRCglwZXJfY2xhc3MYBCADKAEqtQEKCVJkZkZvcm1hdBIaChZSREZfRk9STUFUX1VOU1BFQ0lGSUVEEAASFQoRUkRGX0ZPUk1BVF9UVVJUTEUQARIWChJSREZfRk9STUFUX1JERl9YTUwQAhIYChRSREZfRk9STUFUX05fVFJJUExFUxADEhYKElJERl9GT1JNQVRfSlNPTl9MRBAEEhYKElJERl9GT1JNQVRfTl9RVUFEUxAFEhMKD1JERl9GT1JNQVRfVFJJRxAGKmQKCVJlYXNvbmluZxIZChVSRUFTT05JTkdfVU5TUEVDSUZJRUQQABISCg5SRUFTT05JTkdfTk9ORRABEhIKDlJFQVNPTklOR19SREZTEAISFAoQUkVBU09OSU5HX09XTF9STBADMrkECg9PbnRvbG9neVNlcnZpY2USTwoMTG9hZE9udG9sb2d5Eh4uc2VtbWFwLnYxLkxvYWRPbnRvbG9neVJlcXVlc3QaHy5zZW1tYXAudjEuTG9hZE9udG9sb2d5UmVzcG9uc2USVQoOTGlzdE9udG9sb2dpZXMSIC5zZW1tYXAudjEuTGlzdE9udG9sb2dpZXNSZXF1ZXN0GiEuc2VtbWFwLnYxLkxpc3RPbnRvbG9naWVzUmVzcG9uc2USTAoLR2V0T250b2xvZ3kSHS5zZW1tYXAudjEuR2V0T250b2xvZ3lSZXF1ZXN0Gh4uc2VtbWFwLnYxLkdldE9udG9sb2d5UmVzcG9uc2USVQoORGVsZXRlT250b2xvZ3kSIC5zZW1tYXAudjEuRGVsZXRlT250b2xvZ3lSZXF1ZXN0GiEuc2VtbWFwLnYxLkRlbGV0ZU9udG9sb2d5UmVzcG9uc2USTwoMUmVzb2x2ZUxhYmVsEh4uc2VtbWFwLnYxLlJlc29sdmVMYWJlbFJlcXVlc3QaHy5zZW1tYXAudjEuUmVzb2x2ZUxhYmVsUmVzcG9uc2USPQoGUmVsYXRlEhguc2VtbWFwLnYxLlJlbGF0ZVJlcXVlc3QaGS5zZW1tYXAudjEuUmVsYXRlUmVzcG9uc2USSQoKTGlrZWxpaG9vZBIcLnNlbW1hcC52MS5MaWtlbGlob29kUmVxdWVzdBodLnNlbW1hcC52MS5MaWtlbGlob29kUmVzcG9uc2ViBnByb3RvMw", [file_semmap_v1_types]);
 
 /**
  * Summary of one ontology version.
@@ -72,7 +72,10 @@ export type OntologyInfo = Message<"semmap.v1.OntologyInfo"> & {
   maxDepth: number;
 
   /**
-   * SHA-256 of the loaded bytes, hex.
+   * Its identity: SHA-256 (hex) of the RDFC-1.0 canonical N-Quads of its
+   * triples (what reasoning added included), so one graph in any syntax or
+   * order has one hash. Versions stored by releases before canonical
+   * identity keep the SHA-256 of their bytes.
    *
    * @generated from field: string content_hash = 8;
    */
@@ -98,6 +101,20 @@ export type OntologyInfo = Message<"semmap.v1.OntologyInfo"> & {
    * @generated from field: uint32 session_count = 11;
    */
   sessionCount: number;
+
+  /**
+   * The reasoning it was loaded with.
+   *
+   * @generated from field: semmap.v1.Reasoning reasoning = 12;
+   */
+  reasoning: Reasoning;
+
+  /**
+   * How many of triple_count reasoning added.
+   *
+   * @generated from field: uint64 entailed_triples = 13;
+   */
+  entailedTriples: bigint;
 };
 
 /**
@@ -149,6 +166,15 @@ export type LoadOntologyRequest = Message<"semmap.v1.LoadOntologyRequest"> & {
    * @generated from field: repeated string graphs = 5;
    */
   graphs: string[];
+
+  /**
+   * What to materialise of the entailed class structure; UNSPECIFIED is
+   * NONE. Documents of more than 1,000,000 triples (plus classes) are
+   * refused with reasoning.
+   *
+   * @generated from field: semmap.v1.Reasoning reasoning = 6;
+   */
+  reasoning: Reasoning;
 };
 
 /**
@@ -165,11 +191,19 @@ export const LoadOntologyRequestSchema: GenMessage<LoadOntologyRequest> = /*@__P
  */
 export type LoadOntologyResponse = Message<"semmap.v1.LoadOntologyResponse"> & {
   /**
-   * The new version.
+   * The new version, or the latest one when unchanged.
    *
    * @generated from field: semmap.v1.OntologyInfo ontology = 1;
    */
   ontology?: OntologyInfo | undefined;
+
+  /**
+   * The latest version already had this content (the same canonical hash):
+   * no version was made.
+   *
+   * @generated from field: bool unchanged = 2;
+   */
+  unchanged: boolean;
 };
 
 /**
@@ -593,6 +627,50 @@ export const RdfFormatSchema: GenEnum<RdfFormat> = /*@__PURE__*/
   enumDesc(file_semmap_v1_ontology, 0);
 
 /**
+ * What loading materialises of the class structure an ontology entails.
+ *
+ * @generated from enum semmap.v1.Reasoning
+ */
+export enum Reasoning {
+  /**
+   * Not set: as NONE.
+   *
+   * @generated from enum value: REASONING_UNSPECIFIED = 0;
+   */
+  UNSPECIFIED = 0,
+
+  /**
+   * The asserted structure only (owl:equivalentClass and subclass cycles are
+   * equivalences whatever the level).
+   *
+   * @generated from enum value: REASONING_NONE = 1;
+   */
+  NONE = 1,
+
+  /**
+   * RDFS entailment: subclass transitivity and sub-properties of
+   * rdfs:subClassOf. Direct parents become the transitive reduction.
+   *
+   * @generated from enum value: REASONING_RDFS = 2;
+   */
+  RDFS = 2,
+
+  /**
+   * OWL 2 RL: also what class expressions (intersections, unions,
+   * restrictions) entail between named classes.
+   *
+   * @generated from enum value: REASONING_OWL_RL = 3;
+   */
+  OWL_RL = 3,
+}
+
+/**
+ * Describes the enum semmap.v1.Reasoning.
+ */
+export const ReasoningSchema: GenEnum<Reasoning> = /*@__PURE__*/
+  enumDesc(file_semmap_v1_ontology, 1);
+
+/**
  * Environment ontologies: load, list, inspect, delete, and class questions.
  *
  * @generated from service semmap.v1.OntologyService
@@ -600,7 +678,8 @@ export const RdfFormatSchema: GenEnum<RdfFormat> = /*@__PURE__*/
 export const OntologyService: GenService<{
   /**
    * Load an ontology under a name. New content under an existing name makes a
-   * new version; the same content (same SHA-256) returns the latest version.
+   * new version; the same content (the same graph, in any syntax or order:
+   * the same canonical hash) returns the latest version, marked unchanged.
    *
    * @generated from rpc semmap.v1.OntologyService.LoadOntology
    */

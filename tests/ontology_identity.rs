@@ -1,0 +1,294 @@
+//! An ontology version's identity is its graph's, not its bytes'
+//! (RDFC-1.0 canonical hash, sophia), reasoning at load changes what the
+//! index takes as direct parents (and survives a restart), and a map
+//! exported and imported again is the same graph (sophia's isomorphism):
+//! all through a real server on 127.0.0.1:0 with its RocksDB store.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use oxigraph::model::{NamedNode, Quad};
+use semmap_grpc::pb;
+use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
+use semmap_grpc::pb::session_service_client::SessionServiceClient;
+use semmap_ontology::RdfFormat;
+use tonic::transport::Channel;
+
+mod common;
+use common::Server;
+
+/// A small ontology whose structure reasoning changes: a sub-property of
+/// `rdfs:subClassOf` (RDFS: Kitchen ⊑ Room), an asserted shortcut
+/// (Bedroom ⊑ Location beside Bedroom ⊑ Room ⊑ Space ⊑ Location), and a
+/// union (OWL 2 RL: Storey ⊑ Level).
+const HOUSE: &str = "@prefix ex: <https://example.org/house#> .\n\
+    @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+    ex:Location a owl:Class ; rdfs:label \"location\"@en .\n\
+    ex:Space rdfs:subClassOf ex:Location ; rdfs:label \"space\"@en .\n\
+    ex:Room rdfs:subClassOf ex:Space ; rdfs:label \"room\"@en .\n\
+    ex:Bedroom rdfs:subClassOf ex:Room , ex:Location ; rdfs:label \"bedroom\"@en .\n\
+    ex:narrower rdfs:subPropertyOf rdfs:subClassOf .\n\
+    ex:Kitchen ex:narrower ex:Room ; a owl:Class ; rdfs:label \"kitchen\"@en .\n\
+    ex:Storey a owl:Class ; rdfs:label \"storey\"@en .\n\
+    ex:Attic a owl:Class ; rdfs:label \"attic\"@en .\n\
+    ex:Level owl:unionOf ( ex:Storey ex:Attic ) ; a owl:Class ; rdfs:label \"level\"@en .\n";
+
+fn load(name: &str, content: &[u8], format: pb::RdfFormat, reasoning: pb::Reasoning) -> pb::LoadOntologyRequest {
+    pb::LoadOntologyRequest {
+        name: name.into(),
+        content: content.to_vec(),
+        format: format as i32,
+        reasoning: reasoning as i32,
+        ..Default::default()
+    }
+}
+
+async fn relation(c: &mut OntologyServiceClient<Channel>, ontology: &str, a: &str, b: &str) -> (i32, u32) {
+    let r = c
+        .relate(pb::RelateRequest { ontology: ontology.into(), a: a.into(), b: b.into(), ..Default::default() })
+        .await
+        .unwrap()
+        .into_inner();
+    let rel = r.relation.unwrap();
+    (rel.kind, rel.hops)
+}
+
+/// N-Triples of `quads`, in reverse order: another document of one graph.
+fn ntriples_reversed(quads: &[Quad]) -> String {
+    quads.iter().rev().map(|q| format!("{} {} {} .\n", q.subject, q.predicate, q.object)).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_same_graph_in_another_syntax_is_the_same_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    let urban = semmap_ontology::bundled("urban").unwrap();
+    let preloaded = c
+        .get_ontology(pb::GetOntologyRequest { name: "urban".into(), version: 0 })
+        .await
+        .unwrap()
+        .into_inner()
+        .ontology
+        .unwrap();
+    assert_eq!(
+        preloaded.content_hash,
+        semmap_ontology::canonical_hash_of_document(urban.as_bytes(), RdfFormat::Turtle).unwrap()
+    );
+    assert_eq!(preloaded.reasoning, pb::Reasoning::None as i32);
+
+    // The bundled Turtle as N-Triples, statements reversed: unchanged.
+    let graph = NamedNode::new("urn:test:g").unwrap();
+    let quads = semmap_ontology::parse(urban.as_bytes(), RdfFormat::Turtle, &graph).unwrap();
+    let again = c
+        .load_ontology(load(
+            "urban",
+            ntriples_reversed(&quads).as_bytes(),
+            pb::RdfFormat::NTriples,
+            pb::Reasoning::None,
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(again.unchanged);
+    let info = again.ontology.unwrap();
+    assert_eq!((info.version, &info.content_hash), (preloaded.version, &preloaded.content_hash));
+
+    // One triple fewer is another graph: a new version, marked changed.
+    let fewer = ntriples_reversed(&quads[1..]);
+    let changed = c
+        .load_ontology(load("urban", fewer.as_bytes(), pb::RdfFormat::NTriples, pb::Reasoning::None))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(!changed.unchanged);
+    let info = changed.ontology.unwrap();
+    assert_eq!(info.version, preloaded.version + 1);
+    assert_ne!(info.content_hash, preloaded.content_hash);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reasoning_at_load_changes_the_parents_and_survives_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    let (child, descendant, unrelated) =
+        (pb::RelationKind::Child as i32, pb::RelationKind::Descendant as i32, pb::RelationKind::Unrelated as i32);
+
+    let mut infos = Vec::new();
+    for (name, level) in [("plain", pb::Reasoning::None), ("rdfs", pb::Reasoning::Rdfs), ("owl", pb::Reasoning::OwlRl)]
+    {
+        let r = c.load_ontology(load(name, HOUSE.as_bytes(), pb::RdfFormat::Turtle, level)).await.unwrap().into_inner();
+        assert!(!r.unchanged);
+        let info = r.ontology.unwrap();
+        assert_eq!(info.reasoning, level as i32);
+        infos.push(info);
+    }
+    assert_eq!(infos[0].entailed_triples, 0);
+    assert!(infos[1].entailed_triples > 0 && infos[2].entailed_triples > infos[1].entailed_triples, "{infos:?}");
+    assert_eq!(infos[1].triple_count, infos[0].triple_count + infos[1].entailed_triples);
+    // What is stored differs, so the identities do.
+    assert_ne!(infos[0].content_hash, infos[1].content_hash);
+    assert_ne!(infos[1].content_hash, infos[2].content_hash);
+
+    let check = |c: &mut OntologyServiceClient<Channel>| {
+        let mut c = c.clone();
+        async move {
+            // As asserted: the kitchen's sub-property edge means nothing, the
+            // bedroom's shortcut is a parent, the union no superclass.
+            assert_eq!(relation(&mut c, "plain", "kitchen", "room").await.0, unrelated);
+            assert_eq!(relation(&mut c, "plain", "bedroom", "location").await, (child, 1));
+            assert_eq!(relation(&mut c, "plain", "storey", "level").await.0, unrelated);
+            // RDFS: the kitchen is a room; the shortcut is implied by
+            // bedroom ⊑ room ⊑ space ⊑ location, so it is no parent.
+            assert_eq!(relation(&mut c, "rdfs", "kitchen", "room").await, (child, 1));
+            assert_eq!(relation(&mut c, "rdfs", "bedroom", "location").await, (descendant, 3));
+            assert_eq!(relation(&mut c, "rdfs", "storey", "level").await.0, unrelated);
+            // OWL 2 RL: also the union.
+            assert_eq!(relation(&mut c, "owl", "storey", "level").await, (child, 1));
+            assert_eq!(relation(&mut c, "owl", "kitchen", "room").await, (child, 1));
+        }
+    };
+    check(&mut c).await;
+    // The same document with the same level again: unchanged.
+    let r = c
+        .load_ontology(load("rdfs", HOUSE.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::Rdfs))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.unchanged);
+    assert_eq!(r.ontology.unwrap().version, 1);
+    // A level that is not one: INVALID_ARGUMENT naming the field.
+    let e = c
+        .load_ontology(pb::LoadOntologyRequest {
+            reasoning: 7,
+            ..load("x", HOUSE.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::None)
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(e.message().contains("reasoning: 7"), "{}", e.message());
+    server.stop().await;
+
+    // Restarted on the same store: the versions keep their level and index.
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    let rdfs = c.get_ontology(pb::GetOntologyRequest { name: "rdfs".into(), version: 0 }).await.unwrap().into_inner();
+    let rdfs = rdfs.ontology.unwrap();
+    assert_eq!(
+        (rdfs.reasoning, rdfs.entailed_triples, &rdfs.content_hash),
+        (infos[1].reasoning, infos[1].entailed_triples, &infos[1].content_hash)
+    );
+    check(&mut c).await;
+    server.stop().await;
+}
+
+/// The triples of a map document, read as Turtle, with `from` (a session
+/// id) renamed `to` in IRIs and literals, and the walker's state left out
+/// (creation time, steps, current place, belief: ImportMap starts a new walk
+/// at `start_place_id` by definition): the map, which must survive an export
+/// and an import unchanged.
+fn map_graph(turtle: &[u8], from: &str, to: &str) -> Vec<Quad> {
+    let text = String::from_utf8(turtle.to_vec()).unwrap();
+    let text = text
+        .replace(&format!("session:{from}"), &format!("session:{to}"))
+        .replace(&format!("\"{from}\""), &format!("\"{to}\""));
+    let g = NamedNode::new("urn:test:map").unwrap();
+    semmap_ontology::parse(text.as_bytes(), RdfFormat::Turtle, &g)
+        .unwrap()
+        .into_iter()
+        .filter(|q| {
+            !["#createdAt", "#steps", "#currentPlace", "#belief"].iter().any(|p| q.predicate.as_str().ends_with(p))
+        })
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_exported_map_imported_again_is_the_same_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut s = SessionServiceClient::new(server.channel().await);
+    s.create_session(pb::CreateSessionRequest {
+        ontology: "urban".into(),
+        session_id: "walk".into(),
+        ..Default::default()
+    })
+    .await
+    .unwrap();
+    // A square with a revisit: places, edges, visits, beliefs.
+    for (labels, heading, length) in
+        [(["bakery"], 0.0, 0.0), (["church"], 0.0, 100.0), (["pharmacy"], FRAC_PI_2, 100.0), (["bakery"], PI, 100.0)]
+    {
+        let legs = if length > 0.0 {
+            vec![pb::Leg { heading_rad: heading, distance_m: length, ..Default::default() }]
+        } else {
+            vec![]
+        };
+        s.localize(pb::LocalizeRequest {
+            session_id: "walk".into(),
+            labels: labels.iter().map(|l| l.to_string()).collect(),
+            odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),
+        })
+        .await
+        .unwrap();
+    }
+    let export = |s: &mut SessionServiceClient<Channel>, id: &str| {
+        let mut s = s.clone();
+        let id = id.to_string();
+        async move {
+            s.export_map(pb::ExportMapRequest { session_id: id, format: pb::MapFormat::Turtle as i32 })
+                .await
+                .unwrap()
+                .into_inner()
+                .content
+        }
+    };
+    let first = export(&mut s, "walk").await;
+    s.import_map(pb::ImportMapRequest {
+        content: first.clone(),
+        format: pb::MapFormat::Turtle as i32,
+        session: Some(pb::CreateSessionRequest {
+            ontology: "urban".into(),
+            session_id: "copy".into(),
+            ..Default::default()
+        }),
+        start_place_id: 1,
+    })
+    .await
+    .unwrap();
+    let second = export(&mut s, "copy").await;
+    let (a, b) = (map_graph(&first, "walk", "copy"), map_graph(&second, "copy", "copy"));
+    assert!(a.len() > 20, "{} triples", a.len());
+    let current = |v: &[u8]| {
+        let g = NamedNode::new("urn:test:map").unwrap();
+        let quads = semmap_ontology::parse(v, RdfFormat::Turtle, &g).unwrap();
+        quads.iter().find(|q| q.predicate.as_str().ends_with("#currentPlace")).map(|q| q.object.to_string())
+    };
+    assert_eq!(
+        current(&second).as_deref(),
+        Some("<urn:semmap:session:copy:place:1>"),
+        "the new walk starts where asked"
+    );
+    let text = |v: &[Quad]| {
+        v.iter()
+            .map(|q| format!("{} {} {}", q.subject, q.predicate, q.object))
+            .collect::<std::collections::BTreeSet<_>>()
+    };
+    let (ta, tb) = (text(&a), text(&b));
+    assert!(
+        semmap_ontology::isomorphic(&a, &b).unwrap(),
+        "the imported map is another graph: only exported {:#?}, only imported {:#?}",
+        ta.difference(&tb).collect::<Vec<_>>(),
+        tb.difference(&ta).collect::<Vec<_>>()
+    );
+    // And the check can fail: one place's label more is another graph.
+    let mut c = b.clone();
+    c.push(Quad::new(
+        NamedNode::new("urn:test:x").unwrap(),
+        NamedNode::new("urn:test:p").unwrap(),
+        NamedNode::new("urn:test:y").unwrap(),
+        NamedNode::new("urn:test:map").unwrap(),
+    ));
+    assert!(!semmap_ontology::isomorphic(&a, &c).unwrap());
+    server.stop().await;
+}
