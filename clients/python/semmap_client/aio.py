@@ -272,6 +272,11 @@ class AsyncClient:
         req = session_pb2.GetSessionRequest(session_id=session_id)
         return SessionInfo.from_pb((await self._call("GetSession", self._sessions.GetSession, req)).session)
 
+    async def migrate_session(self, session_id: str, ontology_version: int = 0) -> SessionInfo:
+        """Move a session to a newer version of its ontology (as ``Client.migrate_session``)."""
+        req = session_pb2.MigrateSessionRequest(session_id=session_id, ontology_version=ontology_version)
+        return SessionInfo.from_pb((await self._call("MigrateSession", self._sessions.MigrateSession, req)).session)
+
     async def list_sessions(self, *, page_size: int = 0) -> AsyncIterator[SessionInfo]:
         """Every session, sorted by id; pages are fetched as the iteration advances."""
         token = ""

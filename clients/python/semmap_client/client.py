@@ -361,6 +361,16 @@ class Client:
         req = session_pb2.GetSessionRequest(session_id=session_id)
         return SessionInfo.from_pb(self._call("GetSession", self._sessions.GetSession, req).session)
 
+    def migrate_session(self, session_id: str, ontology_version: int = 0) -> SessionInfo:
+        """Move a session to a newer version of its ontology (0: the latest).
+
+        Every class observed at its places is re-bound by IRI; the map, belief
+        and steps stay. ``FailedPrecondition`` (naming them) if a class it
+        observed is not in that version, or for an older version.
+        """
+        req = session_pb2.MigrateSessionRequest(session_id=session_id, ontology_version=ontology_version)
+        return SessionInfo.from_pb(self._call("MigrateSession", self._sessions.MigrateSession, req).session)
+
     def list_sessions(self, *, page_size: int = 0) -> Iterator[SessionInfo]:
         """Every session, sorted by id; pages are fetched lazily as the iterator advances."""
         token = ""

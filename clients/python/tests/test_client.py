@@ -505,3 +505,27 @@ def test_a_reported_odometry_accuracy_sets_the_motion_spread(client: Client, ses
     assert bad.value.code is grpc.StatusCode.INVALID_ARGUMENT
     assert "legs[0].heading_sd_rad = -0.1" in str(bad.value)
     assert client.get_session(session_id).steps == 3
+
+
+def test_migrate_session_rebinds_by_iri_or_names_what_is_missing(client: Client) -> None:
+    orchard = GARDEN_TTL.replace(b"garden", b"orchard")
+    client.load_ontology("orchard", orchard, format=RdfFormat.TURTLE)
+    s = client.create_session("orchard", session_id="orchard-walk")
+    client.localize(s.id, ["oak"])
+    client.localize(s.id, ["bench"], displacement=(50.0, 0.0))
+    # A new version with a class that sorts first: every class id changes.
+    grown = orchard + b'g:Apple a owl:Class ; rdfs:subClassOf g:Tree ; rdfs:label "apple"@en .\n'
+    assert client.load_ontology("orchard", grown, format=RdfFormat.TURTLE).version == 2
+    moved = client.migrate_session(s.id)
+    assert (moved.ontology_version, moved.place_count, moved.steps) == (2, 2, 2)
+    back = client.localize(s.id, ["oak"], displacement=(-50.0, 0.0))
+    assert not back.created and back.place_id == 1
+    # Without the bench: refused, naming it, and the session stays on 2.
+    shrunk = grown.replace(b'g:Bench a owl:Class ; rdfs:label "bench"@en .\n', b"")
+    assert client.load_ontology("orchard", shrunk, format=RdfFormat.TURTLE).version == 3
+    with pytest.raises(SemmapError) as err:
+        client.migrate_session(s.id, 3)
+    assert err.value.code == grpc.StatusCode.FAILED_PRECONDITION
+    assert "https://example.org/orchard#Bench" in err.value.message
+    assert client.get_session(s.id).ontology_version == 2
+    client.delete_session(s.id)

@@ -407,6 +407,18 @@ export class SemmapClient {
     return sessionInfo((await translated("GetSession", () => this.sessions.getSession({ sessionId }))).session);
   }
 
+  /**
+   * Move a session to a newer version of its ontology (0: the latest): every
+   * class observed at its places is re-bound by IRI; the map, belief and steps
+   * stay. FAILED_PRECONDITION, naming them, if a class it observed is not in
+   * that version, or for an older version.
+   */
+  async migrateSession(sessionId: string, ontologyVersion = 0): Promise<SessionInfo> {
+    return sessionInfo(
+      (await translated("MigrateSession", () => this.sessions.migrateSession({ sessionId, ontologyVersion }))).session,
+    );
+  }
+
   /** Every session sorted by id, fetching pages as the iteration goes. */
   async *listSessions(pageSize = 0): AsyncGenerator<SessionInfo> {
     let pageToken = "";

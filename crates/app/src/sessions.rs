@@ -5,9 +5,10 @@ use std::sync::Arc;
 
 use semmap_core::geo::GeoOrigin;
 use semmap_core::mapping::{
-    EngineParams, MapState, ObservedLabel, Odometry, StateSnapshot, StepChanges, StepError, StepInput, StepOutcome,
-    StepRecord, undo_step,
+    EngineParams, MapState, ObservedLabel, Odometry, RebindError, StateSnapshot, StepChanges, StepError, StepInput,
+    StepOutcome, StepRecord, rebind_classes, undo_step,
 };
+use semmap_core::semantics::ClassId;
 use semmap_store::rdf::{self, SessionMeta};
 
 use crate::{
@@ -295,6 +296,77 @@ impl Hub {
         }
         let next = if more { items.last().map(|s| public_id(&s.meta.id).to_string()) } else { None };
         Ok((items, next))
+    }
+
+    /// Move a session to another, newer version of its ontology (`version`;
+    /// 0 for the latest): every class observed at its places is re-bound
+    /// by IRI (any IRI of its equivalence group) to the new version's
+    /// class, the map, belief and step count unchanged. Refused with
+    /// FAILED_PRECONDITION, naming them, if a class observed is not in the
+    /// new version, and for an older version; the same version changes
+    /// nothing. Durable as a snapshot of the session's stream on the new
+    /// version: replay after a restart starts from it. Not in cluster mode:
+    /// other localizers would go on stepping on the old version's classes.
+    /// Returns the session and the version it was on.
+    pub fn migrate_session(&self, caller: &Caller, id: &str, version: u32) -> Result<(SessionSummary, u32), HubError> {
+        if self.log.as_ref().is_some_and(|l| l.shared()) {
+            return Err(HubError::FailedPrecondition(
+                "MigrateSession is not available in cluster mode (a shared step log): other localizers would go on \
+                 stepping the session on its old ontology version"
+                    .into(),
+            ));
+        }
+        let (key, slot) = self.session(caller, id)?;
+        let mut s = slot.lock();
+        if s.deleted {
+            return Err(HubError::NotFound { kind: "session", name: id.to_string() });
+        }
+        let name = s.meta.ontology_name.clone();
+        let target = self.ontology_version(&name, version)?;
+        let (from, to) = (s.meta.ontology_version, target.record.version);
+        if to == from {
+            return Ok((SessionSummary::of(&s.meta, &s.state), from));
+        }
+        if to < from {
+            return Err(HubError::FailedPrecondition(format!(
+                "ontology_version: {to} is older than session {:?}'s version {from} of {name:?}; a session moves \
+                 only to a newer version",
+                public_id(id)
+            )));
+        }
+        let (old, new) = (&s.ontology.ontology, &target.ontology);
+        let rename = |c: ClassId| old.classes()[c.index()].iris.iter().find_map(|iri| new.class_of_iri(iri));
+        let state = match rebind_classes(&s.state, rename) {
+            Ok(state) => state,
+            Err(RebindError::Missing(classes)) => {
+                const SHOWN: usize = 20;
+                let iris: Vec<&str> = classes.iter().take(SHOWN).map(|c| old.class_iri(*c)).collect();
+                let more = classes.len().saturating_sub(SHOWN);
+                return Err(HubError::FailedPrecondition(format!(
+                    "session {:?} cannot move to {name:?} version {to}: {} class(es) it observed are not in it: {}{}",
+                    public_id(id),
+                    classes.len(),
+                    iris.join(", "),
+                    if more > 0 { format!(" and {more} more") } else { String::new() }
+                )));
+            }
+            Err(RebindError::Snapshot(e)) => return Err(HubError::Internal(format!("re-binding session {id:?}: {e}"))),
+        };
+        let meta = SessionMeta { ontology_version: to, ontology_hash: target.record.hash.clone(), ..s.meta.clone() };
+        if let Some(log) = &self.log {
+            // Covers every record so far: they name the old version's
+            // classes, and are never replayed again.
+            log.snapshot(&key, s.lsn, &log::snapshot_bytes(&meta, &StateSnapshot::from(&state)))?;
+            s.tail = 0;
+        }
+        s.meta = meta;
+        s.ontology = target;
+        s.state = state;
+        s.graph = None;
+        let summary = SessionSummary::of(&s.meta, &s.state);
+        drop(s);
+        self.changed(&key);
+        Ok((summary, from))
     }
 
     /// Delete a session and its map (a quarantined one too).

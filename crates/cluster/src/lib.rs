@@ -532,6 +532,17 @@ impl StepLog for NatsLog {
                     let Some(m) = next else { break };
                     let m = m.map_err(|e| unavailable("reading a session's records", e))?;
                     let seq = m.info().map_err(|e| unavailable("reading a record's sequence", e))?.stream_sequence;
+                    // An ordered consumer that is reset (missed heartbeats
+                    // on a loaded machine) is re-created by async-nats, and
+                    // one reset before its first delivery starts over with
+                    // DeliverPolicy::All (recreate_consumer_stream: sequence
+                    // 0), from the subject's first record, here the one kept
+                    // at the snapshot (a fresh-machine run read record 2
+                    // after 2 so). What was read or lies at or before
+                    // `after` is not the tail: skipped, never chained.
+                    if seq <= records.last().map_or(after, |(s, _): &(u64, Vec<u8>)| *s) {
+                        continue;
+                    }
                     let expected = chain_next(&chain, &m.payload);
                     let stated =
                         m.headers.as_ref().and_then(|h| h.get(CHAIN_HEADER)).and_then(|v| chain_of(v.as_str()));

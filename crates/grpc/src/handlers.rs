@@ -229,6 +229,18 @@ impl pb::session_service_server::SessionService for SessionApi {
         Ok(Response::new(pb::DeleteSessionResponse {}))
     }
 
+    async fn migrate_session(
+        &self,
+        req: Request<pb::MigrateSessionRequest>,
+    ) -> Result<Response<pb::MigrateSessionResponse>, Status> {
+        let who = caller(&req);
+        let r = req.into_inner();
+        let (s, previous_version) =
+            blocking(&self.hub, &self.admit, move |h| h.migrate_session(&who, &r.session_id, r.ontology_version))
+                .await?;
+        Ok(Response::new(pb::MigrateSessionResponse { session: Some((&s).into()), previous_version }))
+    }
+
     async fn localize(&self, req: Request<pb::LocalizeRequest>) -> Result<Response<pb::LocalizeResponse>, Status> {
         let who = caller(&req);
         let r = req.into_inner();

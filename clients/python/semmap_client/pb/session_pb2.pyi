@@ -169,6 +169,22 @@ class DeleteSessionResponse(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
 
+class MigrateSessionRequest(_message.Message):
+    __slots__ = ("session_id", "ontology_version")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    ONTOLOGY_VERSION_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    ontology_version: int
+    def __init__(self, session_id: _Optional[str] = ..., ontology_version: _Optional[int] = ...) -> None: ...
+
+class MigrateSessionResponse(_message.Message):
+    __slots__ = ("session", "previous_version")
+    SESSION_FIELD_NUMBER: _ClassVar[int]
+    PREVIOUS_VERSION_FIELD_NUMBER: _ClassVar[int]
+    session: SessionInfo
+    previous_version: int
+    def __init__(self, session: _Optional[_Union[SessionInfo, _Mapping]] = ..., previous_version: _Optional[int] = ...) -> None: ...
+
 class LocalizeRequest(_message.Message):
     __slots__ = ("session_id", "odometry", "labels")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]

@@ -80,6 +80,11 @@ class SessionServiceStub:
                 request_serializer=semmap_dot_v1_dot_session__pb2.ImportMapRequest.SerializeToString,
                 response_deserializer=semmap_dot_v1_dot_session__pb2.ImportMapResponse.FromString,
                 _registered_method=True)
+        self.MigrateSession = channel.unary_unary(
+                '/semmap.v1.SessionService/MigrateSession',
+                request_serializer=semmap_dot_v1_dot_session__pb2.MigrateSessionRequest.SerializeToString,
+                response_deserializer=semmap_dot_v1_dot_session__pb2.MigrateSessionResponse.FromString,
+                _registered_method=True)
         self.WatchSession = channel.unary_stream(
                 '/semmap.v1.SessionService/WatchSession',
                 request_serializer=semmap_dot_v1_dot_session__pb2.WatchSessionRequest.SerializeToString,
@@ -160,6 +165,16 @@ class SessionServiceServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def MigrateSession(self, request, context):
+        """Move a session to a newer version of its ontology: every class observed
+        at its places is re-bound by IRI, the map, belief and steps unchanged.
+        FAILED_PRECONDITION, listing them, if an observed class is not in the
+        new version (nothing changes), or for an older version.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def WatchSession(self, request, context):
         """Watch a session: its whole map at once, then again after each step
         (once the step is durable) until the caller cancels, the server shuts
@@ -219,6 +234,11 @@ def add_SessionServiceServicer_to_server(servicer, server):
                     servicer.ImportMap,
                     request_deserializer=semmap_dot_v1_dot_session__pb2.ImportMapRequest.FromString,
                     response_serializer=semmap_dot_v1_dot_session__pb2.ImportMapResponse.SerializeToString,
+            ),
+            'MigrateSession': grpc.unary_unary_rpc_method_handler(
+                    servicer.MigrateSession,
+                    request_deserializer=semmap_dot_v1_dot_session__pb2.MigrateSessionRequest.FromString,
+                    response_serializer=semmap_dot_v1_dot_session__pb2.MigrateSessionResponse.SerializeToString,
             ),
             'WatchSession': grpc.unary_stream_rpc_method_handler(
                     servicer.WatchSession,
@@ -470,6 +490,33 @@ class SessionService:
             '/semmap.v1.SessionService/ImportMap',
             semmap_dot_v1_dot_session__pb2.ImportMapRequest.SerializeToString,
             semmap_dot_v1_dot_session__pb2.ImportMapResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def MigrateSession(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/semmap.v1.SessionService/MigrateSession',
+            semmap_dot_v1_dot_session__pb2.MigrateSessionRequest.SerializeToString,
+            semmap_dot_v1_dot_session__pb2.MigrateSessionResponse.FromString,
             options,
             channel_credentials,
             insecure,

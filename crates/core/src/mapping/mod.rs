@@ -23,7 +23,7 @@ pub use map::{MAX_COORDINATE_M, MAX_PLACE_ID, MapError, Place, PlaceId, TopoMap,
 pub use odometry::{Leg, MAX_HEADING_RAD, MAX_HEADING_SD_RAD, MAX_STEP_M, Odometry, OdometryError};
 pub use optimise::{ClosureCheck, ReportedVariance, WalkedStep};
 pub use params::{DecisionRule, EngineParams, ParamError};
-pub use record::{ReplayError, SnapshotError, StateSnapshot, StepRecord, replay};
+pub use record::{RebindError, ReplayError, SnapshotError, StateSnapshot, StepRecord, rebind_classes, replay};
 
 /// A number as error messages show it: as Rust prints it when that is
 /// short, in exponent form when it is very large or very small (Rust's

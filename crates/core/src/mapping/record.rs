@@ -53,6 +53,48 @@ pub enum SnapshotError {
     Inconsistent(String),
 }
 
+/// Why [`rebind_classes`] refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RebindError {
+    /// Classes observed at places that the new binding does not have,
+    /// sorted.
+    #[error("{} observed classes have no counterpart", .0.len())]
+    Missing(Vec<crate::semantics::ClassId>),
+    /// The rebound state fails the checks a restored state gets (a bug).
+    #[error(transparent)]
+    Snapshot(#[from] SnapshotError),
+}
+
+/// The state with every class observed at a place renamed by `rename`
+/// (e.g. from one ontology version's ids to another's, by IRI). Two classes
+/// renamed to one have their counts added. Nothing else depends on class
+/// ids (the belief, transitions and trajectory are by place), so the map,
+/// the belief and the step count stay as they were. Refused, with every
+/// class `rename` has no counterpart for, if there is one.
+pub fn rebind_classes(
+    state: &MapState,
+    rename: impl Fn(crate::semantics::ClassId) -> Option<crate::semantics::ClassId>,
+) -> Result<MapState, RebindError> {
+    let mut snapshot = StateSnapshot::from(state);
+    let mut missing = Vec::new();
+    for place in &mut snapshot.places {
+        let mut classes = std::collections::BTreeMap::new();
+        for (&class, &count) in &place.classes {
+            match rename(class) {
+                Some(to) => *classes.entry(to).or_insert(0) += count,
+                None => missing.push(class),
+            }
+        }
+        place.classes = classes;
+    }
+    missing.sort_unstable();
+    missing.dedup();
+    if !missing.is_empty() {
+        return Err(RebindError::Missing(missing));
+    }
+    Ok(MapState::try_from(snapshot)?)
+}
+
 impl From<&MapState> for StateSnapshot {
     fn from(s: &MapState) -> Self {
         StateSnapshot {
@@ -426,5 +468,53 @@ mod tests {
         forged.created = !forged.created;
         assert!(matches!(replay(&params, &r, &mut s, &forged), Err(ReplayError::Diverged { step: 2, .. })));
         assert_eq!(json(&s), before);
+    }
+}
+
+#[cfg(test)]
+mod rebind_tests {
+    use super::*;
+    use crate::mapping::{EngineParams, ObservedLabel, Odometry, localize};
+    use crate::semantics::{ClassId, RelationTable};
+
+    fn walked() -> MapState {
+        let relations = RelationTable::from_parent_edges(4, &[], 100).unwrap();
+        let mut state = MapState::new();
+        for (i, c) in [0u32, 1, 2, 1].iter().enumerate() {
+            let input = StepInput {
+                odometry: Odometry::Displacement { dx_m: if i == 0 { 0.0 } else { 100.0 }, dy_m: 0.0 },
+                labels: vec![ObservedLabel { class: ClassId(*c), word: format!("w{c}") }],
+            };
+            localize(&EngineParams::default(), &relations, &mut state, &input).unwrap();
+        }
+        state
+    }
+
+    #[test]
+    fn classes_are_renamed_and_nothing_else_changes() {
+        let state = walked();
+        let moved = rebind_classes(&state, |c| Some(ClassId(c.0 + 10))).unwrap();
+        let (a, b) = (StateSnapshot::from(&state), StateSnapshot::from(&moved));
+        assert_eq!(
+            (a.belief, a.current, a.steps, a.transitions.len()),
+            (b.belief, b.current, b.steps, b.transitions.len())
+        );
+        for (p, q) in a.places.iter().zip(&b.places) {
+            let shifted: Vec<(ClassId, u32)> = p.classes.iter().map(|(c, n)| (ClassId(c.0 + 10), *n)).collect();
+            assert_eq!(q.classes.iter().map(|(c, n)| (*c, *n)).collect::<Vec<_>>(), shifted);
+            assert_eq!((p.position_in_map, &p.words, p.visits), (q.position_in_map, &q.words, q.visits));
+        }
+    }
+
+    #[test]
+    fn a_class_without_counterpart_refuses_and_merged_ones_add_up() {
+        let state = walked();
+        let e = rebind_classes(&state, |c| (c.0 != 2).then_some(c)).unwrap_err();
+        assert_eq!(e, RebindError::Missing(vec![ClassId(2)]));
+        let merged = rebind_classes(&state, |_| Some(ClassId(0))).unwrap();
+        let total: u32 = merged.map.places().map(|p| p.classes.values().sum::<u32>()).sum();
+        let before: u32 = state.map.places().map(|p| p.classes.values().sum::<u32>()).sum();
+        assert_eq!(total, before);
+        assert!(merged.map.places().all(|p| p.classes.keys().all(|c| *c == ClassId(0))));
     }
 }

@@ -14,7 +14,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/session.proto.
  */
 export const file_semmap_v1_session: GenFile = /*@__PURE__*/
-  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxItcHCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBEh0KEG1hcF9vcHRpbWlzYXRpb24YFCABKAhIEYgBARIhChRoZWFkaW5nX2RyaWZ0X3NkX3JhZBgVIAEoAUgSiAEBEhYKCWxlbmd0aF9zZBgWIAEoAUgTiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXNCEwoRX21hcF9vcHRpbWlzYXRpb25CFwoVX2hlYWRpbmdfZHJpZnRfc2RfcmFkQgwKCl9sZW5ndGhfc2Qi9AEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCRIkCgZvcmlnaW4YCyABKAsyFC5zZW1tYXAudjEuR2VvT3JpZ2luIp0BChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkSJAoGb3JpZ2luGAUgASgLMhQuc2VtbWFwLnYxLkdlb09yaWdpbiJAChVDcmVhdGVTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyInChFHZXRTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIj0KEkdldFNlc3Npb25SZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvIjwKE0xpc3RTZXNzaW9uc1JlcXVlc3QSEQoJcGFnZV9zaXplGAEgASgNEhIKCnBhZ2VfdG9rZW4YAiABKAkiWQoUTGlzdFNlc3Npb25zUmVzcG9uc2USKAoIc2Vzc2lvbnMYASADKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8SFwoPbmV4dF9wYWdlX3Rva2VuGAIgASgJIioKFERlbGV0ZVNlc3Npb25SZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkiFwoVRGVsZXRlU2Vzc2lvblJlc3BvbnNlIlwKD0xvY2FsaXplUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEiUKCG9kb21ldHJ5GAIgASgLMhMuc2VtbWFwLnYxLk9kb21ldHJ5Eg4KBmxhYmVscxgDIAMoCSKeAQoKTGFiZWxNYXRjaBIqCghvYnNlcnZlZBgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEikKB21hdGNoZWQYAiABKAsyGC5zZW1tYXAudjEuT250b2xvZ3lDbGFzcxIlCghyZWxhdGlvbhgDIAEoCzITLnNlbW1hcC52MS5SZWxhdGlvbhISCgpsaWtlbGlob29kGAQgASgBIowBCgpIeXBvdGhlc2lzEhAKCHBsYWNlX2lkGAEgASgEEhEKCXBvc3RlcmlvchgCIAEoARIVCg1tb3Rpb25fZmFjdG9yGAMgASgBEhoKEm9ic2VydmF0aW9uX2ZhY3RvchgEIAEoARImCgdtYXRjaGVzGAUgAygLMhUuc2VtbWFwLnYxLkxhYmVsTWF0Y2gijwIKEExvY2FsaXplUmVzcG9uc2USEAoIcGxhY2VfaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQSDwoHY3JlYXRlZBgDIAEoCBITCgtsb29wX2Nsb3NlZBgEIAEoCBIdChVuZXdfcGxhY2VfcHJvYmFiaWxpdHkYBSABKAESIgoDdG9wGAYgAygLMhUuc2VtbWFwLnYxLkh5cG90aGVzaXMSDAoEc3RlcBgHIAEoBBIkCgVtb3ZlZBgIIAMoCzIVLnNlbW1hcC52MS5Nb3ZlZFBsYWNlEigKB2Nsb3N1cmUYCSABKAsyFy5zZW1tYXAudjEuQ2xvc3VyZUNoZWNrIkIKCk1vdmVkUGxhY2USEAoIcGxhY2VfaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQiNAoMQ2xvc3VyZUNoZWNrEhIKCmRlbHRhX2NoaTIYASABKAESEAoIYWNjZXB0ZWQYAiABKAgiWAoLV2Fsa1JlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIlCghvZG9tZXRyeRgCIAEoCzITLnNlbW1hcC52MS5PZG9tZXRyeRIOCgZsYWJlbHMYAyADKAkiXgoMV2Fsa1Jlc3BvbnNlEikKBHN0ZXAYASABKAsyGy5zZW1tYXAudjEuTG9jYWxpemVSZXNwb25zZRIjCgVlcnJvchgCIAEoCzIULnNlbW1hcC52MS5TdGVwRXJyb3IiKgoJU3RlcEVycm9yEgwKBGNvZGUYASABKAUSDwoHbWVzc2FnZRgCIAEoCSKmAQoFUGxhY2USCgoCaWQYASABKAQSIgoIcG9zaXRpb24YAiABKAsyEC5zZW1tYXAudjEuUG9pbnQSKQoHY2xhc3NlcxgDIAMoCzIYLnNlbW1hcC52MS5PYnNlcnZlZENsYXNzEiIKBXdvcmRzGAQgAygLMhMuc2VtbWFwLnYxLlNhaWRXb3JkEg4KBnZpc2l0cxgFIAEoDRIOCgZiZWxpZWYYBiABKAEiUAoNT2JzZXJ2ZWRDbGFzcxIwCg5vbnRvbG9neV9jbGFzcxgBIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEg0KBWNvdW50GAIgASgNIicKCFNhaWRXb3JkEgwKBHdvcmQYASABKAkSDQoFY291bnQYAiABKA0idgoKVHJhbnNpdGlvbhIVCg1mcm9tX3BsYWNlX2lkGAEgASgEEhMKC3RvX3BsYWNlX2lkGAIgASgEEi0KDGRpc3BsYWNlbWVudBgDIAEoCzIXLnNlbW1hcC52MS5EaXNwbGFjZW1lbnQSDQoFY291bnQYBCABKA0iIwoNR2V0TWFwUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIocBCg5HZXRNYXBSZXNwb25zZRIgCgZwbGFjZXMYASADKAsyEC5zZW1tYXAudjEuUGxhY2USKgoLdHJhbnNpdGlvbnMYAiADKAsyFS5zZW1tYXAudjEuVHJhbnNpdGlvbhIYChBjdXJyZW50X3BsYWNlX2lkGAMgASgEEg0KBXN0ZXBzGAQgASgEIkIKE1dhdGNoU2Vzc2lvblJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIXCg9taW5faW50ZXJ2YWxfbXMYAiABKA0iPgoUV2F0Y2hTZXNzaW9uUmVzcG9uc2USJgoDbWFwGAEgASgLMhkuc2VtbWFwLnYxLkdldE1hcFJlc3BvbnNlIkwKEEV4cG9ydE1hcFJlcXVlc3QSEgoKc2Vzc2lvbl9pZBgBIAEoCRIkCgZmb3JtYXQYAiABKA4yFC5zZW1tYXAudjEuTWFwRm9ybWF0IjgKEUV4cG9ydE1hcFJlc3BvbnNlEg8KB2NvbnRlbnQYASABKAwSEgoKbWVkaWFfdHlwZRgCIAEoCSKTAQoQSW1wb3J0TWFwUmVxdWVzdBIPCgdjb250ZW50GAEgASgMEiQKBmZvcm1hdBgCIAEoDjIULnNlbW1hcC52MS5NYXBGb3JtYXQSMAoHc2Vzc2lvbhgDIAEoCzIfLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVxdWVzdBIWCg5zdGFydF9wbGFjZV9pZBgEIAEoBCI8ChFJbXBvcnRNYXBSZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvKmwKDERlY2lzaW9uUnVsZRIdChlERUNJU0lPTl9SVUxFX1VOU1BFQ0lGSUVEEAASHAoYREVDSVNJT05fUlVMRV9CRVNUX1BMQUNFEAESHwobREVDSVNJT05fUlVMRV9FWElTVElOR19NQVNTEAIqbwoPTGlrZWxpaG9vZE1vZGVsEiAKHExJS0VMSUhPT0RfTU9ERUxfVU5TUEVDSUZJRUQQABIaChZMSUtFTElIT09EX01PREVMX1BBUEVSEAESHgoaTElLRUxJSE9PRF9NT0RFTF9IT1BfREVDQVkQAipuCglNYXBGb3JtYXQSGgoWTUFQX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhUKEU1BUF9GT1JNQVRfVFVSVExFEAESFgoSTUFQX0ZPUk1BVF9KU09OX0xEEAISFgoSTUFQX0ZPUk1BVF9HRU9KU09OEAMy+AUKDlNlc3Npb25TZXJ2aWNlElIKDUNyZWF0ZVNlc3Npb24SHy5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuQ3JlYXRlU2Vzc2lvblJlc3BvbnNlEkkKCkdldFNlc3Npb24SHC5zZW1tYXAudjEuR2V0U2Vzc2lvblJlcXVlc3QaHS5zZW1tYXAudjEuR2V0U2Vzc2lvblJlc3BvbnNlEk8KDExpc3RTZXNzaW9ucxIeLnNlbW1hcC52MS5MaXN0U2Vzc2lvbnNSZXF1ZXN0Gh8uc2VtbWFwLnYxLkxpc3RTZXNzaW9uc1Jlc3BvbnNlElIKDURlbGV0ZVNlc3Npb24SHy5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlcXVlc3QaIC5zZW1tYXAudjEuRGVsZXRlU2Vzc2lvblJlc3BvbnNlEkMKCExvY2FsaXplEhouc2VtbWFwLnYxLkxvY2FsaXplUmVxdWVzdBobLnNlbW1hcC52MS5Mb2NhbGl6ZVJlc3BvbnNlEjsKBFdhbGsSFi5zZW1tYXAudjEuV2Fsa1JlcXVlc3QaFy5zZW1tYXAudjEuV2Fsa1Jlc3BvbnNlKAEwARI9CgZHZXRNYXASGC5zZW1tYXAudjEuR2V0TWFwUmVxdWVzdBoZLnNlbW1hcC52MS5HZXRNYXBSZXNwb25zZRJGCglFeHBvcnRNYXASGy5zZW1tYXAudjEuRXhwb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5FeHBvcnRNYXBSZXNwb25zZRJGCglJbXBvcnRNYXASGy5zZW1tYXAudjEuSW1wb3J0TWFwUmVxdWVzdBocLnNlbW1hcC52MS5JbXBvcnRNYXBSZXNwb25zZRJRCgxXYXRjaFNlc3Npb24SHi5zZW1tYXAudjEuV2F0Y2hTZXNzaW9uUmVxdWVzdBofLnNlbW1hcC52MS5XYXRjaFNlc3Npb25SZXNwb25zZTABYgZwcm90bzM", [file_semmap_v1_types]);
+  fileDesc("ChdzZW1tYXAvdjEvc2Vzc2lvbi5wcm90bxIJc2VtbWFwLnYxItcHCgxFbmdpbmVQYXJhbXMSFQoIc2VtYW50aWMYASABKAhIAIgBARIVCghzaWdtYTBfbRgCIAEoAUgBiAEBEhgKC3NpZ21hX3Blcl9tGAMgASgBSAKIAQESGAoLZ2F0ZV9zaWdtYXMYBCABKAFIA4gBARIWCgl0aHJlc2hvbGQYBSABKAFIBIgBARIlCgRydWxlGAYgASgOMhcuc2VtbWFwLnYxLkRlY2lzaW9uUnVsZRI0ChBsaWtlbGlob29kX21vZGVsGAcgASgOMhouc2VtbWFwLnYxLkxpa2VsaWhvb2RNb2RlbBIRCgRzYW1lGAggASgBSAWIAQESGQoMcGFyZW50X2NoaWxkGAkgASgBSAaIAQESFAoHc2libGluZxgKIAEoAUgHiAEBEhYKCXVucmVsYXRlZBgLIAEoAUgIiAEBEiEKFG5ld19wbGFjZV9saWtlbGlob29kGAwgASgBSAmIAQESEgoFdG9wX2sYDSABKA1ICogBARIZCgxoZWFkaW5nX2dhaW4YDiABKAFIC4gBARIYCgtwcnVuZV9iZWxvdxgPIAEoAUgMiAEBEhsKDmhlYWRpbmdfc2RfcmFkGBAgASgBSA2IAQESHAoPcnVuX3NpZ21hX3NjYWxlGBEgASgBSA6IAQESIgoVa2VlcF9iZWxpZWZfb25fY3JlYXRlGBIgASgISA+IAQESHQoQbmV3X3BsYWNlX3NpZ21hcxgTIAEoAUgQiAEBEh0KEG1hcF9vcHRpbWlzYXRpb24YFCABKAhIEYgBARIhChRoZWFkaW5nX2RyaWZ0X3NkX3JhZBgVIAEoAUgSiAEBEhYKCWxlbmd0aF9zZBgWIAEoAUgTiAEBQgsKCV9zZW1hbnRpY0ILCglfc2lnbWEwX21CDgoMX3NpZ21hX3Blcl9tQg4KDF9nYXRlX3NpZ21hc0IMCgpfdGhyZXNob2xkQgcKBV9zYW1lQg8KDV9wYXJlbnRfY2hpbGRCCgoIX3NpYmxpbmdCDAoKX3VucmVsYXRlZEIXChVfbmV3X3BsYWNlX2xpa2VsaWhvb2RCCAoGX3RvcF9rQg8KDV9oZWFkaW5nX2dhaW5CDgoMX3BydW5lX2JlbG93QhEKD19oZWFkaW5nX3NkX3JhZEISChBfcnVuX3NpZ21hX3NjYWxlQhgKFl9rZWVwX2JlbGllZl9vbl9jcmVhdGVCEwoRX25ld19wbGFjZV9zaWdtYXNCEwoRX21hcF9vcHRpbWlzYXRpb25CFwoVX2hlYWRpbmdfZHJpZnRfc2RfcmFkQgwKCl9sZW5ndGhfc2Qi9AEKC1Nlc3Npb25JbmZvEgoKAmlkGAEgASgJEhAKCG9udG9sb2d5GAIgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAyABKA0SFQoNb250b2xvZ3lfaGFzaBgEIAEoCRITCgtwYXJhbXNfanNvbhgFIAEoCRISCgpjcmVhdGVkX2F0GAYgASgJEg0KBXN0ZXBzGAcgASgEEhMKC3BsYWNlX2NvdW50GAggASgNEhEKCWdyYXBoX2lyaRgJIAEoCRIQCghsYW5ndWFnZRgKIAEoCRIkCgZvcmlnaW4YCyABKAsyFC5zZW1tYXAudjEuR2VvT3JpZ2luIp0BChRDcmVhdGVTZXNzaW9uUmVxdWVzdBIQCghvbnRvbG9neRgBIAEoCRInCgZwYXJhbXMYAiABKAsyFy5zZW1tYXAudjEuRW5naW5lUGFyYW1zEhIKCnNlc3Npb25faWQYAyABKAkSEAoIbGFuZ3VhZ2UYBCABKAkSJAoGb3JpZ2luGAUgASgLMhQuc2VtbWFwLnYxLkdlb09yaWdpbiJAChVDcmVhdGVTZXNzaW9uUmVzcG9uc2USJwoHc2Vzc2lvbhgBIAEoCzIWLnNlbW1hcC52MS5TZXNzaW9uSW5mbyInChFHZXRTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJIj0KEkdldFNlc3Npb25SZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvIjwKE0xpc3RTZXNzaW9uc1JlcXVlc3QSEQoJcGFnZV9zaXplGAEgASgNEhIKCnBhZ2VfdG9rZW4YAiABKAkiWQoUTGlzdFNlc3Npb25zUmVzcG9uc2USKAoIc2Vzc2lvbnMYASADKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8SFwoPbmV4dF9wYWdlX3Rva2VuGAIgASgJIioKFERlbGV0ZVNlc3Npb25SZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkiFwoVRGVsZXRlU2Vzc2lvblJlc3BvbnNlIkUKFU1pZ3JhdGVTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEhgKEG9udG9sb2d5X3ZlcnNpb24YAiABKA0iWwoWTWlncmF0ZVNlc3Npb25SZXNwb25zZRInCgdzZXNzaW9uGAEgASgLMhYuc2VtbWFwLnYxLlNlc3Npb25JbmZvEhgKEHByZXZpb3VzX3ZlcnNpb24YAiABKA0iXAoPTG9jYWxpemVSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkSJQoIb2RvbWV0cnkYAiABKAsyEy5zZW1tYXAudjEuT2RvbWV0cnkSDgoGbGFiZWxzGAMgAygJIp4BCgpMYWJlbE1hdGNoEioKCG9ic2VydmVkGAEgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSKQoHbWF0Y2hlZBgCIAEoCzIYLnNlbW1hcC52MS5PbnRvbG9neUNsYXNzEiUKCHJlbGF0aW9uGAMgASgLMhMuc2VtbWFwLnYxLlJlbGF0aW9uEhIKCmxpa2VsaWhvb2QYBCABKAEijAEKCkh5cG90aGVzaXMSEAoIcGxhY2VfaWQYASABKAQSEQoJcG9zdGVyaW9yGAIgASgBEhUKDW1vdGlvbl9mYWN0b3IYAyABKAESGgoSb2JzZXJ2YXRpb25fZmFjdG9yGAQgASgBEiYKB21hdGNoZXMYBSADKAsyFS5zZW1tYXAudjEuTGFiZWxNYXRjaCKPAgoQTG9jYWxpemVSZXNwb25zZRIQCghwbGFjZV9pZBgBIAEoBBIiCghwb3NpdGlvbhgCIAEoCzIQLnNlbW1hcC52MS5Qb2ludBIPCgdjcmVhdGVkGAMgASgIEhMKC2xvb3BfY2xvc2VkGAQgASgIEh0KFW5ld19wbGFjZV9wcm9iYWJpbGl0eRgFIAEoARIiCgN0b3AYBiADKAsyFS5zZW1tYXAudjEuSHlwb3RoZXNpcxIMCgRzdGVwGAcgASgEEiQKBW1vdmVkGAggAygLMhUuc2VtbWFwLnYxLk1vdmVkUGxhY2USKAoHY2xvc3VyZRgJIAEoCzIXLnNlbW1hcC52MS5DbG9zdXJlQ2hlY2siQgoKTW92ZWRQbGFjZRIQCghwbGFjZV9pZBgBIAEoBBIiCghwb3NpdGlvbhgCIAEoCzIQLnNlbW1hcC52MS5Qb2ludCI0CgxDbG9zdXJlQ2hlY2sSEgoKZGVsdGFfY2hpMhgBIAEoARIQCghhY2NlcHRlZBgCIAEoCCJYCgtXYWxrUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEiUKCG9kb21ldHJ5GAIgASgLMhMuc2VtbWFwLnYxLk9kb21ldHJ5Eg4KBmxhYmVscxgDIAMoCSJeCgxXYWxrUmVzcG9uc2USKQoEc3RlcBgBIAEoCzIbLnNlbW1hcC52MS5Mb2NhbGl6ZVJlc3BvbnNlEiMKBWVycm9yGAIgASgLMhQuc2VtbWFwLnYxLlN0ZXBFcnJvciIqCglTdGVwRXJyb3ISDAoEY29kZRgBIAEoBRIPCgdtZXNzYWdlGAIgASgJIqYBCgVQbGFjZRIKCgJpZBgBIAEoBBIiCghwb3NpdGlvbhgCIAEoCzIQLnNlbW1hcC52MS5Qb2ludBIpCgdjbGFzc2VzGAMgAygLMhguc2VtbWFwLnYxLk9ic2VydmVkQ2xhc3MSIgoFd29yZHMYBCADKAsyEy5zZW1tYXAudjEuU2FpZFdvcmQSDgoGdmlzaXRzGAUgASgNEg4KBmJlbGllZhgGIAEoASJQCg1PYnNlcnZlZENsYXNzEjAKDm9udG9sb2d5X2NsYXNzGAEgASgLMhguc2VtbWFwLnYxLk9udG9sb2d5Q2xhc3MSDQoFY291bnQYAiABKA0iJwoIU2FpZFdvcmQSDAoEd29yZBgBIAEoCRINCgVjb3VudBgCIAEoDSJ2CgpUcmFuc2l0aW9uEhUKDWZyb21fcGxhY2VfaWQYASABKAQSEwoLdG9fcGxhY2VfaWQYAiABKAQSLQoMZGlzcGxhY2VtZW50GAMgASgLMhcuc2VtbWFwLnYxLkRpc3BsYWNlbWVudBINCgVjb3VudBgEIAEoDSIjCg1HZXRNYXBSZXF1ZXN0EhIKCnNlc3Npb25faWQYASABKAkihwEKDkdldE1hcFJlc3BvbnNlEiAKBnBsYWNlcxgBIAMoCzIQLnNlbW1hcC52MS5QbGFjZRIqCgt0cmFuc2l0aW9ucxgCIAMoCzIVLnNlbW1hcC52MS5UcmFuc2l0aW9uEhgKEGN1cnJlbnRfcGxhY2VfaWQYAyABKAQSDQoFc3RlcHMYBCABKAQiQgoTV2F0Y2hTZXNzaW9uUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEhcKD21pbl9pbnRlcnZhbF9tcxgCIAEoDSI+ChRXYXRjaFNlc3Npb25SZXNwb25zZRImCgNtYXAYASABKAsyGS5zZW1tYXAudjEuR2V0TWFwUmVzcG9uc2UiTAoQRXhwb3J0TWFwUmVxdWVzdBISCgpzZXNzaW9uX2lkGAEgASgJEiQKBmZvcm1hdBgCIAEoDjIULnNlbW1hcC52MS5NYXBGb3JtYXQiOAoRRXhwb3J0TWFwUmVzcG9uc2USDwoHY29udGVudBgBIAEoDBISCgptZWRpYV90eXBlGAIgASgJIpMBChBJbXBvcnRNYXBSZXF1ZXN0Eg8KB2NvbnRlbnQYASABKAwSJAoGZm9ybWF0GAIgASgOMhQuc2VtbWFwLnYxLk1hcEZvcm1hdBIwCgdzZXNzaW9uGAMgASgLMh8uc2VtbWFwLnYxLkNyZWF0ZVNlc3Npb25SZXF1ZXN0EhYKDnN0YXJ0X3BsYWNlX2lkGAQgASgEIjwKEUltcG9ydE1hcFJlc3BvbnNlEicKB3Nlc3Npb24YASABKAsyFi5zZW1tYXAudjEuU2Vzc2lvbkluZm8qbAoMRGVjaXNpb25SdWxlEh0KGURFQ0lTSU9OX1JVTEVfVU5TUEVDSUZJRUQQABIcChhERUNJU0lPTl9SVUxFX0JFU1RfUExBQ0UQARIfChtERUNJU0lPTl9SVUxFX0VYSVNUSU5HX01BU1MQAipvCg9MaWtlbGlob29kTW9kZWwSIAocTElLRUxJSE9PRF9NT0RFTF9VTlNQRUNJRklFRBAAEhoKFkxJS0VMSUhPT0RfTU9ERUxfUEFQRVIQARIeChpMSUtFTElIT09EX01PREVMX0hPUF9ERUNBWRACKm4KCU1hcEZvcm1hdBIaChZNQVBfRk9STUFUX1VOU1BFQ0lGSUVEEAASFQoRTUFQX0ZPUk1BVF9UVVJUTEUQARIWChJNQVBfRk9STUFUX0pTT05fTEQQAhIWChJNQVBfRk9STUFUX0dFT0pTT04QAzLPBgoOU2Vzc2lvblNlcnZpY2USUgoNQ3JlYXRlU2Vzc2lvbhIfLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVxdWVzdBogLnNlbW1hcC52MS5DcmVhdGVTZXNzaW9uUmVzcG9uc2USSQoKR2V0U2Vzc2lvbhIcLnNlbW1hcC52MS5HZXRTZXNzaW9uUmVxdWVzdBodLnNlbW1hcC52MS5HZXRTZXNzaW9uUmVzcG9uc2USTwoMTGlzdFNlc3Npb25zEh4uc2VtbWFwLnYxLkxpc3RTZXNzaW9uc1JlcXVlc3QaHy5zZW1tYXAudjEuTGlzdFNlc3Npb25zUmVzcG9uc2USUgoNRGVsZXRlU2Vzc2lvbhIfLnNlbW1hcC52MS5EZWxldGVTZXNzaW9uUmVxdWVzdBogLnNlbW1hcC52MS5EZWxldGVTZXNzaW9uUmVzcG9uc2USQwoITG9jYWxpemUSGi5zZW1tYXAudjEuTG9jYWxpemVSZXF1ZXN0Ghsuc2VtbWFwLnYxLkxvY2FsaXplUmVzcG9uc2USOwoEV2FsaxIWLnNlbW1hcC52MS5XYWxrUmVxdWVzdBoXLnNlbW1hcC52MS5XYWxrUmVzcG9uc2UoATABEj0KBkdldE1hcBIYLnNlbW1hcC52MS5HZXRNYXBSZXF1ZXN0Ghkuc2VtbWFwLnYxLkdldE1hcFJlc3BvbnNlEkYKCUV4cG9ydE1hcBIbLnNlbW1hcC52MS5FeHBvcnRNYXBSZXF1ZXN0Ghwuc2VtbWFwLnYxLkV4cG9ydE1hcFJlc3BvbnNlEkYKCUltcG9ydE1hcBIbLnNlbW1hcC52MS5JbXBvcnRNYXBSZXF1ZXN0Ghwuc2VtbWFwLnYxLkltcG9ydE1hcFJlc3BvbnNlElUKDk1pZ3JhdGVTZXNzaW9uEiAuc2VtbWFwLnYxLk1pZ3JhdGVTZXNzaW9uUmVxdWVzdBohLnNlbW1hcC52MS5NaWdyYXRlU2Vzc2lvblJlc3BvbnNlElEKDFdhdGNoU2Vzc2lvbhIeLnNlbW1hcC52MS5XYXRjaFNlc3Npb25SZXF1ZXN0Gh8uc2VtbWFwLnYxLldhdGNoU2Vzc2lvblJlc3BvbnNlMAFiBnByb3RvMw", [file_semmap_v1_types]);
 
 /**
  * Engine parameters; an unset (zero) field takes the documented default.
@@ -504,6 +504,63 @@ export const DeleteSessionResponseSchema: GenMessage<DeleteSessionResponse> = /*
   messageDesc(file_semmap_v1_session, 9);
 
 /**
+ * Request of MigrateSession.
+ *
+ * @generated from message semmap.v1.MigrateSessionRequest
+ */
+export type MigrateSessionRequest = Message<"semmap.v1.MigrateSessionRequest"> & {
+  /**
+   * The session.
+   *
+   * @generated from field: string session_id = 1;
+   */
+  sessionId: string;
+
+  /**
+   * The version of the session's ontology to move to; 0 for the latest.
+   * The session's own version changes nothing.
+   *
+   * @generated from field: uint32 ontology_version = 2;
+   */
+  ontologyVersion: number;
+};
+
+/**
+ * Describes the message semmap.v1.MigrateSessionRequest.
+ * Use `create(MigrateSessionRequestSchema)` to create a new message.
+ */
+export const MigrateSessionRequestSchema: GenMessage<MigrateSessionRequest> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_session, 10);
+
+/**
+ * Response of MigrateSession.
+ *
+ * @generated from message semmap.v1.MigrateSessionResponse
+ */
+export type MigrateSessionResponse = Message<"semmap.v1.MigrateSessionResponse"> & {
+  /**
+   * The session, on the new version.
+   *
+   * @generated from field: semmap.v1.SessionInfo session = 1;
+   */
+  session?: SessionInfo | undefined;
+
+  /**
+   * The version it was on.
+   *
+   * @generated from field: uint32 previous_version = 2;
+   */
+  previousVersion: number;
+};
+
+/**
+ * Describes the message semmap.v1.MigrateSessionResponse.
+ * Use `create(MigrateSessionResponseSchema)` to create a new message.
+ */
+export const MigrateSessionResponseSchema: GenMessage<MigrateSessionResponse> = /*@__PURE__*/
+  messageDesc(file_semmap_v1_session, 11);
+
+/**
  * Request of Localize.
  *
  * @generated from message semmap.v1.LocalizeRequest
@@ -536,7 +593,7 @@ export type LocalizeRequest = Message<"semmap.v1.LocalizeRequest"> & {
  * Use `create(LocalizeRequestSchema)` to create a new message.
  */
 export const LocalizeRequestSchema: GenMessage<LocalizeRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 10);
+  messageDesc(file_semmap_v1_session, 12);
 
 /**
  * How one observed label scored at a place.
@@ -578,7 +635,7 @@ export type LabelMatch = Message<"semmap.v1.LabelMatch"> & {
  * Use `create(LabelMatchSchema)` to create a new message.
  */
 export const LabelMatchSchema: GenMessage<LabelMatch> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 11);
+  messageDesc(file_semmap_v1_session, 13);
 
 /**
  * One place's share of the posterior.
@@ -627,7 +684,7 @@ export type Hypothesis = Message<"semmap.v1.Hypothesis"> & {
  * Use `create(HypothesisSchema)` to create a new message.
  */
 export const HypothesisSchema: GenMessage<Hypothesis> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 12);
+  messageDesc(file_semmap_v1_session, 14);
 
 /**
  * Response of Localize: the step's result.
@@ -706,7 +763,7 @@ export type LocalizeResponse = Message<"semmap.v1.LocalizeResponse"> & {
  * Use `create(LocalizeResponseSchema)` to create a new message.
  */
 export const LocalizeResponseSchema: GenMessage<LocalizeResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 13);
+  messageDesc(file_semmap_v1_session, 15);
 
 /**
  * A place a map optimisation moved.
@@ -734,7 +791,7 @@ export type MovedPlace = Message<"semmap.v1.MovedPlace"> & {
  * Use `create(MovedPlaceSchema)` to create a new message.
  */
 export const MovedPlaceSchema: GenMessage<MovedPlace> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 14);
+  messageDesc(file_semmap_v1_session, 16);
 
 /**
  * The consistency test of a loop closure: the rise of the optimised cost
@@ -765,7 +822,7 @@ export type ClosureCheck = Message<"semmap.v1.ClosureCheck"> & {
  * Use `create(ClosureCheckSchema)` to create a new message.
  */
 export const ClosureCheckSchema: GenMessage<ClosureCheck> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 15);
+  messageDesc(file_semmap_v1_session, 17);
 
 /**
  * Request of Walk: one step.
@@ -800,7 +857,7 @@ export type WalkRequest = Message<"semmap.v1.WalkRequest"> & {
  * Use `create(WalkRequestSchema)` to create a new message.
  */
 export const WalkRequestSchema: GenMessage<WalkRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 16);
+  messageDesc(file_semmap_v1_session, 18);
 
 /**
  * Response of Walk: one step's result. Exactly one of step and error is set.
@@ -828,7 +885,7 @@ export type WalkResponse = Message<"semmap.v1.WalkResponse"> & {
  * Use `create(WalkResponseSchema)` to create a new message.
  */
 export const WalkResponseSchema: GenMessage<WalkResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 17);
+  messageDesc(file_semmap_v1_session, 19);
 
 /**
  * A step of a Walk stream the service refused: the status the same request
@@ -858,7 +915,7 @@ export type StepError = Message<"semmap.v1.StepError"> & {
  * Use `create(StepErrorSchema)` to create a new message.
  */
 export const StepErrorSchema: GenMessage<StepError> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 18);
+  messageDesc(file_semmap_v1_session, 20);
 
 /**
  * A place of a map.
@@ -914,7 +971,7 @@ export type Place = Message<"semmap.v1.Place"> & {
  * Use `create(PlaceSchema)` to create a new message.
  */
 export const PlaceSchema: GenMessage<Place> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 19);
+  messageDesc(file_semmap_v1_session, 21);
 
 /**
  * A class observed at a place, with its count.
@@ -942,7 +999,7 @@ export type ObservedClass = Message<"semmap.v1.ObservedClass"> & {
  * Use `create(ObservedClassSchema)` to create a new message.
  */
 export const ObservedClassSchema: GenMessage<ObservedClass> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 20);
+  messageDesc(file_semmap_v1_session, 22);
 
 /**
  * A word said at a place, with its count.
@@ -970,7 +1027,7 @@ export type SaidWord = Message<"semmap.v1.SaidWord"> & {
  * Use `create(SaidWordSchema)` to create a new message.
  */
 export const SaidWordSchema: GenMessage<SaidWord> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 21);
+  messageDesc(file_semmap_v1_session, 23);
 
 /**
  * A walked transition.
@@ -1012,7 +1069,7 @@ export type Transition = Message<"semmap.v1.Transition"> & {
  * Use `create(TransitionSchema)` to create a new message.
  */
 export const TransitionSchema: GenMessage<Transition> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 22);
+  messageDesc(file_semmap_v1_session, 24);
 
 /**
  * Request of GetMap.
@@ -1033,7 +1090,7 @@ export type GetMapRequest = Message<"semmap.v1.GetMapRequest"> & {
  * Use `create(GetMapRequestSchema)` to create a new message.
  */
 export const GetMapRequestSchema: GenMessage<GetMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 23);
+  messageDesc(file_semmap_v1_session, 25);
 
 /**
  * Response of GetMap.
@@ -1075,7 +1132,7 @@ export type GetMapResponse = Message<"semmap.v1.GetMapResponse"> & {
  * Use `create(GetMapResponseSchema)` to create a new message.
  */
 export const GetMapResponseSchema: GenMessage<GetMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 24);
+  messageDesc(file_semmap_v1_session, 26);
 
 /**
  * Request of WatchSession.
@@ -1104,7 +1161,7 @@ export type WatchSessionRequest = Message<"semmap.v1.WatchSessionRequest"> & {
  * Use `create(WatchSessionRequestSchema)` to create a new message.
  */
 export const WatchSessionRequestSchema: GenMessage<WatchSessionRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 25);
+  messageDesc(file_semmap_v1_session, 27);
 
 /**
  * Response of WatchSession: the map as of `map.steps` steps.
@@ -1125,7 +1182,7 @@ export type WatchSessionResponse = Message<"semmap.v1.WatchSessionResponse"> & {
  * Use `create(WatchSessionResponseSchema)` to create a new message.
  */
 export const WatchSessionResponseSchema: GenMessage<WatchSessionResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 26);
+  messageDesc(file_semmap_v1_session, 28);
 
 /**
  * Request of ExportMap.
@@ -1153,7 +1210,7 @@ export type ExportMapRequest = Message<"semmap.v1.ExportMapRequest"> & {
  * Use `create(ExportMapRequestSchema)` to create a new message.
  */
 export const ExportMapRequestSchema: GenMessage<ExportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 27);
+  messageDesc(file_semmap_v1_session, 29);
 
 /**
  * Response of ExportMap.
@@ -1181,7 +1238,7 @@ export type ExportMapResponse = Message<"semmap.v1.ExportMapResponse"> & {
  * Use `create(ExportMapResponseSchema)` to create a new message.
  */
 export const ExportMapResponseSchema: GenMessage<ExportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 28);
+  messageDesc(file_semmap_v1_session, 30);
 
 /**
  * Request of ImportMap.
@@ -1223,7 +1280,7 @@ export type ImportMapRequest = Message<"semmap.v1.ImportMapRequest"> & {
  * Use `create(ImportMapRequestSchema)` to create a new message.
  */
 export const ImportMapRequestSchema: GenMessage<ImportMapRequest> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 29);
+  messageDesc(file_semmap_v1_session, 31);
 
 /**
  * Response of ImportMap.
@@ -1244,7 +1301,7 @@ export type ImportMapResponse = Message<"semmap.v1.ImportMapResponse"> & {
  * Use `create(ImportMapResponseSchema)` to create a new message.
  */
 export const ImportMapResponseSchema: GenMessage<ImportMapResponse> = /*@__PURE__*/
-  messageDesc(file_semmap_v1_session, 30);
+  messageDesc(file_semmap_v1_session, 32);
 
 /**
  * The decision rule for new places.
@@ -1459,6 +1516,19 @@ export const SessionService: GenService<{
     methodKind: "unary";
     input: typeof ImportMapRequestSchema;
     output: typeof ImportMapResponseSchema;
+  },
+  /**
+   * Move a session to a newer version of its ontology: every class observed
+   * at its places is re-bound by IRI, the map, belief and steps unchanged.
+   * FAILED_PRECONDITION, listing them, if an observed class is not in the
+   * new version (nothing changes), or for an older version.
+   *
+   * @generated from rpc semmap.v1.SessionService.MigrateSession
+   */
+  migrateSession: {
+    methodKind: "unary";
+    input: typeof MigrateSessionRequestSchema;
+    output: typeof MigrateSessionResponseSchema;
   },
   /**
    * Watch a session: its whole map at once, then again after each step
