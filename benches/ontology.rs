@@ -1,6 +1,7 @@
 //! The ontology's costs: a likelihood from the cached relation index vs the
 //! same relation by SPARQL queries on the store, and loading throughput
-//! (triples/s) on a generated ontology.
+//! (triples/s) on a generated ontology, without and with the version's
+//! canonical hash.
 //!
 //! `cargo bench --profile dev --bench ontology`. The loading benchmark uses
 //! 100,000 classes under `cargo bench` and 2,000 in test mode (`cargo test
@@ -17,7 +18,7 @@ use oxigraph::io::RdfFormat;
 use oxigraph::model::NamedNode;
 use oxigraph::store::Store;
 use semmap_core::semantics::{ClassRelations, LikelihoodModel, Likelihoods};
-use semmap_ontology::{Ontology, relation_by_sparql};
+use semmap_ontology::{Ontology, Reasoning, relation_by_sparql};
 
 fn likelihood_cached_vs_sparql(c: &mut Criterion) {
     let store = Store::new().unwrap();
@@ -74,6 +75,16 @@ fn loading_throughput(c: &mut Criterion) {
         b.iter(|| {
             let store = Store::new().unwrap();
             black_box(Ontology::load(&store, graph.clone(), data.as_bytes(), RdfFormat::Turtle).unwrap())
+        })
+    });
+    // What LoadOntology runs before it stores: parse, index and the
+    // version's canonical hash (RDFC-1.0, on a thread beside the index).
+    g.bench_function(format!("{n}_classes_{triples}_triples_with_canonical_hash"), |b| {
+        b.iter(|| {
+            black_box(
+                Ontology::prepare_reasoned(data.as_bytes(), RdfFormat::Turtle, graph.clone(), 64, &[], Reasoning::None)
+                    .unwrap(),
+            )
         })
     });
     g.finish();

@@ -128,6 +128,11 @@ fn outward_facing_crates_are_used_only_where_they_belong() {
     // The NATS client: the cluster's step log only (and the tests that
     // tamper with its streams).
     assert_eq!(users("async-nats"), set(&["semmap-cluster"]), "async-nats");
+    // RDF canonicalisation, isomorphism and reasoning: the ontology layer's
+    // (the rest of the house asks it for hashes and entailments).
+    for rdf_tool in ["sophia_api", "sophia_c14n", "sophia_isomorphism", "reasonable"] {
+        assert_eq!(users(rdf_tool), set(&["semmap-ontology"]), "{rdf_tool}");
+    }
     // HTTP routing: the HTTP face, and nothing else names axum.
     assert_eq!(users("axum"), set(&["semmap-http"]), "axum");
 }
