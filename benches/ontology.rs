@@ -1,7 +1,8 @@
 //! The ontology's costs: a likelihood from the cached relation index vs the
 //! same relation by SPARQL queries on the store, and loading throughput
-//! (triples/s) on a generated ontology, without and with the version's
-//! canonical hash.
+//! (triples/s) on a generated ontology: indexed only, indexed and committed
+//! to an in-memory store, and indexed with the version's canonical hash
+//! (what LoadOntology runs before it writes to its store).
 //!
 //! `cargo bench --profile dev --bench ontology`. The loading benchmark uses
 //! 100,000 classes under `cargo bench` and 2,000 in test mode (`cargo test
@@ -71,6 +72,12 @@ fn loading_throughput(c: &mut Criterion) {
     let mut g = c.benchmark_group("ontology_load");
     g.sample_size(10).measurement_time(Duration::from_secs(5)).warm_up_time(Duration::from_millis(100));
     g.throughput(Throughput::Elements(triples));
+    // Parse, validation and the index (from the parsed quads), nothing
+    // stored: what turns a document into what localization uses.
+    g.bench_function(format!("{n}_classes_{triples}_triples_indexed"), |b| {
+        b.iter(|| black_box(Ontology::prepare(data.as_bytes(), RdfFormat::Turtle, graph.clone()).unwrap()))
+    });
+    // The same and the quads committed into an in-memory store.
     g.bench_function(format!("{n}_classes_{triples}_triples"), |b| {
         b.iter(|| {
             let store = Store::new().unwrap();

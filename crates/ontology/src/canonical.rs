@@ -9,7 +9,8 @@
 //! strings, so nothing is copied; every triple is put in the default graph
 //! (an ontology is one graph, whatever named graph holds it here).
 
-use std::collections::BTreeSet;
+use foldhash::{HashSet, HashSetExt};
+use std::fmt::Write as _;
 
 use oxigraph::model::{NamedOrBlankNode, Quad, Term};
 use sha2::{Digest, Sha256};
@@ -55,23 +56,112 @@ fn quad_triple(q: &Quad) -> [SimpleTerm<'_>; 3] {
     [subject_term(&q.subject), iri_term(q.predicate.as_str()), term(&q.object)]
 }
 
-/// The triples of `quads` as one set in the default graph: what RDFC-1.0
-/// canonicalises (a set, so a triple stated twice counts once).
-fn as_dataset(quads: &[Quad]) -> BTreeSet<([SimpleTerm<'_>; 3], Option<SimpleTerm<'_>>)> {
-    quads.iter().map(|q| (quad_triple(q), None)).collect()
+/// Write `term` in canonical N-Quads (RDFC-1.0 § 4.3 / N-Quads § 7): IRIs
+/// as written, literals with only `"`, `\`, the control characters and
+/// DEL escaped (the named ones by name, the others as `\uXXXX`), language
+/// tags in lower case, `xsd:string` left implicit. `tests` compare the
+/// result with `sophia_c14n::rdfc10::normalize`'s own serialisation.
+fn write_nq<T: sophia_api::term::Term>(term: T, out: &mut String) {
+    use sophia_api::term::TermKind;
+    match term.kind() {
+        TermKind::Iri => {
+            out.push('<');
+            out.push_str(term.iri().expect("an IRI").as_str());
+            out.push('>');
+        }
+        TermKind::BlankNode => {
+            out.push_str("_:");
+            out.push_str(term.bnode_id().expect("a blank node").as_str());
+        }
+        TermKind::Literal => {
+            out.push('"');
+            for c in term.lexical_form().expect("a literal").chars() {
+                match c {
+                    '"' => out.push_str("\\\""),
+                    '\\' => out.push_str("\\\\"),
+                    '\n' => out.push_str("\\n"),
+                    '\r' => out.push_str("\\r"),
+                    '\t' => out.push_str("\\t"),
+                    '\x08' => out.push_str("\\b"),
+                    '\x0c' => out.push_str("\\f"),
+                    '\x7f' => out.push_str("\\u007F"),
+                    c if c <= '\x1f' => {
+                        let _ = write!(out, "\\u{:04X}", c as u32);
+                    }
+                    c => out.push(c),
+                }
+            }
+            out.push('"');
+            if let Some(tag) = term.language_tag() {
+                out.push('@');
+                out.push_str(&tag.as_str().to_ascii_lowercase());
+            } else if let Some(datatype) = term.datatype()
+                && datatype.as_str() != XSD_STRING
+            {
+                out.push_str("^^<");
+                out.push_str(datatype.as_str());
+                out.push('>');
+            }
+        }
+        // Neither comes out of parsing an ontology (RDF 1.1 has no triple
+        // terms; documents have no variables), and relabelling refuses them.
+        TermKind::Triple | TermKind::Variable => unreachable!("refused by sophia_c14n's relabelling"),
+    }
 }
 
+/// One triple's canonical N-Quads line (default graph) appended to
+/// `text`, its range to `lines`.
+fn write_line<T: sophia_api::term::Term>(triple: &[T; 3], text: &mut String, lines: &mut Vec<(usize, usize)>) {
+    let start = text.len();
+    for term in triple {
+        write_nq(term.borrow_term(), text);
+        text.push(' ');
+    }
+    text.push_str(".\n");
+    lines.push((start, text.len()));
+}
+
+const XSD_STRING: &str = "http://www.w3.org/2001/XMLSchema#string";
+
 /// The SHA-256 (hex) of the RDFC-1.0 canonical N-Quads of the triples of
-/// `quads`, graph names ignored. Blank nodes are relabelled canonically
-/// (SHA-256, sophia's default limits: a graph whose blank nodes are too
-/// symmetric to label within them is refused as
+/// `quads`, graph names ignored. Blank nodes are relabelled canonically by
+/// `sophia_c14n` (SHA-256, its default limits: a graph whose blank nodes
+/// are too symmetric to label within them is refused as
 /// [`OntologyError::Canonical`]; published ontologies are far from it).
+/// The relabelled quads are then written as canonical N-Quads lines, sorted
+/// in code point order (UTF-8 byte order is code point order) and hashed:
+/// what `sophia_c14n::rdfc10::normalize` writes, but each line serialised
+/// once, where its sort serialises both terms of every comparison (3.4 s
+/// instead of 0.4 s for 400,000 triples).
 pub fn canonical_hash(quads: &[Quad]) -> Result<String, OntologyError> {
-    let dataset = as_dataset(quads);
-    let mut digest = HashWriter(Sha256::new());
-    sophia_c14n::rdfc10::normalize(&dataset, &mut digest)
+    let mut text = String::with_capacity(quads.len() * 100);
+    let mut lines: Vec<(usize, usize)> = Vec::with_capacity(quads.len());
+    // Relabelling reads only the quads that mention a blank node (its hashes
+    // are of those quads), so the others are written as they are, and only
+    // these go through sophia, as a set: a repeated quad would change them.
+    let mut with_blank_nodes: HashSet<([SimpleTerm<'_>; 3], Option<SimpleTerm<'_>>)> = HashSet::new();
+    for q in quads {
+        let triple = quad_triple(q);
+        if q.subject.is_blank_node() || q.object.is_blank_node() {
+            with_blank_nodes.insert((triple, None));
+        } else {
+            write_line(&triple, &mut text, &mut lines);
+        }
+    }
+    let (relabelled, _) = sophia_c14n::rdfc10::relabel(&with_blank_nodes)
         .map_err(|e| OntologyError::Canonical { reason: e.to_string() })?;
-    Ok(digest.0.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    for (spo, _graph) in &relabelled {
+        write_line(spo, &mut text, &mut lines);
+    }
+    let bytes = text.as_bytes();
+    lines.sort_unstable_by(|a, b| bytes[a.0..a.1].cmp(&bytes[b.0..b.1]));
+    // A dataset is a set: a triple stated twice is one line.
+    lines.dedup_by(|a, b| bytes[a.0..a.1] == bytes[b.0..b.1]);
+    let mut digest = Sha256::new();
+    for &(start, end) in &lines {
+        digest.update(&bytes[start..end]);
+    }
+    Ok(digest.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// A document's canonical hash, as [`canonical_hash`] of what
@@ -91,25 +181,65 @@ pub fn isomorphic(a: &[Quad], b: &[Quad]) -> Result<bool, OntologyError> {
     sophia_isomorphism::isomorphic_graphs(&ga, &gb).map_err(|e| OntologyError::Canonical { reason: e.to_string() })
 }
 
-/// `io::Write` into a running SHA-256, so the canonical form is hashed as it
-/// is written instead of being held in memory (8 MB for Brick).
-struct HashWriter(Sha256);
-
-impl std::io::Write for HashWriter {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.update(buf);
-        Ok(buf.len())
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use oxigraph::io::RdfFormat;
+
+    /// `io::Write` into a running SHA-256, so the canonical form is hashed as it
+    /// is written instead of being held in memory (8 MB for Brick).
+    struct HashWriter(Sha256);
+
+    impl std::io::Write for HashWriter {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.update(buf);
+            Ok(buf.len())
+        }
+
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// The hash as sophia's `normalize` writes the canonical form: the
+    /// reference [`canonical_hash`] must equal.
+    fn reference_hash(quads: &[Quad]) -> String {
+        let dataset: std::collections::BTreeSet<_> = quads.iter().map(|q| (quad_triple(q), None)).collect();
+        let mut digest = HashWriter(Sha256::new());
+        sophia_c14n::rdfc10::normalize(&dataset, &mut digest).unwrap();
+        digest.0.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    fn quads_of(doc: &str, format: RdfFormat) -> Vec<Quad> {
+        crate::parse(doc.as_bytes(), format, &oxigraph::model::NamedNode::new_unchecked("urn:g")).unwrap()
+    }
+
+    #[test]
+    fn the_hash_is_what_sophias_normalize_writes() {
+        // Literals with every escaped character, language tags in upper
+        // case, datatypes, xsd:string written out, IRIs sorting as prefixes
+        // of others, repeated triples, and blank nodes in chains and in
+        // symmetric pairs, which relabelling must tell apart.
+        let torture = r#"
+            @prefix ex: <https://example.org/> .
+            @prefix xsd: <http://www.w3.org/2001/XMLSchema#> .
+            ex:a ex:p "quote \" backslash \\ nl \n cr \r tab \t bs \b ff \f del \u007F nul \u0000 us \u001F é ☃ 𝄞" .
+            ex:a ex:p "x"@EN-GB , "x"@en , "x" , "x"^^xsd:string , "1"^^xsd:integer , "x y" , "x"^^ex:dt .
+            ex:ab ex:p ex:a . ex:a ex:pp ex:ab . ex:a ex:p ex:a . ex:a ex:p ex:a .
+            ex:c ex:q [ ex:r [ ex:s "deep" ] ] .
+            _:u ex:t _:v . _:v ex:t _:u . _:w ex:t _:x . _:x ex:t _:w .
+            ex:d ex:list ( ex:e "f" [ ex:g ex:h ] ) .
+        "#;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../ontologies");
+        let mut documents = vec![(torture.to_string(), RdfFormat::Turtle)];
+        for name in ["urban.ttl", "indoor.ttl", "semmap.ttl"] {
+            documents.push((std::fs::read_to_string(root.join(name)).unwrap(), RdfFormat::Turtle));
+        }
+        for (doc, format) in &documents {
+            let quads = quads_of(doc, *format);
+            assert_eq!(canonical_hash(&quads).unwrap(), reference_hash(&quads));
+        }
+    }
 
     fn hash(doc: &str, format: RdfFormat) -> String {
         canonical_hash_of_document(doc.as_bytes(), format).unwrap()

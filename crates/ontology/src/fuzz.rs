@@ -7,7 +7,9 @@
 //! yields an index whose relations are consistent — every class is `Same`
 //! to itself, `relate(b, a)` is the inverse of `relate(a, b)`, hop counts
 //! are at least 1 and at most the depth — and every label of a class
-//! resolves to a set that contains it.
+//! resolves to a set that contains it. And the index computed from the
+//! quads (what loading runs) is the index the SPARQL queries give on a store
+//! holding them (what a restart runs), or both refuse alike.
 
 use oxigraph::io::{JsonLdProfileSet, RdfFormat};
 use oxigraph::model::NamedNode;
@@ -18,6 +20,14 @@ use semmap_core::semantics::{ClassId, ClassRelations, Relation};
 /// Classes checked pairwise (the rest only against themselves), so one
 /// input stays fast.
 const PAIRWISE: usize = 48;
+
+/// The index by the SPARQL queries on a scratch store holding `quads`
+/// (an error as its message: `OntologyError` has no equality).
+fn by_sparql(quads: &[oxigraph::model::Quad], graph: &NamedNode) -> Result<Ontology, String> {
+    let store = oxigraph::store::Store::new().map_err(|e| e.to_string())?;
+    store.extend(quads.iter().cloned()).map_err(|e| e.to_string())?;
+    Ontology::from_store(&store, graph.clone()).map_err(|e| e.to_string())
+}
 
 /// Load `data` as described in the module docs and check the oracle;
 /// panics on a violation.
@@ -30,10 +40,19 @@ pub fn ontology_load(data: &[u8]) {
         _ => RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() },
     };
     let graph = NamedNode::new_unchecked("urn:semmap:fuzz:ontology");
-    let ontology = match Ontology::prepare(document, format, graph) {
-        Ok((ontology, _quads)) => ontology,
+    let ontology = match Ontology::prepare(document, format, graph.clone()) {
+        Ok((ontology, quads)) => {
+            assert_eq!(Ok(&ontology), by_sparql(&quads, &graph).as_ref(), "the index from quads is not SPARQL's");
+            ontology
+        }
         Err(e) => {
             assert!(!e.to_string().is_empty(), "an empty error message");
+            // A document that parses but is refused is refused by the
+            // SPARQL path too, for the same reason.
+            if let Ok(quads) = super::parse(document, format, &graph) {
+                let e2 = by_sparql(&quads, &graph).expect_err("refused from quads, accepted by SPARQL");
+                assert_eq!(e.to_string(), e2, "refused for different reasons");
+            }
             return;
         }
     };

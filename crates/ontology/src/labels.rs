@@ -1,8 +1,6 @@
 //! Resolving what a person says ("a chemist", "Traffic lights", "panetteria")
 //! to ontology classes.
 
-use std::collections::BTreeMap;
-
 use semmap_core::semantics::ClassId;
 
 /// Where a label came from; earlier kinds rank first when a label is shared.
@@ -59,6 +57,11 @@ pub fn words(name: &str) -> Vec<String> {
 /// ("CafeOrCoffeeShop" → "Cafe", "Coffee Shop"); none when it has no "or"
 /// between two words.
 pub fn or_alternatives(name: &str) -> Vec<String> {
+    // The word "or" is the letters o, r side by side: without them (most
+    // names), no need to split into words.
+    if !name.as_bytes().windows(2).any(|w| w.eq_ignore_ascii_case(b"or")) {
+        return Vec::new();
+    }
     let w = words(name);
     let parts: Vec<String> =
         w.split(|x| x.eq_ignore_ascii_case("or")).filter(|p| !p.is_empty()).map(|p| p.join(" ")).collect();
@@ -82,39 +85,66 @@ pub struct LabelEntry {
 /// `-` removed, so "Traffic lights", "traffic-lights" and the local name
 /// "TrafficLights" are one key.
 pub fn normalize(label: &str) -> String {
+    if label.is_ascii() {
+        // The same, byte by byte (most labels).
+        // (`char::is_whitespace`, not `u8::is_ascii_whitespace`, which
+        // leaves out the vertical tab.)
+        let bytes = label.bytes().filter(|&b| !(b as char).is_whitespace() && b != b'_' && b != b'-');
+        return bytes.map(|b| b.to_ascii_lowercase() as char).collect();
+    }
     label.chars().filter(|c| !c.is_whitespace() && *c != '_' && *c != '-').flat_map(char::to_lowercase).collect()
 }
 
-/// Normalised label → every entry with that key.
-#[derive(Clone, Debug, Default)]
+/// Normalised label → every entry with that key: the keys sorted, each
+/// key's entries a run of one flat list (no map node or list per key; a
+/// lookup is a binary search).
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct LabelIndex {
-    by_key: BTreeMap<String, Vec<LabelEntry>>,
+    /// Distinct keys, sorted.
+    keys: Vec<String>,
+    /// `entries[starts[i]..starts[i + 1]]` are `keys[i]`'s, sorted.
+    starts: Vec<usize>,
+    entries: Vec<LabelEntry>,
 }
 
 impl LabelIndex {
     /// Index the given entries (duplicates are kept once).
     pub fn new(entries: impl IntoIterator<Item = LabelEntry>) -> Self {
-        let mut by_key: BTreeMap<String, Vec<LabelEntry>> = BTreeMap::new();
-        for e in entries {
-            let key = normalize(&e.text);
-            if key.is_empty() {
-                continue;
+        // Sorted by key, then by the entry order (which compares every
+        // field, so equal entries end up adjacent), then cut into runs.
+        let mut keyed: Vec<(String, LabelEntry)> =
+            entries.into_iter().map(|e| (normalize(&e.text), e)).filter(|(key, _)| !key.is_empty()).collect();
+        keyed.sort_unstable_by(|(ka, a), (kb, b)| {
+            (ka, a.kind, a.class, &a.lang, &a.text).cmp(&(kb, b.kind, b.class, &b.lang, &b.text))
+        });
+        keyed.dedup();
+        let mut index = LabelIndex { keys: Vec::new(), starts: Vec::new(), entries: Vec::with_capacity(keyed.len()) };
+        for (key, e) in keyed {
+            if index.keys.last() != Some(&key) {
+                index.keys.push(key);
+                index.starts.push(index.entries.len());
             }
-            let list = by_key.entry(key).or_default();
-            if !list.contains(&e) {
-                list.push(e);
-            }
+            index.entries.push(e);
         }
-        for list in by_key.values_mut() {
-            list.sort_by(|a, b| (a.kind, a.class, &a.lang, &a.text).cmp(&(b.kind, b.class, &b.lang, &b.text)));
-        }
-        LabelIndex { by_key }
+        index.starts.push(index.entries.len());
+        index
+    }
+
+    /// Every key with its entries, in key order.
+    fn runs(&self) -> impl Iterator<Item = (&String, &[LabelEntry])> {
+        self.keys.iter().enumerate().map(|(i, k)| (k, &self.entries[self.starts[i]..self.starts[i + 1]]))
+    }
+
+    /// The entries of a normalised key.
+    fn entries_of(&self, key: &str) -> Option<&[LabelEntry]> {
+        let i = self.keys.binary_search_by(|k| k.as_str().cmp(key)).ok()?;
+        Some(&self.entries[self.starts[i]..self.starts[i + 1]])
     }
 
     /// Classes a label names, best first: entries in the preferred language
     /// (or with no language) first, then by label kind, then class id.
     pub fn lookup(&self, label: &str, preferred_lang: Option<&str>) -> Vec<ClassId> {
-        let Some(entries) = self.by_key.get(&normalize(label)) else {
+        let Some(entries) = self.entries_of(&normalize(label)) else {
             return Vec::new();
         };
         let pref = preferred_lang.map(str::to_ascii_lowercase);
@@ -142,8 +172,7 @@ impl LabelIndex {
     /// name's alternative ([`LabelKind::LocalNamePart`]) that another
     /// class has as a label is not ambiguous: the label ranks first.
     pub fn ambiguous(&self) -> Vec<(String, Vec<ClassId>)> {
-        self.by_key
-            .iter()
+        self.runs()
             .filter_map(|(k, v)| {
                 let only_parts = v.iter().all(|e| e.kind == LabelKind::LocalNamePart);
                 let mut classes: Vec<ClassId> =
@@ -160,8 +189,7 @@ impl LabelIndex {
     pub fn suggest(&self, label: &str, n: usize) -> Vec<String> {
         let key = normalize(label);
         let mut scored: Vec<(f64, &str)> = self
-            .by_key
-            .iter()
+            .runs()
             .map(|(k, v)| (strsim::jaro_winkler(&key, k), v[0].text.as_str()))
             .filter(|(s, _)| *s >= 0.7)
             .collect();
@@ -180,12 +208,12 @@ impl LabelIndex {
 
     /// Number of distinct keys.
     pub fn len(&self) -> usize {
-        self.by_key.len()
+        self.keys.len()
     }
 
     /// Whether there are no labels.
     pub fn is_empty(&self) -> bool {
-        self.by_key.is_empty()
+        self.keys.is_empty()
     }
 }
 
@@ -201,6 +229,15 @@ mod tests {
     fn normalisation_ignores_case_space_and_dashes() {
         assert_eq!(normalize("  Traffic   Lights "), "trafficlights");
         assert_eq!(normalize("traffic-lights"), normalize("TrafficLights"));
+        // The ASCII path is the general one on every ASCII character.
+        let ascii: String = (0u8..128).map(char::from).collect();
+        let general: String = ascii
+            .chars()
+            .filter(|c| !c.is_whitespace() && *c != '_' && *c != '-')
+            .flat_map(char::to_lowercase)
+            .collect();
+        assert_eq!(normalize(&ascii), general);
+        assert_eq!(normalize("Caffè\u{0B}Bar"), "caffèbar");
     }
 
     #[test]

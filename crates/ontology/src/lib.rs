@@ -3,14 +3,18 @@
 //!
 //! oxigraph is used here only as an in-memory SPARQL engine over one
 //! ontology (no RocksDB: `tests/architecture.rs` checks the tree); the
-//! durable store is `semmap-store`'s. Each
-//! ontology lives in its own named graph; every question about classes is a
-//! SPARQL query from [`sparql`] run on that graph. Loading runs those queries
-//! once and keeps their answers as a [`RelationTable`] and a [`LabelIndex`],
-//! so localization never queries the store. The one exception is the
-//! closure (`ancestor.rq`): loading computes it by breadth-first search over
-//! the direct-parent answers, because the property-path query costs about
-//! the cube of the depth; the tests check the two agree for every pair.
+//! durable store is `semmap-store`'s. Each ontology lives in its own named
+//! graph; every question about classes is defined by a SPARQL query of
+//! [`sparql`]. The index ([`RelationTable`], [`LabelIndex`]) is built from
+//! those queries' answers, so localization never queries the store. A
+//! stored ontology (a restart) gets them by running the queries; a document
+//! being loaded gets the same answers in one pass over its parsed quads
+//! (`facts.rs`), because staging it in a scratch store and querying cost
+//! most of a load; the tests and the fuzz target check that the two give
+//! the same index. The closure (`ancestor.rq`) is computed by breadth-first
+//! search over the direct-parent answers on both paths, because the
+//! property-path query costs about the cube of the depth; the tests check
+//! the two agree for every pair.
 
 #![warn(missing_docs)]
 
@@ -18,12 +22,13 @@ pub mod canonical;
 mod depth;
 pub mod entail;
 mod error;
+mod facts;
 /// Fuzz harness (see `fuzz/`).
 pub mod fuzz;
 mod labels;
 pub mod sparql;
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use std::path::Path;
 
 use oxigraph::io::{JsonLdProfileSet, RdfParser};
@@ -60,6 +65,7 @@ pub fn json_ld() -> RdfFormat {
     RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() }
 }
 
+use facts::Facts;
 use semmap_core::semantics::{ClassId, ClassRelations, Relation, RelationFacts, RelationTable, find_cycles};
 
 /// Most (class, ancestor) pairs an ontology's index may hold: 8 bytes each,
@@ -80,13 +86,13 @@ pub struct ClassInfo {
 }
 
 /// A loaded, validated ontology: its classes, labels and relation index.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Ontology {
     graph: NamedNode,
     iri: Option<String>,
     version: Option<String>,
     classes: Vec<ClassInfo>,
-    by_iri: HashMap<String, ClassId>,
+    by_iri: foldhash::HashMap<String, ClassId>,
     labels: LabelIndex,
     relations: RelationTable,
     warnings: Vec<OntologyWarning>,
@@ -279,21 +285,24 @@ pub fn local_name(iri: &str) -> &str {
 }
 
 /// The union-find's groups as classes (ids in order of their smallest
-/// IRI's position) and each IRI's class.
-fn equivalence_groups(names: &[String], uf: &mut [usize]) -> (Vec<ClassInfo>, HashMap<String, ClassId>) {
-    let mut groups: BTreeMap<usize, Vec<String>> = BTreeMap::new();
+/// IRI's position) and each name's class.
+fn equivalence_groups<S: AsRef<str>>(names: &[S], uf: &mut [usize]) -> (Vec<ClassInfo>, Vec<ClassId>) {
+    let mut group_of_root: Vec<u32> = vec![u32::MAX; names.len()];
+    let mut group_of = Vec::with_capacity(names.len());
+    let mut classes: Vec<ClassInfo> = Vec::new();
+    // Names are sorted and a root is its group's smallest index, so a group
+    // is first met at its root: ids come in the order of smallest IRIs.
     for (i, n) in names.iter().enumerate() {
-        groups.entry(find(uf, i)).or_default().push(n.clone());
-    }
-    let mut classes = Vec::with_capacity(groups.len());
-    let mut by_iri = HashMap::with_capacity(names.len());
-    for (id, (_, group)) in groups.into_iter().enumerate() {
-        for iri in &group {
-            by_iri.insert(iri.clone(), ClassId(id as u32));
+        let r = find(uf, i);
+        if group_of_root[r] == u32::MAX {
+            group_of_root[r] = classes.len() as u32;
+            classes.push(ClassInfo { iris: Vec::new(), labels: Vec::new(), synonyms: Vec::new() });
         }
-        classes.push(ClassInfo { iris: group, labels: Vec::new(), synonyms: Vec::new() });
+        let id = group_of_root[r];
+        classes[id as usize].iris.push(n.as_ref().to_string());
+        group_of.push(ClassId(id));
     }
-    (classes, by_iri)
+    (classes, group_of)
 }
 
 /// The transitive reduction of a DAG's (child, parent) edges: (c, p) is
@@ -342,8 +351,9 @@ fn find(uf: &mut [usize], mut x: usize) -> usize {
 
 impl Ontology {
     /// Parse, validate and store an ontology in `graph` of `store`, replacing
-    /// what the graph held. Validation runs on a scratch in-memory store
-    /// first, so a rejected ontology leaves `store` unchanged.
+    /// what the graph held. Validation and the index come first
+    /// ([`Ontology::prepare`]), so a rejected ontology leaves `store`
+    /// unchanged.
     pub fn load(store: &Store, graph: NamedNode, data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
         let (ontology, quads) = Ontology::prepare(data, format, graph.clone())?;
         let mut tx = store.start_transaction()?;
@@ -353,8 +363,9 @@ impl Ontology {
         Ok(ontology)
     }
 
-    /// Parse and validate an ontology on a scratch in-memory store, without
-    /// storing it anywhere: the index and the quads (in `graph`) to store.
+    /// Parse and validate an ontology and build its index from the parsed
+    /// quads, without storing it anywhere: the index and the quads (in
+    /// `graph`) to store.
     /// Nested at most [`DEFAULT_RDF_MAX_DEPTH`] levels: see
     /// [`Ontology::prepare_with_limit`].
     pub fn prepare(data: &[u8], format: RdfFormat, graph: NamedNode) -> Result<(Ontology, Vec<Quad>), OntologyError> {
@@ -399,21 +410,11 @@ impl Ontology {
         reasoning: Reasoning,
     ) -> Result<Prepared, OntologyError> {
         let mut quads = parse_selected(data, format, &graph, max_depth, graphs)?;
-        let staging = Store::new()?;
-        let mut loader = staging.bulk_loader();
-        loader.load_quads(quads.iter().cloned())?;
-        loader.commit()?;
         let mut added = 0;
         if reasoning != Reasoning::None {
-            let classes: Vec<String> = sparql::select(&staging, &graph, sparql::CLASSES, &[], &["class"])?
-                .iter()
-                .filter_map(|r| iri_of(&r[0]).map(str::to_string))
-                .collect();
+            let classes: Vec<String> = Facts::from_quads(&quads).names.into_iter().map(str::to_string).collect();
             let entailed = entailed_class_structure(&quads, &classes, reasoning, &graph)?;
             added = entailed.len();
-            let mut loader = staging.bulk_loader();
-            loader.load_quads(entailed.iter().cloned())?;
-            loader.commit()?;
             quads.extend(entailed);
         }
         let (ontology, hash) = std::thread::scope(|scope| {
@@ -423,20 +424,17 @@ impl Ontology {
                 .name("semmap-c14n".into())
                 .spawn_scoped(scope, || canonical_hash(&quads))
                 .map_err(OntologyError::Thread)?;
-            let ontology = Ontology::from_store_reasoned(&staging, graph, reasoning);
+            let ontology = Ontology::index_quads(&quads, graph, reasoning);
             let hash = hash.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
             Ok::<_, OntologyError>((ontology?, hash?))
         })?;
         Ok(Prepared { ontology, quads, entailed: added, canonical_hash: hash })
     }
 
-    /// The index of `quads` (all in `graph`), on a scratch in-memory store.
+    /// The index of `quads` (all in `graph`), computed from the quads
+    /// themselves ([`Facts::from_quads`]), no store.
     fn index_quads(quads: &[Quad], graph: NamedNode, reasoning: Reasoning) -> Result<Ontology, OntologyError> {
-        let staging = Store::new()?;
-        let mut loader = staging.bulk_loader();
-        loader.load_quads(quads.iter().cloned())?;
-        loader.commit()?;
-        Ontology::from_store_reasoned(&staging, graph, reasoning)
+        Ontology::from_facts(Facts::from_quads(quads), graph, reasoning)
     }
 
     /// [`Ontology::load`] from a file; the format comes from its name unless
@@ -451,8 +449,8 @@ impl Ontology {
         Ontology::load(store, graph, &data, format)
     }
 
-    /// Read, validate and index an ontology file without storing it (on a
-    /// scratch in-memory store, as [`Ontology::prepare`]); the format comes
+    /// Read, validate and index an ontology file without storing it (as
+    /// [`Ontology::prepare`]); the format comes
     /// from its name unless given. For command-line tools and the simulator.
     pub fn read_file(path: &Path, format: Option<RdfFormat>) -> Result<Ontology, OntologyError> {
         let (data, format) = read_document(path, format)?;
@@ -481,36 +479,25 @@ impl Ontology {
         graph: NamedNode,
         reasoning: Reasoning,
     ) -> Result<Ontology, OntologyError> {
-        let iris = |text: &str| -> Result<Vec<(String, String)>, OntologyError> {
-            Ok(sparql::select(store, &graph, text, &[], &["a", "b"])?
-                .iter()
-                .filter_map(|r| Some((iri_of(&r[0])?.to_string(), iri_of(&r[1])?.to_string())))
-                .collect())
-        };
+        let facts = Facts::by_sparql(store, &graph)?;
+        Ontology::from_facts(facts, graph, reasoning)
+    }
 
-        // Classes, merged into equivalence groups.
-        let mut all: BTreeSet<String> = sparql::select(store, &graph, sparql::CLASSES, &[], &["class"])?
-            .iter()
-            .filter_map(|r| iri_of(&r[0]).map(str::to_string))
-            .collect();
-        if all.is_empty() {
+    /// The index of an ontology from its queries' answers (however they
+    /// were got: [`Facts`]).
+    fn from_facts<S: AsRef<str>>(
+        facts: Facts<S>,
+        graph: NamedNode,
+        reasoning: Reasoning,
+    ) -> Result<Ontology, OntologyError> {
+        let Facts { names, same, parents, labels: label_rows, expressions, header, triples } = facts;
+        if names.is_empty() {
             return Err(OntologyError::NoClasses);
         }
-        // same.rq already leaves out owl:Thing and the like; filtering here
-        // too keeps them out of the class list whatever the query returns.
-        let same: Vec<(String, String)> = iris(sparql::SAME)?
-            .into_iter()
-            .filter(|(a, b)| !NOT_CLASSES.contains(&a.as_str()) && !NOT_CLASSES.contains(&b.as_str()))
-            .collect();
-        for (a, b) in &same {
-            all.insert(a.clone());
-            all.insert(b.clone());
-        }
-        let names: Vec<String> = all.into_iter().collect();
-        let pos: HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (n.as_str(), i)).collect();
+        let pos: foldhash::HashMap<&str, usize> = names.iter().enumerate().map(|(i, n)| (n.as_ref(), i)).collect();
         let mut uf: Vec<usize> = (0..names.len()).collect();
         for (a, b) in &same {
-            let (ra, rb) = (find(&mut uf, pos[a.as_str()]), find(&mut uf, pos[b.as_str()]));
+            let (ra, rb) = (find(&mut uf, pos[a.as_ref()]), find(&mut uf, pos[b.as_ref()]));
             // The smaller index (the smaller IRI) stays the representative.
             uf[ra.max(rb)] = ra.min(rb);
         }
@@ -520,12 +507,11 @@ impl Ontology {
         // ones and the edges made again, so published ontologies with such
         // cycles (DBpedia's) load. Contracting every strongly connected
         // component leaves a DAG, so one round does; the check stays.
-        let parents = iris(sparql::PARENT)?;
         let mut cycle_warnings = Vec::new();
         let mut round = 0;
-        let (classes, by_iri, parent_edges) = loop {
-            let (classes, by_iri) = equivalence_groups(&names, &mut uf);
-            let id_of = |iri: &str| by_iri.get(iri).copied();
+        let (classes, group_of, parent_edges) = loop {
+            let (classes, group_of) = equivalence_groups(&names, &mut uf);
+            let id_of = |iri: &S| pos.get(iri.as_ref()).map(|&i| group_of[i]);
             // Queries give (a, b) = (parent/ancestor, child/descendant).
             let mut edges: Vec<(ClassId, ClassId)> =
                 parents.iter().filter_map(|(a, b)| Some((id_of(b)?, id_of(a)?))).filter(|(c, p)| c != p).collect();
@@ -533,7 +519,7 @@ impl Ontology {
             edges.dedup();
             let cycles = find_cycles(classes.len(), &edges);
             if cycles.is_empty() {
-                break (classes, by_iri, edges);
+                break (classes, group_of, edges);
             }
             if round > 0 {
                 return Err(OntologyError::Cycle {
@@ -554,7 +540,9 @@ impl Ontology {
             }
         };
         let mut classes = classes;
-        let id_of = |iri: &str| by_iri.get(iri).copied();
+        let id_of = |iri: &str| pos.get(iri).map(|&i| group_of[i]);
+        let by_iri: foldhash::HashMap<String, ClassId> =
+            names.iter().zip(&group_of).map(|(n, &c)| (n.as_ref().to_string(), c)).collect();
 
         // The closure by breadth-first search over the parent edges, which is
         // what ancestor.rq defines; the property-path query itself costs about
@@ -568,30 +556,22 @@ impl Ontology {
 
         // Labels, plus each IRI's local name.
         let mut entries = Vec::new();
-        for row in sparql::select(store, &graph, sparql::LABELS, &[], &["class", "property", "label"])? {
-            let (Some(class), Some(prop), Some(Term::Literal(lit))) = (iri_of(&row[0]), iri_of(&row[1]), &row[2])
-            else {
-                continue;
-            };
-            let Some(class) = id_of(class) else { continue };
+        for row in label_rows {
+            let Some(class) = id_of(row.class.as_ref()) else { continue };
+            let text = row.text.as_ref();
             // A label with nothing to match on ("   ", "--") could never be
             // resolved and would show as a blank name: ignore it.
-            if normalize(lit.value()).is_empty() {
+            if !text.chars().any(|c| !c.is_whitespace() && c != '_' && c != '-') {
                 continue;
             }
-            let kind = match local_name(prop) {
-                "label" => LabelKind::Label,
-                "prefLabel" => LabelKind::PrefLabel,
-                _ => LabelKind::AltLabel,
-            };
-            let lang = lit.language().unwrap_or("").to_ascii_lowercase();
-            let pair = (lit.value().to_string(), lang.clone());
-            if kind == LabelKind::Label {
+            let lang = row.lang.as_ref().to_ascii_lowercase();
+            let pair = (text.to_string(), lang.clone());
+            if row.kind == LabelKind::Label {
                 classes[class.index()].labels.push(pair);
             } else {
                 classes[class.index()].synonyms.push(pair);
             }
-            entries.push(LabelEntry { class, text: lit.value().to_string(), lang, kind });
+            entries.push(LabelEntry { class, text: text.to_string(), lang, kind: row.kind });
         }
         for (id, c) in classes.iter_mut().enumerate() {
             c.labels.sort();
@@ -616,35 +596,18 @@ impl Ontology {
             }
         }
         let labels = LabelIndex::new(entries);
+        if !expressions.is_empty() {
+            cycle_warnings.push(OntologyWarning::Expressions { kinds: expressions });
+        }
         // Capped: one label shared by 10⁴ classes, or 10⁴ shared labels,
         // would otherwise make a list too large for every ListOntologies.
-        let mut kinds = Vec::new();
-        for row in sparql::select(store, &graph, sparql::EXPRESSIONS, &[], &["kind", "n"])? {
-            if let (Some(Term::Literal(k)), Some(Term::Literal(n))) = (&row[0], &row[1]) {
-                kinds.push((k.value().to_string(), n.value().parse::<usize>().unwrap_or(0)));
-            }
-        }
-        if !kinds.is_empty() {
-            cycle_warnings.push(OntologyWarning::Expressions { kinds });
-        }
         let warnings = OntologyWarning::capped(cycle_warnings.into_iter().chain(labels.ambiguous().into_iter().map(
             |(label, ids)| {
                 OntologyWarning::ambiguous_label(&label, ids.iter().map(|c| classes[c.index()].iris[0].as_str()))
             },
         )));
 
-        let header = sparql::select(store, &graph, sparql::HEADER, &[], &["ontology", "version"])?;
-        let (iri, version) = match header.first() {
-            Some(row) => (
-                iri_of(&row[0]).map(str::to_string),
-                match &row[1] {
-                    Some(Term::Literal(l)) => Some(l.value().to_string()),
-                    _ => None,
-                },
-            ),
-            None => (None, None),
-        };
-        let triples = store.quads_for_pattern(None, None, None, Some(GraphNameRef::NamedNode(graph.as_ref()))).count();
+        let (iri, version) = header;
         Ok(Ontology { graph, iri, version, classes, by_iri, labels, relations, warnings, triples, reasoning })
     }
 
@@ -798,6 +761,130 @@ mod tests {
     fn turtle(body: &str) -> Ontology {
         let text = format!("{PREFIXES}{body}");
         Ontology::prepare(text.as_bytes(), RdfFormat::Turtle, graph()).unwrap_or_else(|e| panic!("{e}")).0
+    }
+
+    /// The index from the quads and the one from SPARQL on a store holding
+    /// them, for a document.
+    fn both_ways(data: &[u8], format: RdfFormat) -> (Result<Ontology, String>, Result<Ontology, String>) {
+        let quads = parse(data, format, &graph()).unwrap();
+        let from_quads = Ontology::index_quads(&quads, graph(), Reasoning::None).map_err(|e| e.to_string());
+        let store = Store::new().unwrap();
+        store.extend(quads).unwrap();
+        (from_quads, Ontology::from_store(&store, graph()).map_err(|e| e.to_string()))
+    }
+
+    #[test]
+    fn the_index_from_quads_is_the_index_by_sparql_on_every_shipped_ontology() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut checked = 0;
+        for dir in ["ontologies", "tests/data"] {
+            for entry in std::fs::read_dir(root.join(dir)).unwrap() {
+                let path = entry.unwrap().path();
+                let Ok(format) = format_from_name(&path.to_string_lossy()) else { continue };
+                let data = std::fs::read(&path).unwrap();
+                if parse(&data, format, &graph()).is_err() {
+                    continue;
+                }
+                let (a, b) = both_ways(&data, format);
+                assert_eq!(a, b, "{}", path.display());
+                checked += 1;
+            }
+        }
+        assert!(checked >= 6, "only {checked} documents");
+    }
+
+    #[test]
+    fn the_index_from_quads_is_the_index_by_sparql_on_the_corner_cases() {
+        // Equivalence through owl:Thing and a blank node, a subclass cycle,
+        // a class equivalent to its own parent, expressions of several kinds
+        // (a restriction with a union too counts as a restriction), a
+        // repeated triple, a self-subclass, two headers with two versions
+        // each, a label on a non-class, labels with and without languages.
+        let body = r#"
+            <http://x/o2> a owl:Ontology ; owl:versionInfo "2" , "10" .
+            <http://x/o1> a owl:Ontology ; owl:versionInfo "b" , "a" .
+            _:o a owl:Ontology ; owl:versionInfo "0" .
+            x:A owl:equivalentClass owl:Thing . x:B owl:equivalentClass owl:Thing .
+            x:C owl:equivalentClass _:e . _:e owl:equivalentClass x:D .
+            x:E rdfs:subClassOf x:A . x:E rdfs:subClassOf x:A . x:F rdfs:subClassOf owl:Thing .
+            x:G rdfs:subClassOf x:H . x:H rdfs:subClassOf x:I . x:I rdfs:subClassOf x:G . x:I rdfs:subClassOf x:C .
+            x:J rdfs:subClassOf x:J . x:K owl:equivalentClass x:L . x:K rdfs:subClassOf x:L .
+            x:M rdfs:subClassOf [ a owl:Restriction ; owl:unionOf (x:A x:B) ] , [ owl:unionOf (x:C x:D) ] ,
+                [ owl:intersectionOf (x:E x:F) ] , [ owl:complementOf x:E ] , [ owl:oneOf (x:n) ] , [ rdfs:label "odd" ] .
+            x:N a rdfs:Class ; rdfs:label "Room"@en , "Room"@EN-gb , "stanza"@it , "  " ; skos:altLabel "chamber" .
+            x:P skos:prefLabel "not a class" . _:q rdfs:subClassOf x:N . x:R rdfs:subClassOf _:q .
+            x:S rdfs:subClassOf "literal" . x:T owl:equivalentClass "lit" .
+        "#;
+        let text = format!("{PREFIXES}{body}");
+        let (a, b) = both_ways(text.as_bytes(), RdfFormat::Turtle);
+        let a = a.unwrap();
+        assert_eq!(Ok(&a), b.as_ref());
+        // The header is the smallest IRI with its smallest version.
+        assert_eq!((a.iri(), a.version()), (Some("http://x/o1"), Some("a")));
+        assert_eq!(a.class_of_iri("http://x/A"), a.class_of_iri("http://x/B"));
+        assert_eq!(a.class_of_iri("http://x/C"), a.class_of_iri("http://x/D"));
+        assert_eq!(a.class_of_iri("http://x/G"), a.class_of_iri("http://x/I"));
+        assert!(a.warnings().iter().any(|w| matches!(w, OntologyWarning::Expressions { .. })), "{:?}", a.warnings());
+        // No class at all, either way: the same refusal.
+        let (a, b) = both_ways(format!("{PREFIXES}x:a rdfs:label \"a\" .").as_bytes(), RdfFormat::Turtle);
+        assert!(a.is_err());
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn the_index_from_quads_is_the_index_by_sparql_on_random_ontologies() {
+        use rand::{Rng, SeedableRng};
+        // Small random graphs over a few names, so that equivalences,
+        // cycles, blank nodes, owl:Thing and shared labels collide often.
+        let nodes = [
+            "x:A",
+            "x:B",
+            "x:C",
+            "x:D",
+            "x:E",
+            "x:F",
+            "owl:Thing",
+            "owl:Nothing",
+            "rdfs:Resource",
+            "_:b1",
+            "_:b2",
+            "[]",
+        ];
+        let predicates = [
+            "rdfs:subClassOf",
+            "rdfs:subClassOf",
+            "rdfs:subClassOf",
+            "owl:equivalentClass",
+            "owl:equivalentClass",
+            "a",
+            "rdfs:label",
+            "skos:altLabel",
+            "skos:prefLabel",
+            "owl:unionOf",
+            "owl:versionInfo",
+        ];
+        let objects =
+            ["owl:Class", "rdfs:Class", "owl:Restriction", "owl:Ontology", "\"room\"@en", "\"Room\"", "\"A\""];
+        let mut accepted = 0;
+        for seed in 0..400u64 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut body = String::new();
+            for _ in 0..rng.random_range(1..14) {
+                let s = nodes[rng.random_range(0..nodes.len() - 1)];
+                let p = predicates[rng.random_range(0..predicates.len())];
+                let o = if rng.random_bool(0.7) {
+                    nodes[rng.random_range(0..nodes.len())]
+                } else {
+                    objects[rng.random_range(0..objects.len())]
+                };
+                body.push_str(&format!("{s} {p} {o} .\n"));
+            }
+            let text = format!("{PREFIXES}{body}");
+            let (a, b) = both_ways(text.as_bytes(), RdfFormat::Turtle);
+            assert_eq!(a, b, "seed {seed}:\n{body}");
+            accepted += usize::from(a.is_ok());
+        }
+        assert!(accepted > 100, "only {accepted} of 400 accepted");
     }
 
     #[test]
