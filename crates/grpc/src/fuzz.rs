@@ -47,6 +47,7 @@ pub const RPCS: &[&str] = &[
     "Relate",
     "Likelihood",
     "Query",
+    "MigrateSession",
 ];
 
 /// The fixture ontology: a few classes, a subclass chain, an equivalence,
@@ -160,6 +161,7 @@ async fn dispatch(f: &Fixture, rpc: usize, body: &[u8], who: &Caller) -> Option<
         11 => call!(body, who, pb::ResolveLabelRequest, f.ontology, resolve_label),
         12 => call!(body, who, pb::RelateRequest, f.ontology, relate),
         13 => call!(body, who, pb::LikelihoodRequest, f.ontology, likelihood),
+        15 => call!(body, who, pb::MigrateSessionRequest, f.session, migrate_session),
         _ => {
             let Ok(m) = pb::QueryRequest::decode(body) else { return None };
             // A query's errors may come in the stream; drain it.

@@ -172,7 +172,8 @@ pub fn parse_with_limit(
 /// default graph), or from every graph when it is empty, and all put in
 /// `graph` (one ontology, however the document split it). A graph named
 /// that the document does not have is refused, with the ones it has;
-/// `graphs` for a triples format is refused.
+/// `graphs` for a triples format is refused. Typed literals come out in the
+/// form the store keeps (`"01"^^xsd:integer` as `"1"`): see `as_stored`.
 pub fn parse_selected(
     data: &[u8],
     format: RdfFormat,
@@ -191,10 +192,62 @@ pub fn parse_selected(
         });
     }
     check_depth(data, format, max_depth)?;
-    if !matches!(format, RdfFormat::JsonLd { .. }) {
+    let mut quads = if !matches!(format, RdfFormat::JsonLd { .. }) {
         // oxttl and oxrdfxml keep their state on the heap: no recursion.
-        return parse_here(data, format, graph, graphs);
+        parse_here(data, format, graph, graphs)?
+    } else {
+        parse_jsonld(data, format, graph, max_depth, graphs)?
+    };
+    as_stored(&mut quads)?;
+    Ok(quads)
+}
+
+/// Typed literals in the form oxigraph's store keeps them. The store holds
+/// a literal of a datatype it knows (xsd:integer, boolean, double,
+/// dateTime, ...) as its value, and gives back the value's canonical form:
+/// `"01"^^xsd:integer` is stored as `"1"`, `"1"^^xsd:boolean` as `"true"`.
+/// Parsed quads are put in that form here, by a round trip through a
+/// scratch store of just those literals (usually none: labels are plain or
+/// language-tagged strings), so that what a load indexes and hashes is
+/// exactly what it stores and what a restart reads back.
+fn as_stored(quads: &mut [Quad]) -> Result<(), OntologyError> {
+    use oxigraph::model::vocab::{rdf, xsd};
+    let typed: Vec<usize> = (0..quads.len())
+        .filter(|&i| {
+            matches!(&quads[i].object, Term::Literal(l)
+                if l.datatype() != xsd::STRING && l.datatype() != rdf::LANG_STRING)
+        })
+        .collect();
+    if typed.is_empty() {
+        return Ok(());
     }
+    let scratch = Store::new()?;
+    let predicate = NamedNode::new_unchecked("urn:semmap:literal");
+    let subject = |k: usize| NamedNode::new_unchecked(format!("urn:semmap:literal:{k}"));
+    scratch.extend(
+        typed
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| Quad::new(subject(k), predicate.clone(), quads[i].object.clone(), GraphName::DefaultGraph)),
+    )?;
+    for (k, &i) in typed.iter().enumerate() {
+        let s = subject(k);
+        if let Some(stored) = scratch.quads_for_pattern(Some(s.as_ref().into()), None, None, None).next() {
+            quads[i].object = stored?.object;
+        }
+    }
+    Ok(())
+}
+
+/// JSON-LD parsed on a thread of its own whose stack is sized for the
+/// nesting limit.
+fn parse_jsonld(
+    data: &[u8],
+    format: RdfFormat,
+    graph: &NamedNode,
+    max_depth: usize,
+    graphs: &[String],
+) -> Result<Vec<Quad>, OntologyError> {
     std::thread::scope(|scope| {
         let worker = std::thread::Builder::new()
             .name("semmap-jsonld".into())
@@ -574,7 +627,10 @@ impl Ontology {
             entries.push(LabelEntry { class, text: text.to_string(), lang, kind: row.kind });
         }
         for (id, c) in classes.iter_mut().enumerate() {
+            // The same text as two literals (`"1"^^xsd:integer` and
+            // `"1"^^xsd:double`) is one label.
             c.labels.sort();
+            c.labels.dedup();
             c.synonyms.sort();
             c.synonyms.dedup();
             for iri in &c.iris {
@@ -799,7 +855,8 @@ mod tests {
         // a class equivalent to its own parent, expressions of several kinds
         // (a restriction with a union too counts as a restriction), a
         // repeated triple, a self-subclass, two headers with two versions
-        // each, a label on a non-class, labels with and without languages.
+        // each, a label on a non-class, labels with and without languages,
+        // typed literals the store keeps as values (and one it cannot).
         let body = r#"
             <http://x/o2> a owl:Ontology ; owl:versionInfo "2" , "10" .
             <http://x/o1> a owl:Ontology ; owl:versionInfo "b" , "a" .
@@ -814,13 +871,21 @@ mod tests {
             x:N a rdfs:Class ; rdfs:label "Room"@en , "Room"@EN-gb , "stanza"@it , "  " ; skos:altLabel "chamber" .
             x:P skos:prefLabel "not a class" . _:q rdfs:subClassOf x:N . x:R rdfs:subClassOf _:q .
             x:S rdfs:subClassOf "literal" . x:T owl:equivalentClass "lit" .
+            x:N rdfs:label "01"^^<http://www.w3.org/2001/XMLSchema#integer> , "1"^^<http://www.w3.org/2001/XMLSchema#integer> ,
+                "1"^^<http://www.w3.org/2001/XMLSchema#boolean> , "1.0E0"^^<http://www.w3.org/2001/XMLSchema#double> ,
+                "1e0"^^<http://www.w3.org/2001/XMLSchema#double> , "2020-01-01T00:00:00+00:00"^^<http://www.w3.org/2001/XMLSchema#dateTime> ,
+                "2020-01-01T00:00:00Z"^^<http://www.w3.org/2001/XMLSchema#dateTime> , "abc"^^<http://www.w3.org/2001/XMLSchema#integer> .
+            <http://x/o1> owl:versionInfo "01"^^<http://www.w3.org/2001/XMLSchema#integer> .
         "#;
         let text = format!("{PREFIXES}{body}");
         let (a, b) = both_ways(text.as_bytes(), RdfFormat::Turtle);
         let a = a.unwrap();
         assert_eq!(Ok(&a), b.as_ref());
-        // The header is the smallest IRI with its smallest version.
-        assert_eq!((a.iri(), a.version()), (Some("http://x/o1"), Some("a")));
+        // The header is the smallest IRI with its smallest version, as
+        // stored ("01"^^xsd:integer is kept as its value, "1").
+        assert_eq!((a.iri(), a.version()), (Some("http://x/o1"), Some("1")));
+        let n = a.class_of_iri("http://x/N").unwrap();
+        assert!(a.classes()[n.index()].labels.contains(&("true".to_string(), String::new())));
         assert_eq!(a.class_of_iri("http://x/A"), a.class_of_iri("http://x/B"));
         assert_eq!(a.class_of_iri("http://x/C"), a.class_of_iri("http://x/D"));
         assert_eq!(a.class_of_iri("http://x/G"), a.class_of_iri("http://x/I"));
@@ -863,8 +928,17 @@ mod tests {
             "owl:unionOf",
             "owl:versionInfo",
         ];
-        let objects =
-            ["owl:Class", "rdfs:Class", "owl:Restriction", "owl:Ontology", "\"room\"@en", "\"Room\"", "\"A\""];
+        let objects = [
+            "owl:Class",
+            "rdfs:Class",
+            "owl:Restriction",
+            "owl:Ontology",
+            "\"room\"@en",
+            "\"Room\"",
+            "\"A\"",
+            "\"01\"^^<http://www.w3.org/2001/XMLSchema#integer>",
+            "\"1\"^^<http://www.w3.org/2001/XMLSchema#boolean>",
+        ];
         let mut accepted = 0;
         for seed in 0..400u64 {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
