@@ -95,6 +95,7 @@ fn load(name: &str, content: impl Into<Vec<u8>>, format: pb::RdfFormat) -> pb::L
         file_name: String::new(),
         graphs: Vec::new(),
         reasoning: 0,
+        preferred_namespaces: Vec::new(),
     }
 }
 
@@ -605,6 +606,18 @@ async fn table(t: &mut Table) {
     row!(t, "load ontology reasoning 99", Code::InvalidArgument, "reasoning: 99", |c| c
         .ontology
         .load_ontology(pb::LoadOntologyRequest { reasoning: 99, ..load("x", small.clone(), pb::RdfFormat::Turtle) }));
+    row!(t, "load ontology preferred namespace not an IRI", Code::InvalidArgument, "preferred_namespaces[1]", |c| c
+        .ontology
+        .load_ontology(pb::LoadOntologyRequest {
+            preferred_namespaces: vec!["https://example.org/a#".into(), "not an iri".into()],
+            ..load("x", small.clone(), pb::RdfFormat::Turtle)
+        }));
+    row!(t, "load ontology 17 preferred namespaces", Code::InvalidArgument, "preferred_namespaces", |c| c
+        .ontology
+        .load_ontology(pb::LoadOntologyRequest {
+            preferred_namespaces: (0..17).map(|i| format!("https://example.org/{i}#")).collect(),
+            ..load("x", small.clone(), pb::RdfFormat::Turtle)
+        }));
     row!(t, "load ontology no format, no file name", Code::InvalidArgument, "format", |c| c
         .ontology
         .load_ontology(load("x", small.clone(), pb::RdfFormat::Unspecified)));

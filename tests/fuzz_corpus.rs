@@ -249,13 +249,13 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
         (
             "load",
             8,
-            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 0, file_name: "t.ttl".into(), graphs: Vec::new(), reasoning: 0 }
+            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 0, file_name: "t.ttl".into(), graphs: Vec::new(), reasoning: 0, preferred_namespaces: Vec::new() }
                 .encode_to_vec(),
         ),
         (
             "load-non-admin",
             0x88,
-            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 1, file_name: String::new(), graphs: Vec::new(), reasoning: 0 }
+            pb::LoadOntologyRequest { name: "tiny2".into(), content: TINY_ONTOLOGY.into(), format: 1, file_name: String::new(), graphs: Vec::new(), reasoning: 0, preferred_namespaces: Vec::new() }
                 .encode_to_vec(),
         ),
         (
@@ -268,6 +268,7 @@ fn request_seeds() -> Vec<(String, Vec<u8>)> {
                 file_name: String::new(),
                 graphs: Vec::new(),
                 reasoning: 0,
+            preferred_namespaces: Vec::new(),
             }
             .encode_to_vec(),
         ),

@@ -38,6 +38,7 @@ fn load(name: &str, content: &[u8], format: pb::RdfFormat, reasoning: pb::Reason
         content: content.to_vec(),
         format: format as i32,
         reasoning: reasoning as i32,
+        preferred_namespaces: Vec::new(),
         ..Default::default()
     }
 }
@@ -290,5 +291,86 @@ async fn an_exported_map_imported_again_is_the_same_graph() {
         NamedNode::new("urn:test:map").unwrap(),
     ));
     assert!(!semmap_ontology::isomorphic(&a, &c).unwrap());
+    server.stop().await;
+}
+
+/// Brick's case in small: "Room" names a class in the ontology's own
+/// namespace (most of its classes) and one in a namespace it imports;
+/// "Zone" names two of its own.
+const SHARED: &str = "@prefix b: <https://example.org/building#> .\n@prefix rec: <https://example.org/rec#> .\n\
+    @prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n@prefix owl: <http://www.w3.org/2002/07/owl#> .\n\
+    b:Location a owl:Class ; rdfs:label \"location\"@en .\n\
+    b:Room rdfs:subClassOf b:Location ; rdfs:label \"room\"@en .\n\
+    b:Zone1 rdfs:subClassOf b:Location ; rdfs:label \"zone\"@en .\n\
+    b:Zone2 rdfs:subClassOf b:Location ; rdfs:label \"zone\"@en .\n\
+    rec:Space a owl:Class ; rdfs:label \"space\"@en .\n\
+    rec:Room rdfs:subClassOf rec:Space ; rdfs:label \"room\"@en .\n";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_label_of_several_namespaces_is_the_preferred_ones_or_refused_never_a_silent_pick() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    let mut s = SessionServiceClient::new(server.channel().await);
+    let info = c.load_ontology(load("b", SHARED.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::None)).await.unwrap();
+    assert_eq!(info.into_inner().ontology.unwrap().preferred_namespaces, ["https://example.org/building#"]);
+    let resolve = |c: &mut OntologyServiceClient<Channel>, ontology: &str, label: &str| {
+        let mut c = c.clone();
+        let (ontology, label) = (ontology.to_string(), label.to_string());
+        async move {
+            let r = c
+                .resolve_label(pb::ResolveLabelRequest { ontology, label, ..Default::default() })
+                .await
+                .unwrap()
+                .into_inner();
+            (r.classes.iter().map(|k| k.iri.clone()).collect::<Vec<_>>(), r.ambiguous)
+        }
+    };
+    // The own namespace decides "room"; Relate uses the same class.
+    assert_eq!(
+        resolve(&mut c, "b", "room").await,
+        (vec!["https://example.org/building#Room".to_string(), "https://example.org/rec#Room".to_string()], 0)
+    );
+    assert_eq!(relation(&mut c, "b", "room", "location").await.0, pb::RelationKind::Child as i32);
+    // Nothing decides "zone": listed as ambiguous, refused by Relate and
+    // by Localize (naming both), which changes nothing.
+    let (zones, ambiguous) = resolve(&mut c, "b", "zone").await;
+    assert_eq!((zones.len(), ambiguous), (2, 2));
+    let e = c
+        .relate(pb::RelateRequest { ontology: "b".into(), a: "zone".into(), b: "room".into(), ..Default::default() })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
+    assert!(
+        e.message().contains("https://example.org/building#Zone1") && e.message().contains("Zone2"),
+        "{}",
+        e.message()
+    );
+    s.create_session(pb::CreateSessionRequest { ontology: "b".into(), session_id: "w".into(), ..Default::default() })
+        .await
+        .unwrap();
+    let e = s
+        .localize(pb::LocalizeRequest { session_id: "w".into(), labels: vec!["zone".into()], odometry: None })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::FailedPrecondition, "{e:?}");
+    let steps = s.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap().into_inner();
+    assert_eq!(steps.session.unwrap().steps, 0);
+    // Said by IRI, it is one class.
+    let zone1 = "https://example.org/building#Zone1";
+    assert_eq!(relation(&mut c, "b", zone1, "location").await.0, pb::RelationKind::Child as i32);
+    // Loaded preferring the imported namespace: "room" is REC's, and stays
+    // so after a restart.
+    let mut req = load("r", SHARED.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::None);
+    req.preferred_namespaces = vec!["https://example.org/rec#".into()];
+    let info = c.load_ontology(req).await.unwrap().into_inner().ontology.unwrap();
+    assert_eq!(info.preferred_namespaces, ["https://example.org/rec#"]);
+    assert_eq!(relation(&mut c, "r", "room", "space").await.0, pb::RelationKind::Child as i32);
+    server.stop().await;
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    assert_eq!(resolve(&mut c, "r", "room").await.0[0], "https://example.org/rec#Room");
+    assert_eq!(relation(&mut c, "r", "room", "space").await.0, pb::RelationKind::Child as i32);
+    assert_eq!(relation(&mut c, "b", "room", "location").await.0, pb::RelationKind::Child as i32);
     server.stop().await;
 }

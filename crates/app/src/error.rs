@@ -127,6 +127,10 @@ impl HubError {
                 | OntologyError::UnknownGraph { .. }
                 | OntologyError::Canonical { .. }
                 | OntologyError::Reasoning { .. } => ErrorCode::InvalidArgument,
+                // The label is fine; the ontology cannot tell which class it
+                // means until the caller says (by IRI) or a namespace is
+                // preferred.
+                OntologyError::AmbiguousLabel { .. } => ErrorCode::FailedPrecondition,
                 OntologyError::Io { .. } | OntologyError::Query(_) => ErrorCode::Internal,
                 OntologyError::Storage(_) | OntologyError::Thread(_) => ErrorCode::Unavailable,
             },

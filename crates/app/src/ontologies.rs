@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use semmap_core::semantics::{ClassId, ClassRelations, LikelihoodModel, PaperTable, Relation};
-use semmap_ontology::{Ontology, RdfFormat, Reasoning};
+use semmap_ontology::{Ontology, RdfFormat, Reasoning, Resolved};
 use semmap_store::OntologyRecord;
 use semmap_store::rdf;
 
@@ -46,7 +46,13 @@ pub struct LoadOptions {
     pub graphs: Vec<String>,
     /// What to materialise of the entailed class structure.
     pub reasoning: Reasoning,
+    /// Namespaces whose class wins a label several classes share, in order
+    /// (empty: the ontology's own; see `Ontology::resolve_label`).
+    pub preferred_namespaces: Vec<String>,
 }
+
+/// Most preferred namespaces a load may name.
+pub const MAX_PREFERRED_NAMESPACES: usize = 16;
 
 /// How two classes are related, and the paper's likelihood for it.
 #[derive(Clone, Debug)]
@@ -154,6 +160,23 @@ impl Hub {
         if let Some(long) = graphs.iter().find(|g| g.len() > 4096) {
             return Err(crate::invalid("graphs", format!("an IRI of {} bytes; at most 4096", long.len())));
         }
+        let namespaces = &options.preferred_namespaces;
+        if namespaces.len() > MAX_PREFERRED_NAMESPACES {
+            return Err(crate::invalid(
+                "preferred_namespaces",
+                format!("names {} namespaces; at most {MAX_PREFERRED_NAMESPACES}", namespaces.len()),
+            ));
+        }
+        for (i, ns) in namespaces.iter().enumerate() {
+            // A namespace is an IRI prefix: an absolute IRI itself (so
+            // it has no space, which the stored list separates by).
+            if ns.len() > 4096 || !semmap_ontology::is_absolute_iri(ns) {
+                return Err(crate::invalid(
+                    &format!("preferred_namespaces[{i}]"),
+                    format!("{} is not an absolute IRI of at most 4096 bytes", semmap_core::shown(ns)),
+                ));
+            }
+        }
         // Loads are serialised by `loading` (so versions are numbered in
         // order); the registry is locked only to read the latest version and
         // to publish the new one, never while parsing or storing, so a large
@@ -180,7 +203,8 @@ impl Hub {
             summary.unchanged = true;
             return Ok(summary);
         }
-        let (ontology, quads) = (prepared.ontology, prepared.quads);
+        let ontology = prepared.ontology.with_preferred_namespaces(namespaces.clone());
+        let quads = prepared.quads;
         let hash = prepared.canonical_hash;
         let record = OntologyRecord {
             name: name.to_string(),
@@ -189,6 +213,7 @@ impl Hub {
             loaded_at: now_rfc3339(),
             reasoning: options.reasoning,
             entailed: prepared.entailed as u64,
+            preferred_namespaces: namespaces.clone(),
         };
         self.storage.save_ontology(&record, &quads)?;
         if self.log.is_some() {
@@ -275,14 +300,14 @@ impl Hub {
         ontology: &str,
         label: &str,
         lang: &str,
-    ) -> Result<(Arc<LoadedOntology>, Vec<ClassId>), HubError> {
+    ) -> Result<(Arc<LoadedOntology>, Resolved), HubError> {
         check_label("label", label)?;
         let o = self.ontology(ontology)?;
-        let classes = o
+        let resolved = o
             .ontology
-            .resolve(label, lang_opt(lang))
+            .resolve_label(label, lang_opt(lang))
             .map_err(|source| HubError::Ontology { field: "label".into(), source })?;
-        Ok((o, classes))
+        Ok((o, resolved))
     }
 
     /// Relation and paper likelihood between two labels.

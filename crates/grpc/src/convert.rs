@@ -293,6 +293,7 @@ impl From<&OntologySummary> for pb::OntologyInfo {
             session_count: s.session_count as u32,
             reasoning: pb::Reasoning::from(o.record.reasoning) as i32,
             entailed_triples: o.record.entailed,
+            preferred_namespaces: o.ontology.preferred_namespaces().into_iter().map(str::to_string).collect(),
         }
     }
 }

@@ -105,6 +105,7 @@ impl Fixture {
             file_name: String::new(),
             graphs: Vec::new(),
             reasoning: 0,
+            preferred_namespaces: Vec::new(),
         };
         f.ontology.load_ontology(Request::new(load)).await.expect("fixture ontology");
         let create =

@@ -66,7 +66,11 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
         let who = caller(&req);
         let r = req.into_inner();
         let format = convert::rdf_format(r.format, &r.file_name)?;
-        let options = semmap_app::LoadOptions { graphs: r.graphs, reasoning: convert::reasoning(r.reasoning)? };
+        let options = semmap_app::LoadOptions {
+            graphs: r.graphs,
+            reasoning: convert::reasoning(r.reasoning)?,
+            preferred_namespaces: r.preferred_namespaces,
+        };
         let s = blocking(&self.hub, &self.admit, move |h| {
             h.load_ontology_with(&who, &r.name, &r.content, format, &options)
         })
@@ -109,9 +113,12 @@ impl pb::ontology_service_server::OntologyService for OntologyApi {
     ) -> Result<Response<pb::ResolveLabelResponse>, Status> {
         let r = req.into_inner();
         let lang = r.language.clone();
-        let (o, classes) =
+        let (o, resolved) =
             blocking(&self.hub, &self.admit, move |h| h.resolve(&r.ontology, &r.label, &r.language)).await?;
-        Ok(Response::new(pb::ResolveLabelResponse { classes: classes.iter().map(|&c| class(&o, c, &lang)).collect() }))
+        Ok(Response::new(pb::ResolveLabelResponse {
+            classes: resolved.classes.iter().map(|&c| class(&o, c, &lang)).collect(),
+            ambiguous: resolved.ambiguous.len() as u32,
+        }))
     }
 
     async fn relate(&self, req: Request<pb::RelateRequest>) -> Result<Response<pb::RelateResponse>, Status> {

@@ -81,6 +81,28 @@ pub enum OntologyError {
         /// The closest known labels, best first.
         suggestions: Vec<String>,
     },
+    /// A label names several classes equally (same language rank and label
+    /// kind) and the preferred namespaces pick none of them: the caller must
+    /// say which (by IRI), or the ontology be loaded with
+    /// `preferred_namespaces`.
+    #[error(
+        "label {} names {count} classes equally: {}{}; name one by its IRI, or load the ontology with \
+         preferred_namespaces naming the namespace to prefer (now: {})",
+        semmap_core::shown(label),
+        candidates.join(", "),
+        if *count > candidates.len() { ", ..." } else { "" },
+        if preferred.is_empty() { "none".to_string() } else { preferred.join(" ") }
+    )]
+    AmbiguousLabel {
+        /// What was asked for.
+        label: String,
+        /// The classes it names equally (canonical IRIs; at most 10).
+        candidates: Vec<String>,
+        /// How many classes it names equally.
+        count: usize,
+        /// The namespaces that were tried, in order.
+        preferred: Vec<String>,
+    },
     /// A label is empty or only white space.
     #[error("empty label {}", semmap_core::shown(label))]
     EmptyLabel {

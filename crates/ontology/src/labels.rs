@@ -144,6 +144,13 @@ impl LabelIndex {
     /// Classes a label names, best first: entries in the preferred language
     /// (or with no language) first, then by label kind, then class id.
     pub fn lookup(&self, label: &str, preferred_lang: Option<&str>) -> Vec<ClassId> {
+        self.lookup_ranked(label, preferred_lang).into_iter().map(|(_, c)| c).collect()
+    }
+
+    /// [`LabelIndex::lookup`] with each class's best rank (language rank:
+    /// 0 the preferred language, 1 none, 2 another; then the label kind):
+    /// the classes of the first rank are the ones the label names equally.
+    pub fn lookup_ranked(&self, label: &str, preferred_lang: Option<&str>) -> Vec<((u8, LabelKind), ClassId)> {
         let Some(entries) = self.entries_of(&normalize(label)) else {
             return Vec::new();
         };
@@ -155,14 +162,14 @@ impl LabelIndex {
                 Some(_) => 2,
                 None => 1,
             };
-            (lang_rank, e.kind, e.class)
+            ((lang_rank, e.kind), e.class)
         };
-        let mut ranked: Vec<&LabelEntry> = entries.iter().collect();
-        ranked.sort_by_key(|e| rank(e));
-        let mut out = Vec::new();
-        for e in ranked {
-            if !out.contains(&e.class) {
-                out.push(e.class);
+        let mut ranked: Vec<((u8, LabelKind), ClassId)> = entries.iter().map(rank).collect();
+        ranked.sort();
+        let mut out: Vec<((u8, LabelKind), ClassId)> = Vec::new();
+        for r in ranked {
+            if !out.iter().any(|(_, c)| *c == r.1) {
+                out.push(r);
             }
         }
         out

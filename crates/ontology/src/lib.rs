@@ -28,7 +28,7 @@ pub mod fuzz;
 mod labels;
 pub mod sparql;
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use oxigraph::io::{JsonLdProfileSet, RdfParser};
@@ -98,6 +98,36 @@ pub struct Ontology {
     warnings: Vec<OntologyWarning>,
     triples: usize,
     reasoning: Reasoning,
+    /// The namespace most of its classes' IRIs are in.
+    own_namespace: Option<String>,
+    /// Namespaces preferred when a label names classes of several, in
+    /// order; empty: the own namespace.
+    preferred_namespaces: Vec<String>,
+}
+
+/// What a label names under the ambiguity rule ([`Ontology::resolve_label`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Resolved {
+    /// Every class the label names, the rule's pick first when it made one,
+    /// then best first.
+    pub classes: Vec<ClassId>,
+    /// The classes the label names equally, when the rule picks none of
+    /// them (more than one); empty when `classes[0]` is the answer.
+    pub ambiguous: Vec<ClassId>,
+}
+
+/// Whether `text` is an absolute IRI (RFC 3987, as oxigraph checks it).
+pub fn is_absolute_iri(text: &str) -> bool {
+    NamedNode::new(text).is_ok()
+}
+
+/// The namespace of an IRI: up to and including its last `#`, else its
+/// last `/` (the IRI itself when it has neither).
+pub fn namespace_of(iri: &str) -> &str {
+    match iri.rfind('#').or_else(|| iri.rfind('/')) {
+        Some(i) => &iri[..=i],
+        None => iri,
+    }
 }
 
 /// What [`Ontology::prepare_reasoned`] makes of a document: the index, the
@@ -664,7 +694,29 @@ impl Ontology {
         )));
 
         let (iri, version) = header;
-        Ok(Ontology { graph, iri, version, classes, by_iri, labels, relations, warnings, triples, reasoning })
+        // The own namespace: the one most class IRIs are in (the smallest of
+        // equal counts), so Brick's is Brick's and not REC's it imports.
+        let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+        for c in &classes {
+            for iri in &c.iris {
+                *counts.entry(namespace_of(iri)).or_default() += 1;
+            }
+        }
+        let own_namespace = counts.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).map(|(ns, _)| ns.to_string());
+        Ok(Ontology {
+            graph,
+            iri,
+            version,
+            classes,
+            by_iri,
+            labels,
+            relations,
+            warnings,
+            triples,
+            reasoning,
+            own_namespace,
+            preferred_namespaces: Vec::new(),
+        })
     }
 
     /// The reasoning its graph was loaded with.
@@ -733,28 +785,93 @@ impl Ontology {
             })
     }
 
-    /// Classes that a label (or a full IRI) names, best first; an unknown
-    /// label is an error with the closest known labels.
+    /// The namespace most of its classes' IRIs are in.
+    pub fn own_namespace(&self) -> Option<&str> {
+        self.own_namespace.as_deref()
+    }
+
+    /// The namespaces whose class wins a label several classes share, in
+    /// order: the ones it was given ([`Ontology::with_preferred_namespaces`]),
+    /// else its own namespace.
+    pub fn preferred_namespaces(&self) -> Vec<&str> {
+        if self.preferred_namespaces.is_empty() {
+            self.own_namespace.iter().map(String::as_str).collect()
+        } else {
+            self.preferred_namespaces.iter().map(String::as_str).collect()
+        }
+    }
+
+    /// The same ontology with `namespaces` preferred (empty: its own).
+    pub fn with_preferred_namespaces(mut self, namespaces: Vec<String>) -> Ontology {
+        self.preferred_namespaces = namespaces;
+        self
+    }
+
+    /// Classes that a label (or a full IRI) names, best first (the rule's
+    /// pick first: see [`Ontology::resolve_label`]); an unknown label is an
+    /// error with the closest known labels.
     pub fn resolve(&self, label: &str, preferred_lang: Option<&str>) -> Result<Vec<ClassId>, OntologyError> {
+        Ok(self.resolve_label(label, preferred_lang)?.classes)
+    }
+
+    /// What a label names, under the ambiguity rule: the classes of the
+    /// best rank (preferred language, then no language, then another; then
+    /// `rdfs:label`, `skos:prefLabel`, local name, `skos:altLabel`, a local
+    /// name's "Or" part) are the ones it names equally. Equivalent classes
+    /// are one class already, so a label they share is no ambiguity. When
+    /// several remain, the first preferred namespace
+    /// ([`Ontology::preferred_namespaces`]) holding exactly one of them
+    /// picks it; when none does, the label is ambiguous and
+    /// [`Ontology::resolve_one`] refuses it, never picking silently. A full
+    /// IRI names its class.
+    pub fn resolve_label(&self, label: &str, preferred_lang: Option<&str>) -> Result<Resolved, OntologyError> {
         if normalize(label).is_empty() {
             return Err(OntologyError::EmptyLabel { label: label.to_string() });
         }
         if let Some(id) = self.class_of_iri(label.trim()) {
-            return Ok(vec![id]);
+            return Ok(Resolved { classes: vec![id], ambiguous: Vec::new() });
         }
-        let found = self.labels.lookup(label, preferred_lang);
-        if found.is_empty() {
+        let ranked = self.labels.lookup_ranked(label, preferred_lang);
+        let Some(&(best, _)) = ranked.first() else {
             return Err(OntologyError::UnknownLabel {
                 label: label.to_string(),
                 suggestions: self.labels.suggest(label, 3),
             });
+        };
+        let mut classes: Vec<ClassId> = ranked.iter().map(|(_, c)| *c).collect();
+        let tier: Vec<ClassId> = ranked.iter().take_while(|(r, _)| *r == best).map(|(_, c)| *c).collect();
+        if tier.len() == 1 {
+            return Ok(Resolved { classes, ambiguous: Vec::new() });
         }
-        Ok(found)
+        for ns in self.preferred_namespaces() {
+            let inside: Vec<ClassId> = tier
+                .iter()
+                .copied()
+                .filter(|c| self.classes[c.index()].iris.iter().any(|iri| iri.starts_with(ns)))
+                .collect();
+            if let [pick] = inside[..] {
+                classes.retain(|c| *c != pick);
+                classes.insert(0, pick);
+                return Ok(Resolved { classes, ambiguous: Vec::new() });
+            }
+        }
+        Ok(Resolved { classes, ambiguous: tier })
     }
 
-    /// The best class for a label: the first of [`Ontology::resolve`].
+    /// The one class a label names: [`Ontology::resolve_label`]'s pick, or
+    /// [`OntologyError::AmbiguousLabel`] with the candidates when it makes
+    /// none.
     pub fn resolve_one(&self, label: &str, preferred_lang: Option<&str>) -> Result<ClassId, OntologyError> {
-        Ok(self.resolve(label, preferred_lang)?[0])
+        let resolved = self.resolve_label(label, preferred_lang)?;
+        if resolved.ambiguous.is_empty() {
+            return Ok(resolved.classes[0]);
+        }
+        Err(OntologyError::AmbiguousLabel {
+            label: label.to_string(),
+            candidates: resolved.ambiguous.iter().take(10).map(|c| self.class_iri(*c).to_string()).collect(),
+            count: resolved.ambiguous.len(),
+            preferred: self.preferred_namespaces().into_iter().map(str::to_string).collect(),
+        })
     }
 }
 
@@ -959,6 +1076,55 @@ mod tests {
             accepted += usize::from(a.is_ok());
         }
         assert!(accepted > 100, "only {accepted} of 400 accepted");
+    }
+
+    #[test]
+    fn a_label_shared_across_namespaces_goes_to_the_preferred_one_or_is_refused() {
+        // Brick's case: "Room" in Brick's namespace (most classes) and in
+        // REC's it imports; "Zone" twice in Brick's own; "Space" shared by
+        // equivalent classes.
+        let o = turtle(
+            r#"
+            @prefix b: <https://brickschema.org/schema/Brick#> .
+            @prefix rec: <https://w3id.org/rec#> .
+            b:Location a owl:Class . b:Room rdfs:subClassOf b:Location ; rdfs:label "Room" .
+            b:Zone1 rdfs:subClassOf b:Location ; rdfs:label "Zone" . b:Zone2 rdfs:subClassOf b:Location ; rdfs:label "Zone" .
+            rec:Room a owl:Class ; rdfs:label "Room" . rec:Space a owl:Class ; rdfs:label "Space" .
+            b:Space owl:equivalentClass rec:Space ; rdfs:label "Space" .
+            "#,
+        );
+        let id = |iri: &str| o.class_of_iri(iri).unwrap();
+        assert_eq!(o.own_namespace(), Some("https://brickschema.org/schema/Brick#"));
+        assert_eq!(o.resolve_one("room", None).unwrap(), id("https://brickschema.org/schema/Brick#Room"));
+        assert_eq!(o.resolve("room", None).unwrap()[0], id("https://brickschema.org/schema/Brick#Room"));
+        assert_eq!(o.resolve_one("space", None).unwrap(), id("https://w3id.org/rec#Space"));
+        // Two classes of the own namespace: nothing to prefer, refused with both.
+        let resolved = o.resolve_label("zone", None).unwrap();
+        assert_eq!(resolved.ambiguous.len(), 2);
+        match o.resolve_one("zone", None) {
+            Err(OntologyError::AmbiguousLabel { candidates, count: 2, preferred, .. }) => {
+                assert_eq!(
+                    candidates,
+                    ["https://brickschema.org/schema/Brick#Zone1", "https://brickschema.org/schema/Brick#Zone2"]
+                );
+                assert_eq!(preferred, ["https://brickschema.org/schema/Brick#"]);
+            }
+            other => panic!("{other:?}"),
+        }
+        // An IRI always names its class.
+        assert_eq!(
+            o.resolve_one("https://brickschema.org/schema/Brick#Zone2", None).unwrap(),
+            id("https://brickschema.org/schema/Brick#Zone2")
+        );
+        // Preferring REC's namespace moves "Room" there; a namespace with
+        // neither candidate is passed over.
+        let rec = o
+            .clone()
+            .with_preferred_namespaces(vec!["https://example.org/none#".into(), "https://w3id.org/rec#".into()]);
+        assert_eq!(rec.resolve_one("Room", None).unwrap(), id("https://w3id.org/rec#Room"));
+        // With no namespace holding exactly one, refused.
+        let none = o.with_preferred_namespaces(vec!["https://example.org/none#".into()]);
+        assert!(matches!(none.resolve_one("Room", None), Err(OntologyError::AmbiguousLabel { count: 2, .. })));
     }
 
     #[test]

@@ -89,6 +89,10 @@ pub struct OntologyRecord {
     pub reasoning: Reasoning,
     /// How many of the graph's triples reasoning added.
     pub entailed: u64,
+    /// The namespaces preferred when a label names classes of several, in
+    /// order (empty: the ontology's own; see
+    /// [`Ontology::preferred_namespaces`]).
+    pub preferred_namespaces: Vec<String>,
 }
 
 /// A session's graph as stored, with the ontology version it was mapped on.
@@ -286,6 +290,11 @@ impl Storage {
                     None => 0,
                     Some(n) => n.parse().map_err(|_| corrupt())?,
                 },
+                // One literal, the IRIs in order, separated by spaces (an IRI
+                // has none); absent when none were given.
+                preferred_namespaces: lit("preferredNamespaces")
+                    .map(|l| l.split(' ').filter(|n| !n.is_empty()).map(str::to_string).collect())
+                    .unwrap_or_default(),
             });
         }
         out.sort_by(|a, b| (&a.name, a.version).cmp(&(&b.name, b.version)));
@@ -310,10 +319,12 @@ impl Storage {
             rq(smm("reasoning"), Literal::from(record.reasoning.name()).into()),
             rq(smm("entailedTriples"), Literal::from(record.entailed).into()),
         ];
+        let namespaces = (!record.preferred_namespaces.is_empty())
+            .then(|| rq(smm("preferredNamespaces"), Literal::from(record.preferred_namespaces.join(" ")).into()));
         self.transaction(|tx| {
             tx.clear_graph(GraphNameRef::NamedNode(node.as_ref()))?;
             tx.extend(quads.iter());
-            tx.extend(registry.iter());
+            tx.extend(registry.iter().chain(namespaces.iter()));
             Ok(())
         })
     }
@@ -345,11 +356,9 @@ impl Storage {
     /// record's reasoning entailed: see [`Ontology::from_store_reasoned`]).
     pub fn read_ontology(&self, record: &OntologyRecord) -> Result<Ontology, StorageError> {
         let graph = rdf::ontology_iri(&record.name, record.version);
-        Ontology::from_store_reasoned(&self.store, graph, record.reasoning).map_err(|source| StorageError::Ontology {
-            name: record.name.clone(),
-            version: record.version,
-            source,
-        })
+        Ontology::from_store_reasoned(&self.store, graph, record.reasoning)
+            .map(|o| o.with_preferred_namespaces(record.preferred_namespaces.clone()))
+            .map_err(|source| StorageError::Ontology { name: record.name.clone(), version: record.version, source })
     }
 
     /// Ids of every registered session, sorted.
