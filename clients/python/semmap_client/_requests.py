@@ -89,7 +89,13 @@ def import_map(
 
 
 def load_ontology(
-    name: str, content: bytes, format: RdfFormat, file_name: str, graphs: Sequence[str], reasoning: Reasoning
+    name: str,
+    content: bytes,
+    format: RdfFormat,
+    file_name: str,
+    graphs: Sequence[str],
+    reasoning: Reasoning,
+    preferred_namespaces: Sequence[str] = (),
 ) -> ontology_pb2.LoadOntologyRequest:
     return ontology_pb2.LoadOntologyRequest(
         name=name,
@@ -98,6 +104,7 @@ def load_ontology(
         file_name=file_name,
         graphs=list(graphs),
         reasoning=pb_enum(reasoning),
+        preferred_namespaces=list(preferred_namespaces),
     )
 
 

@@ -42,6 +42,7 @@ from .models import (
     MapFormat,
     Observation,
     OntologyClass,
+    ResolvedClasses,
     OntologyInfo,
     RawResult,
     RdfFormat,
@@ -393,9 +394,10 @@ class AsyncClient:
         file_name: str = "",
         graphs: Sequence[str] = (),
         reasoning: Reasoning = Reasoning.UNSPECIFIED,
+        preferred_namespaces: Sequence[str] = (),
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (as ``Client.load_ontology``)."""
-        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning)
+        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning, preferred_namespaces)
         r = await self._call("LoadOntology", self._ontologies.LoadOntology, req)
         return OntologyInfo.from_pb(r.ontology, unchanged=r.unchanged)
 
@@ -415,11 +417,10 @@ class AsyncClient:
         req = ontology_pb2.DeleteOntologyRequest(name=name)
         return int((await self._call("DeleteOntology", self._ontologies.DeleteOntology, req)).versions_deleted)
 
-    async def resolve_label(self, ontology: str, label: str, *, language: str = "") -> list[OntologyClass]:
-        """The classes a word (or IRI) may mean, best first."""
+    async def resolve_label(self, ontology: str, label: str, *, language: str = "") -> ResolvedClasses:
+        """The classes a word (or IRI) may mean, best first (as ``Client.resolve_label``)."""
         req = ontology_pb2.ResolveLabelRequest(ontology=ontology, label=label, language=language)
-        r = await self._call("ResolveLabel", self._ontologies.ResolveLabel, req)
-        return [OntologyClass.from_pb(c) for c in r.classes]
+        return ResolvedClasses.from_pb(await self._call("ResolveLabel", self._ontologies.ResolveLabel, req))
 
     async def relate(self, ontology: str, a: str, b: str, *, language: str = "") -> Relatedness:
         """What ``a`` (observed) is to ``b`` (seen at a place) and its likelihood."""

@@ -31,6 +31,7 @@ from .models import (
     MapFormat,
     Observation,
     OntologyClass,
+    ResolvedClasses,
     OntologyInfo,
     RawResult,
     RdfFormat,
@@ -483,6 +484,7 @@ class Client:
         file_name: str = "",
         graphs: Sequence[str] = (),
         reasoning: Reasoning = Reasoning.UNSPECIFIED,
+        preferred_namespaces: Sequence[str] = (),
     ) -> OntologyInfo:
         """Load an ontology document under ``name`` (a new version if the name exists).
 
@@ -493,9 +495,14 @@ class Client:
         ``reasoning`` materialises the entailed class structure (RDFS or OWL 2
         RL) before the relation index is built. The same graph again (in any
         syntax or order: the same canonical hash) makes no version and comes
-        back with ``unchanged`` set.
+        back with ``unchanged`` set. A label that names several classes
+        equally means the class of the first of ``preferred_namespaces``
+        holding exactly one of them (none given: the ontology's own
+        namespace, the one most of its classes are in); one no namespace
+        decides is refused (``FailedPrecondition``) by ``relate``,
+        ``likelihood`` and ``localize`` until said by IRI.
         """
-        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning)
+        req = rq.load_ontology(name, content, format, file_name, graphs, reasoning, preferred_namespaces)
         r = self._call("LoadOntology", self._ontologies.LoadOntology, req)
         return OntologyInfo.from_pb(r.ontology, unchanged=r.unchanged)
 
@@ -514,10 +521,14 @@ class Client:
         req = ontology_pb2.DeleteOntologyRequest(name=name)
         return int(self._call("DeleteOntology", self._ontologies.DeleteOntology, req).versions_deleted)
 
-    def resolve_label(self, ontology: str, label: str, *, language: str = "") -> list[OntologyClass]:
-        """The classes a word (or IRI) may mean, best first."""
+    def resolve_label(self, ontology: str, label: str, *, language: str = "") -> ResolvedClasses:
+        """The classes a word (or IRI) may mean, best first (the one ``relate`` takes first).
+
+        ``ambiguous`` on the list counts the first classes the word names
+        equally when no preferred namespace decides (0 when none).
+        """
         req = ontology_pb2.ResolveLabelRequest(ontology=ontology, label=label, language=language)
-        return [OntologyClass.from_pb(c) for c in self._call("ResolveLabel", self._ontologies.ResolveLabel, req).classes]
+        return ResolvedClasses.from_pb(self._call("ResolveLabel", self._ontologies.ResolveLabel, req))
 
     def relate(self, ontology: str, a: str, b: str, *, language: str = "") -> Relatedness:
         """What ``a`` (observed) is to ``b`` (seen at a place) and its likelihood."""

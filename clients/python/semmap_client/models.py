@@ -169,6 +169,23 @@ class OntologyClass:
         return cls(m.iri, m.label)
 
 
+class ResolvedClasses(list[OntologyClass]):
+    """What ResolveLabel found: the classes, best first, as a list.
+
+    ``ambiguous`` is how many of the first ones the word names equally when
+    no preferred namespace of the ontology decides between them (0 when it
+    is not ambiguous): Relate, Likelihood and Localize refuse such a word.
+    """
+
+    def __init__(self, classes: list[OntologyClass], ambiguous: int = 0) -> None:
+        super().__init__(classes)
+        self.ambiguous = ambiguous
+
+    @classmethod
+    def from_pb(cls, m: ontology_pb2.ResolveLabelResponse) -> ResolvedClasses:
+        return cls([OntologyClass.from_pb(c) for c in m.classes], m.ambiguous)
+
+
 @dataclass(frozen=True)
 class Relation:
     """A relation between two classes with its subclass hop count."""
@@ -541,6 +558,8 @@ class OntologyInfo:
     session_count: int
     reasoning: Reasoning = Reasoning.NONE
     entailed_triples: int = 0
+    preferred_namespaces: tuple[str, ...] = ()
+    """Namespaces whose class wins a label several classes share, in order."""
     unchanged: bool = False
     """Set by ``load_ontology`` only: the latest version already had this content; no version was made."""
 
@@ -560,6 +579,7 @@ class OntologyInfo:
             session_count=m.session_count,
             reasoning=Reasoning(m.reasoning) if m.reasoning else Reasoning.NONE,
             entailed_triples=m.entailed_triples,
+            preferred_namespaces=tuple(m.preferred_namespaces),
             unchanged=unchanged,
         )
 

@@ -529,3 +529,38 @@ def test_migrate_session_rebinds_by_iri_or_names_what_is_missing(client: Client)
     assert "https://example.org/orchard#Bench" in err.value.message
     assert client.get_session(s.id).ontology_version == 2
     client.delete_session(s.id)
+
+
+SHARED_TTL = b"""@prefix b: <https://example.org/building#> .
+@prefix rec: <https://example.org/rec#> .
+@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .
+@prefix owl: <http://www.w3.org/2002/07/owl#> .
+b:Location a owl:Class ; rdfs:label "location"@en .
+b:Room rdfs:subClassOf b:Location ; rdfs:label "room"@en .
+b:Zone1 rdfs:subClassOf b:Location ; rdfs:label "zone"@en .
+b:Zone2 rdfs:subClassOf b:Location ; rdfs:label "zone"@en .
+rec:Space a owl:Class ; rdfs:label "space"@en .
+rec:Room rdfs:subClassOf rec:Space ; rdfs:label "room"@en .
+"""
+
+
+def test_a_word_of_several_namespaces_is_the_preferred_ones_or_refused(client: Client) -> None:
+    own = client.load_ontology("shared-own", SHARED_TTL, format=RdfFormat.TURTLE)
+    assert own.preferred_namespaces == ("https://example.org/building#",)
+    room = client.resolve_label("shared-own", "room")
+    assert (room[0].iri, room.ambiguous) == ("https://example.org/building#Room", 0)
+    assert client.relate("shared-own", "room", "location").relation.kind == RelationKind.CHILD
+    zone = client.resolve_label("shared-own", "zone")
+    assert (len(zone), zone.ambiguous) == (2, 2)
+    with pytest.raises(SemmapError) as err:
+        client.relate("shared-own", "zone", "location")
+    assert err.value.code == grpc.StatusCode.FAILED_PRECONDITION
+    assert "https://example.org/building#Zone1" in err.value.message
+    rec = client.load_ontology(
+        "shared-rec", SHARED_TTL, format=RdfFormat.TURTLE, preferred_namespaces=["https://example.org/rec#"]
+    )
+    assert rec.preferred_namespaces == ("https://example.org/rec#",)
+    assert client.resolve_label("shared-rec", "room")[0].iri == "https://example.org/rec#Room"
+    assert client.relate("shared-rec", "room", "space").relation.kind == RelationKind.CHILD
+    client.delete_ontology("shared-own")
+    client.delete_ontology("shared-rec")

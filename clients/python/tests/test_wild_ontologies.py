@@ -75,7 +75,14 @@ def test_class_counts_and_the_warnings_that_explain_them(wild: Client) -> None:
     cycles = [w for w in dbo.warnings if "cycle through" in w]
     assert any("dbpedia.org/ontology/Case" in w and "LegalCase" in w for w in cycles), cycles
     # Brick's REC and ASHRAE 223 classes share labels with its own: named.
-    assert any('"room" names 2 classes' in w for w in wild.get_ontology("brick").warnings)
+    brick = wild.get_ontology("brick")
+    assert any('"room" names 2 classes' in w for w in brick.warnings)
+    # Brick's own namespace (most of its classes) decides the labels it
+    # shares with REC: "room" is brick:Room, never a silent first pick.
+    assert brick.preferred_namespaces == ("https://brickschema.org/schema/Brick#",)
+    room = wild.resolve_label("brick", "room")
+    assert (room[0].iri, room.ambiguous) == ("https://brickschema.org/schema/Brick#Room", 0)
+    assert "https://w3id.org/rec#Room" in [c.iri for c in room]
 
 
 @pytest.mark.parametrize(

@@ -199,9 +199,14 @@ export interface OntologyInfo {
   reasoning: Reasoning;
   /** How many of `tripleCount` reasoning added. */
   entailedTriples: number;
+  /** Namespaces whose class wins a label several classes share, in order. */
+  preferredNamespaces: string[];
   /** Set by `loadOntology` only: the latest version already had this content, no version was made. */
   unchanged: boolean;
 }
+
+/** What ResolveLabel found: the classes, best first, and how many of the first it names equally undecided. */
+export type ResolvedClasses = OntologyClass[] & { ambiguous: number };
 
 export interface Relatedness {
   a: OntologyClass;
@@ -302,6 +307,7 @@ function ontologyInfo(o: PbOntologyInfo | undefined): OntologyInfo {
     sessionCount: o.sessionCount,
     reasoning: o.reasoning === Reasoning.UNSPECIFIED ? Reasoning.NONE : o.reasoning,
     entailedTriples: Number(o.entailedTriples),
+    preferredNamespaces: [...o.preferredNamespaces],
     unchanged: false,
   };
 }
@@ -524,12 +530,23 @@ export class SemmapClient {
    * `fileName`. From N-Quads or TriG, `graphs` chooses the graphs to take
    * ("" for the default graph; all when empty), as one ontology. `reasoning`
    * materialises the entailed class structure (RDFS or OWL 2 RL). The same
-   * graph again (in any syntax or order) makes no version: `unchanged`.
+   * graph again (in any syntax or order) makes no version: `unchanged`. A
+   * label that names several classes equally means the class of the first of
+   * `preferredNamespaces` holding exactly one of them (none given: the
+   * ontology's own namespace, the one most of its classes are in); one no
+   * namespace decides is refused (FAILED_PRECONDITION) by relate, likelihood
+   * and localize until said by IRI.
    */
   async loadOntology(
     name: string,
     content: Uint8Array | string,
-    opts: { format?: RdfFormat; fileName?: string; graphs?: string[]; reasoning?: Reasoning } = {},
+    opts: {
+      format?: RdfFormat;
+      fileName?: string;
+      graphs?: string[];
+      reasoning?: Reasoning;
+      preferredNamespaces?: string[];
+    } = {},
   ): Promise<OntologyInfo> {
     const bytes = typeof content === "string" ? new TextEncoder().encode(content) : content;
     const r = await translated("LoadOntology", () =>
@@ -540,6 +557,7 @@ export class SemmapClient {
         fileName: opts.fileName ?? "",
         graphs: opts.graphs ?? [],
         reasoning: opts.reasoning ?? Reasoning.UNSPECIFIED,
+        preferredNamespaces: opts.preferredNamespaces ?? [],
       }),
     );
     return { ...ontologyInfo(r.ontology), unchanged: r.unchanged };
@@ -559,9 +577,14 @@ export class SemmapClient {
     return (await translated("DeleteOntology", () => this.ontologies.deleteOntology({ name }))).versionsDeleted;
   }
 
-  async resolveLabel(ontology: string, label: string, language = ""): Promise<OntologyClass[]> {
+  /**
+   * The classes a word (or IRI) may mean, best first (the one `relate` takes
+   * first); `ambiguous` counts the first ones it names equally when no
+   * preferred namespace decides (0 when none).
+   */
+  async resolveLabel(ontology: string, label: string, language = ""): Promise<ResolvedClasses> {
     const r = await translated("ResolveLabel", () => this.ontologies.resolveLabel({ ontology, label, language }));
-    return r.classes.map(ontologyClass);
+    return Object.assign(r.classes.map(ontologyClass), { ambiguous: r.ambiguous });
   }
 
   /** What `a` (observed) is to `b` (seen at a place) and its likelihood. */

@@ -172,6 +172,25 @@ for (const [name, makeTransport] of [
       assert.deepEqual(lk.perClass, [0.05, 0.25]);
       assert.equal(lk.matched.label, "Bakery");
       assert.equal((await c.resolveLabel("urban", "chemist"))[0]?.label, "Pharmacy");
+
+      // A word two namespaces share: the preferred one's, or refused when none decides.
+      const shared =
+        "@prefix b: <https://example.org/building#> .\n@prefix rec: <https://example.org/rec#> .\n" +
+        "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n@prefix owl: <http://www.w3.org/2002/07/owl#> .\n" +
+        'b:Location a owl:Class . b:Room rdfs:subClassOf b:Location ; rdfs:label "room"@en .\n' +
+        'b:Zone1 rdfs:subClassOf b:Location ; rdfs:label "zone"@en . b:Zone2 rdfs:subClassOf b:Location ; rdfs:label "zone"@en .\n' +
+        'rec:Space a owl:Class . rec:Room rdfs:subClassOf rec:Space ; rdfs:label "room"@en .\n';
+      const own = await c.loadOntology(id("shared"), shared, { fileName: "s.ttl" });
+      assert.deepEqual(own.preferredNamespaces, ["https://example.org/building#"]);
+      const room = await c.resolveLabel(id("shared"), "room");
+      assert.deepEqual([room[0]?.iri, room.ambiguous], ["https://example.org/building#Room", 0]);
+      assert.equal((await c.resolveLabel(id("shared"), "zone")).ambiguous, 2);
+      await rejectsWith(c.relate(id("shared"), "zone", "room"), Code.FailedPrecondition, "building#Zone1");
+      const rec = await c.loadOntology(id("shared-rec"), shared, { fileName: "s.ttl", preferredNamespaces: ["https://example.org/rec#"] });
+      assert.deepEqual(rec.preferredNamespaces, ["https://example.org/rec#"]);
+      assert.equal((await c.resolveLabel(id("shared-rec"), "room"))[0]?.iri, "https://example.org/rec#Room");
+      await c.deleteOntology(id("shared"));
+      await c.deleteOntology(id("shared-rec"));
       await rejectsWith(c.loadOntology("broken", "@prefix ex: <http://e/> .\nex:a ex:b .\n", { fileName: "b.ttl" }), Code.InvalidArgument, "line 2");
     });
 

@@ -25,47 +25,47 @@ _sym_db = _symbol_database.Default()
 from . import types_pb2 as semmap_dot_v1_dot_types__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18semmap/v1/ontology.proto\x12\tsemmap.v1\x1a\x15semmap/v1/types.proto\"\xac\x02\n\x0cOntologyInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\x12\x14\n\x0contology_iri\x18\x03 \x01(\t\x12\x14\n\x0cversion_info\x18\x04 \x01(\t\x12\x13\n\x0b\x63lass_count\x18\x05 \x01(\r\x12\x14\n\x0ctriple_count\x18\x06 \x01(\x04\x12\x11\n\tmax_depth\x18\x07 \x01(\r\x12\x14\n\x0c\x63ontent_hash\x18\x08 \x01(\t\x12\x10\n\x08warnings\x18\t \x03(\t\x12\x11\n\tgraph_iri\x18\n \x01(\t\x12\x15\n\rsession_count\x18\x0b \x01(\r\x12\'\n\treasoning\x18\x0c \x01(\x0e\x32\x14.semmap.v1.Reasoning\x12\x18\n\x10\x65ntailed_triples\x18\r \x01(\x04\"\xa6\x01\n\x13LoadOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x02 \x01(\x0c\x12$\n\x06\x66ormat\x18\x03 \x01(\x0e\x32\x14.semmap.v1.RdfFormat\x12\x11\n\tfile_name\x18\x04 \x01(\t\x12\x0e\n\x06graphs\x18\x05 \x03(\t\x12\'\n\treasoning\x18\x06 \x01(\x0e\x32\x14.semmap.v1.Reasoning\"T\n\x14LoadOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\x12\x11\n\tunchanged\x18\x02 \x01(\x08\"\x17\n\x15ListOntologiesRequest\"E\n\x16ListOntologiesResponse\x12+\n\nontologies\x18\x01 \x03(\x0b\x32\x17.semmap.v1.OntologyInfo\"3\n\x12GetOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"@\n\x13GetOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"%\n\x15\x44\x65leteOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\"2\n\x16\x44\x65leteOntologyResponse\x12\x18\n\x10versions_deleted\x18\x01 \x01(\r\"H\n\x13ResolveLabelRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t\x12\x10\n\x08language\x18\x03 \x01(\t\"A\n\x14ResolveLabelResponse\x12)\n\x07\x63lasses\x18\x01 \x03(\x0b\x32\x18.semmap.v1.OntologyClass\"I\n\rRelateRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\t\n\x01\x61\x18\x02 \x01(\t\x12\t\n\x01\x62\x18\x03 \x01(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x95\x01\n\x0eRelateResponse\x12#\n\x01\x61\x18\x01 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12#\n\x01\x62\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x12\n\nlikelihood\x18\x04 \x01(\x01\"W\n\x11LikelihoodRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\x10\n\x08observed\x18\x02 \x01(\t\x12\x0c\n\x04seen\x18\x03 \x03(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x8d\x01\n\x12LikelihoodResponse\x12\x12\n\nlikelihood\x18\x01 \x01(\x01\x12)\n\x07matched\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x11\n\tper_class\x18\x04 \x03(\x01*\xb5\x01\n\tRdfFormat\x12\x1a\n\x16RDF_FORMAT_UNSPECIFIED\x10\x00\x12\x15\n\x11RDF_FORMAT_TURTLE\x10\x01\x12\x16\n\x12RDF_FORMAT_RDF_XML\x10\x02\x12\x18\n\x14RDF_FORMAT_N_TRIPLES\x10\x03\x12\x16\n\x12RDF_FORMAT_JSON_LD\x10\x04\x12\x16\n\x12RDF_FORMAT_N_QUADS\x10\x05\x12\x13\n\x0fRDF_FORMAT_TRIG\x10\x06*d\n\tReasoning\x12\x19\n\x15REASONING_UNSPECIFIED\x10\x00\x12\x12\n\x0eREASONING_NONE\x10\x01\x12\x12\n\x0eREASONING_RDFS\x10\x02\x12\x14\n\x10REASONING_OWL_RL\x10\x03\x32\xb9\x04\n\x0fOntologyService\x12O\n\x0cLoadOntology\x12\x1e.semmap.v1.LoadOntologyRequest\x1a\x1f.semmap.v1.LoadOntologyResponse\x12U\n\x0eListOntologies\x12 .semmap.v1.ListOntologiesRequest\x1a!.semmap.v1.ListOntologiesResponse\x12L\n\x0bGetOntology\x12\x1d.semmap.v1.GetOntologyRequest\x1a\x1e.semmap.v1.GetOntologyResponse\x12U\n\x0e\x44\x65leteOntology\x12 .semmap.v1.DeleteOntologyRequest\x1a!.semmap.v1.DeleteOntologyResponse\x12O\n\x0cResolveLabel\x12\x1e.semmap.v1.ResolveLabelRequest\x1a\x1f.semmap.v1.ResolveLabelResponse\x12=\n\x06Relate\x12\x18.semmap.v1.RelateRequest\x1a\x19.semmap.v1.RelateResponse\x12I\n\nLikelihood\x12\x1c.semmap.v1.LikelihoodRequest\x1a\x1d.semmap.v1.LikelihoodResponseb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18semmap/v1/ontology.proto\x12\tsemmap.v1\x1a\x15semmap/v1/types.proto\"\xca\x02\n\x0cOntologyInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\x12\x14\n\x0contology_iri\x18\x03 \x01(\t\x12\x14\n\x0cversion_info\x18\x04 \x01(\t\x12\x13\n\x0b\x63lass_count\x18\x05 \x01(\r\x12\x14\n\x0ctriple_count\x18\x06 \x01(\x04\x12\x11\n\tmax_depth\x18\x07 \x01(\r\x12\x14\n\x0c\x63ontent_hash\x18\x08 \x01(\t\x12\x10\n\x08warnings\x18\t \x03(\t\x12\x11\n\tgraph_iri\x18\n \x01(\t\x12\x15\n\rsession_count\x18\x0b \x01(\r\x12\'\n\treasoning\x18\x0c \x01(\x0e\x32\x14.semmap.v1.Reasoning\x12\x18\n\x10\x65ntailed_triples\x18\r \x01(\x04\x12\x1c\n\x14preferred_namespaces\x18\x0e \x03(\t\"\xc4\x01\n\x13LoadOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07\x63ontent\x18\x02 \x01(\x0c\x12$\n\x06\x66ormat\x18\x03 \x01(\x0e\x32\x14.semmap.v1.RdfFormat\x12\x11\n\tfile_name\x18\x04 \x01(\t\x12\x0e\n\x06graphs\x18\x05 \x03(\t\x12\'\n\treasoning\x18\x06 \x01(\x0e\x32\x14.semmap.v1.Reasoning\x12\x1c\n\x14preferred_namespaces\x18\x07 \x03(\t\"T\n\x14LoadOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\x12\x11\n\tunchanged\x18\x02 \x01(\x08\"\x17\n\x15ListOntologiesRequest\"E\n\x16ListOntologiesResponse\x12+\n\nontologies\x18\x01 \x03(\x0b\x32\x17.semmap.v1.OntologyInfo\"3\n\x12GetOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\r\"@\n\x13GetOntologyResponse\x12)\n\x08ontology\x18\x01 \x01(\x0b\x32\x17.semmap.v1.OntologyInfo\"%\n\x15\x44\x65leteOntologyRequest\x12\x0c\n\x04name\x18\x01 \x01(\t\"2\n\x16\x44\x65leteOntologyResponse\x12\x18\n\x10versions_deleted\x18\x01 \x01(\r\"H\n\x13ResolveLabelRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\r\n\x05label\x18\x02 \x01(\t\x12\x10\n\x08language\x18\x03 \x01(\t\"T\n\x14ResolveLabelResponse\x12)\n\x07\x63lasses\x18\x01 \x03(\x0b\x32\x18.semmap.v1.OntologyClass\x12\x11\n\tambiguous\x18\x02 \x01(\r\"I\n\rRelateRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\t\n\x01\x61\x18\x02 \x01(\t\x12\t\n\x01\x62\x18\x03 \x01(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x95\x01\n\x0eRelateResponse\x12#\n\x01\x61\x18\x01 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12#\n\x01\x62\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x12\n\nlikelihood\x18\x04 \x01(\x01\"W\n\x11LikelihoodRequest\x12\x10\n\x08ontology\x18\x01 \x01(\t\x12\x10\n\x08observed\x18\x02 \x01(\t\x12\x0c\n\x04seen\x18\x03 \x03(\t\x12\x10\n\x08language\x18\x04 \x01(\t\"\x8d\x01\n\x12LikelihoodResponse\x12\x12\n\nlikelihood\x18\x01 \x01(\x01\x12)\n\x07matched\x18\x02 \x01(\x0b\x32\x18.semmap.v1.OntologyClass\x12%\n\x08relation\x18\x03 \x01(\x0b\x32\x13.semmap.v1.Relation\x12\x11\n\tper_class\x18\x04 \x03(\x01*\xb5\x01\n\tRdfFormat\x12\x1a\n\x16RDF_FORMAT_UNSPECIFIED\x10\x00\x12\x15\n\x11RDF_FORMAT_TURTLE\x10\x01\x12\x16\n\x12RDF_FORMAT_RDF_XML\x10\x02\x12\x18\n\x14RDF_FORMAT_N_TRIPLES\x10\x03\x12\x16\n\x12RDF_FORMAT_JSON_LD\x10\x04\x12\x16\n\x12RDF_FORMAT_N_QUADS\x10\x05\x12\x13\n\x0fRDF_FORMAT_TRIG\x10\x06*d\n\tReasoning\x12\x19\n\x15REASONING_UNSPECIFIED\x10\x00\x12\x12\n\x0eREASONING_NONE\x10\x01\x12\x12\n\x0eREASONING_RDFS\x10\x02\x12\x14\n\x10REASONING_OWL_RL\x10\x03\x32\xb9\x04\n\x0fOntologyService\x12O\n\x0cLoadOntology\x12\x1e.semmap.v1.LoadOntologyRequest\x1a\x1f.semmap.v1.LoadOntologyResponse\x12U\n\x0eListOntologies\x12 .semmap.v1.ListOntologiesRequest\x1a!.semmap.v1.ListOntologiesResponse\x12L\n\x0bGetOntology\x12\x1d.semmap.v1.GetOntologyRequest\x1a\x1e.semmap.v1.GetOntologyResponse\x12U\n\x0e\x44\x65leteOntology\x12 .semmap.v1.DeleteOntologyRequest\x1a!.semmap.v1.DeleteOntologyResponse\x12O\n\x0cResolveLabel\x12\x1e.semmap.v1.ResolveLabelRequest\x1a\x1f.semmap.v1.ResolveLabelResponse\x12=\n\x06Relate\x12\x18.semmap.v1.RelateRequest\x1a\x19.semmap.v1.RelateResponse\x12I\n\nLikelihood\x12\x1c.semmap.v1.LikelihoodRequest\x1a\x1d.semmap.v1.LikelihoodResponseb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'semmap.v1.ontology_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_RDFFORMAT']._serialized_start=1528
-  _globals['_RDFFORMAT']._serialized_end=1709
-  _globals['_REASONING']._serialized_start=1711
-  _globals['_REASONING']._serialized_end=1811
+  _globals['_RDFFORMAT']._serialized_start=1607
+  _globals['_RDFFORMAT']._serialized_end=1788
+  _globals['_REASONING']._serialized_start=1790
+  _globals['_REASONING']._serialized_end=1890
   _globals['_ONTOLOGYINFO']._serialized_start=63
-  _globals['_ONTOLOGYINFO']._serialized_end=363
-  _globals['_LOADONTOLOGYREQUEST']._serialized_start=366
-  _globals['_LOADONTOLOGYREQUEST']._serialized_end=532
-  _globals['_LOADONTOLOGYRESPONSE']._serialized_start=534
-  _globals['_LOADONTOLOGYRESPONSE']._serialized_end=618
-  _globals['_LISTONTOLOGIESREQUEST']._serialized_start=620
-  _globals['_LISTONTOLOGIESREQUEST']._serialized_end=643
-  _globals['_LISTONTOLOGIESRESPONSE']._serialized_start=645
-  _globals['_LISTONTOLOGIESRESPONSE']._serialized_end=714
-  _globals['_GETONTOLOGYREQUEST']._serialized_start=716
-  _globals['_GETONTOLOGYREQUEST']._serialized_end=767
-  _globals['_GETONTOLOGYRESPONSE']._serialized_start=769
-  _globals['_GETONTOLOGYRESPONSE']._serialized_end=833
-  _globals['_DELETEONTOLOGYREQUEST']._serialized_start=835
-  _globals['_DELETEONTOLOGYREQUEST']._serialized_end=872
-  _globals['_DELETEONTOLOGYRESPONSE']._serialized_start=874
-  _globals['_DELETEONTOLOGYRESPONSE']._serialized_end=924
-  _globals['_RESOLVELABELREQUEST']._serialized_start=926
-  _globals['_RESOLVELABELREQUEST']._serialized_end=998
-  _globals['_RESOLVELABELRESPONSE']._serialized_start=1000
-  _globals['_RESOLVELABELRESPONSE']._serialized_end=1065
-  _globals['_RELATEREQUEST']._serialized_start=1067
-  _globals['_RELATEREQUEST']._serialized_end=1140
-  _globals['_RELATERESPONSE']._serialized_start=1143
-  _globals['_RELATERESPONSE']._serialized_end=1292
-  _globals['_LIKELIHOODREQUEST']._serialized_start=1294
-  _globals['_LIKELIHOODREQUEST']._serialized_end=1381
-  _globals['_LIKELIHOODRESPONSE']._serialized_start=1384
-  _globals['_LIKELIHOODRESPONSE']._serialized_end=1525
-  _globals['_ONTOLOGYSERVICE']._serialized_start=1814
-  _globals['_ONTOLOGYSERVICE']._serialized_end=2383
+  _globals['_ONTOLOGYINFO']._serialized_end=393
+  _globals['_LOADONTOLOGYREQUEST']._serialized_start=396
+  _globals['_LOADONTOLOGYREQUEST']._serialized_end=592
+  _globals['_LOADONTOLOGYRESPONSE']._serialized_start=594
+  _globals['_LOADONTOLOGYRESPONSE']._serialized_end=678
+  _globals['_LISTONTOLOGIESREQUEST']._serialized_start=680
+  _globals['_LISTONTOLOGIESREQUEST']._serialized_end=703
+  _globals['_LISTONTOLOGIESRESPONSE']._serialized_start=705
+  _globals['_LISTONTOLOGIESRESPONSE']._serialized_end=774
+  _globals['_GETONTOLOGYREQUEST']._serialized_start=776
+  _globals['_GETONTOLOGYREQUEST']._serialized_end=827
+  _globals['_GETONTOLOGYRESPONSE']._serialized_start=829
+  _globals['_GETONTOLOGYRESPONSE']._serialized_end=893
+  _globals['_DELETEONTOLOGYREQUEST']._serialized_start=895
+  _globals['_DELETEONTOLOGYREQUEST']._serialized_end=932
+  _globals['_DELETEONTOLOGYRESPONSE']._serialized_start=934
+  _globals['_DELETEONTOLOGYRESPONSE']._serialized_end=984
+  _globals['_RESOLVELABELREQUEST']._serialized_start=986
+  _globals['_RESOLVELABELREQUEST']._serialized_end=1058
+  _globals['_RESOLVELABELRESPONSE']._serialized_start=1060
+  _globals['_RESOLVELABELRESPONSE']._serialized_end=1144
+  _globals['_RELATEREQUEST']._serialized_start=1146
+  _globals['_RELATEREQUEST']._serialized_end=1219
+  _globals['_RELATERESPONSE']._serialized_start=1222
+  _globals['_RELATERESPONSE']._serialized_end=1371
+  _globals['_LIKELIHOODREQUEST']._serialized_start=1373
+  _globals['_LIKELIHOODREQUEST']._serialized_end=1460
+  _globals['_LIKELIHOODRESPONSE']._serialized_start=1463
+  _globals['_LIKELIHOODRESPONSE']._serialized_end=1604
+  _globals['_ONTOLOGYSERVICE']._serialized_start=1893
+  _globals['_ONTOLOGYSERVICE']._serialized_end=2462
 # @@protoc_insertion_point(module_scope)

@@ -37,7 +37,7 @@ REASONING_RDFS: Reasoning
 REASONING_OWL_RL: Reasoning
 
 class OntologyInfo(_message.Message):
-    __slots__ = ("name", "version", "ontology_iri", "version_info", "class_count", "triple_count", "max_depth", "content_hash", "warnings", "graph_iri", "session_count", "reasoning", "entailed_triples")
+    __slots__ = ("name", "version", "ontology_iri", "version_info", "class_count", "triple_count", "max_depth", "content_hash", "warnings", "graph_iri", "session_count", "reasoning", "entailed_triples", "preferred_namespaces")
     NAME_FIELD_NUMBER: _ClassVar[int]
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ONTOLOGY_IRI_FIELD_NUMBER: _ClassVar[int]
@@ -51,6 +51,7 @@ class OntologyInfo(_message.Message):
     SESSION_COUNT_FIELD_NUMBER: _ClassVar[int]
     REASONING_FIELD_NUMBER: _ClassVar[int]
     ENTAILED_TRIPLES_FIELD_NUMBER: _ClassVar[int]
+    PREFERRED_NAMESPACES_FIELD_NUMBER: _ClassVar[int]
     name: str
     version: int
     ontology_iri: str
@@ -64,23 +65,26 @@ class OntologyInfo(_message.Message):
     session_count: int
     reasoning: Reasoning
     entailed_triples: int
-    def __init__(self, name: _Optional[str] = ..., version: _Optional[int] = ..., ontology_iri: _Optional[str] = ..., version_info: _Optional[str] = ..., class_count: _Optional[int] = ..., triple_count: _Optional[int] = ..., max_depth: _Optional[int] = ..., content_hash: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ..., graph_iri: _Optional[str] = ..., session_count: _Optional[int] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ..., entailed_triples: _Optional[int] = ...) -> None: ...
+    preferred_namespaces: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, name: _Optional[str] = ..., version: _Optional[int] = ..., ontology_iri: _Optional[str] = ..., version_info: _Optional[str] = ..., class_count: _Optional[int] = ..., triple_count: _Optional[int] = ..., max_depth: _Optional[int] = ..., content_hash: _Optional[str] = ..., warnings: _Optional[_Iterable[str]] = ..., graph_iri: _Optional[str] = ..., session_count: _Optional[int] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ..., entailed_triples: _Optional[int] = ..., preferred_namespaces: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class LoadOntologyRequest(_message.Message):
-    __slots__ = ("name", "content", "format", "file_name", "graphs", "reasoning")
+    __slots__ = ("name", "content", "format", "file_name", "graphs", "reasoning", "preferred_namespaces")
     NAME_FIELD_NUMBER: _ClassVar[int]
     CONTENT_FIELD_NUMBER: _ClassVar[int]
     FORMAT_FIELD_NUMBER: _ClassVar[int]
     FILE_NAME_FIELD_NUMBER: _ClassVar[int]
     GRAPHS_FIELD_NUMBER: _ClassVar[int]
     REASONING_FIELD_NUMBER: _ClassVar[int]
+    PREFERRED_NAMESPACES_FIELD_NUMBER: _ClassVar[int]
     name: str
     content: bytes
     format: RdfFormat
     file_name: str
     graphs: _containers.RepeatedScalarFieldContainer[str]
     reasoning: Reasoning
-    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ..., graphs: _Optional[_Iterable[str]] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ...) -> None: ...
+    preferred_namespaces: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, name: _Optional[str] = ..., content: _Optional[bytes] = ..., format: _Optional[_Union[RdfFormat, str]] = ..., file_name: _Optional[str] = ..., graphs: _Optional[_Iterable[str]] = ..., reasoning: _Optional[_Union[Reasoning, str]] = ..., preferred_namespaces: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class LoadOntologyResponse(_message.Message):
     __slots__ = ("ontology", "unchanged")
@@ -137,10 +141,12 @@ class ResolveLabelRequest(_message.Message):
     def __init__(self, ontology: _Optional[str] = ..., label: _Optional[str] = ..., language: _Optional[str] = ...) -> None: ...
 
 class ResolveLabelResponse(_message.Message):
-    __slots__ = ("classes",)
+    __slots__ = ("classes", "ambiguous")
     CLASSES_FIELD_NUMBER: _ClassVar[int]
+    AMBIGUOUS_FIELD_NUMBER: _ClassVar[int]
     classes: _containers.RepeatedCompositeFieldContainer[_types_pb2.OntologyClass]
-    def __init__(self, classes: _Optional[_Iterable[_Union[_types_pb2.OntologyClass, _Mapping]]] = ...) -> None: ...
+    ambiguous: int
+    def __init__(self, classes: _Optional[_Iterable[_Union[_types_pb2.OntologyClass, _Mapping]]] = ..., ambiguous: _Optional[int] = ...) -> None: ...
 
 class RelateRequest(_message.Message):
     __slots__ = ("ontology", "a", "b", "language")
