@@ -374,3 +374,55 @@ async fn a_label_of_several_namespaces_is_the_preferred_ones_or_refused_never_a_
     assert_eq!(relation(&mut c, "b", "room", "location").await.0, pb::RelationKind::Child as i32);
     server.stop().await;
 }
+
+/// A load that died after writing its graph and before its registry entry
+/// (the graph is bulk-loaded first) leaves a graph nothing refers to: the
+/// next open clears it, and the version number is loaded as new.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_graph_left_by_a_load_that_died_is_cleared_at_open() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    c.load_ontology(load("house", HOUSE.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::None)).await.unwrap();
+    server.stop().await;
+    // What dead loads wrote: house's version 2 graph, and a graph of a name
+    // never loaded again, neither with a registry entry.
+    let orphan = NamedNode::new("urn:semmap:ontology:house:v2").unwrap();
+    let gone = NamedNode::new("urn:semmap:ontology:gone:v1").unwrap();
+    let ghost = NamedNode::new("https://example.org/house#Ghost").unwrap();
+    {
+        let store = oxigraph::store::Store::open(dir.path()).unwrap();
+        for g in [&orphan, &gone] {
+            let label = oxigraph::model::Literal::new_simple_literal("ghost");
+            store.insert(&Quad::new(ghost.clone(), oxigraph::model::vocab::rdfs::LABEL, label, g.clone())).unwrap();
+        }
+        store.flush().unwrap();
+    }
+    // Opened: both cleared before anything runs.
+    Server::start(dir.path()).await.stop().await;
+    {
+        let store = oxigraph::store::Store::open(dir.path()).unwrap();
+        assert_eq!(store.quads_for_pattern(Some(ghost.as_ref().into()), None, None, None).count(), 0);
+        assert!(!store.contains_named_graph(gone.as_ref()).unwrap());
+    }
+    let server = Server::start(dir.path()).await;
+    let mut c = OntologyServiceClient::new(server.channel().await);
+    let v2 =
+        c.load_ontology(load("house", SHARED.as_bytes(), pb::RdfFormat::Turtle, pb::Reasoning::None)).await.unwrap();
+    let v2 = v2.into_inner().ontology.unwrap();
+    assert_eq!(v2.version, 2);
+    let e = c
+        .relate(pb::RelateRequest {
+            ontology: "house".into(),
+            a: "ghost".into(),
+            b: "room".into(),
+            ..Default::default()
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "the ghost is gone: {e:?}");
+    server.stop().await;
+    let store = oxigraph::store::Store::open(dir.path()).unwrap();
+    assert_eq!(store.quads_for_pattern(Some(ghost.as_ref().into()), None, None, None).count(), 0);
+    assert!(store.contains_named_graph(orphan.as_ref()).unwrap(), "version 2 is registered now");
+}
