@@ -35,7 +35,7 @@ use foldhash::{HashMap, HashMapExt, HashSet, HashSetExt};
 use oxigraph::model::{NamedNode, Quad, Term, TermRef};
 use oxigraph::store::Store;
 
-use super::{LabelKind, NOT_CLASSES, OntologyError, iri_of, local_name, sparql};
+use super::{LabelKind, NOT_CLASSES, OntologyError, iri_of, sparql};
 
 const RDF_TYPE: &str = "http://www.w3.org/1999/02/22-rdf-syntax-ns#type";
 const RDFS_SUBCLASS_OF: &str = "http://www.w3.org/2000/01/rdf-schema#subClassOf";
@@ -142,11 +142,8 @@ impl Facts<String> {
             else {
                 continue;
             };
-            let kind = kind_of_property(prop).unwrap_or(match local_name(prop) {
-                "label" => LabelKind::Label,
-                "prefLabel" => LabelKind::PrefLabel,
-                _ => LabelKind::AltLabel,
-            });
+            // labels.rq's VALUES names only these three properties.
+            let Some(kind) = kind_of_property(prop) else { continue };
             labels.push(LabelRow {
                 class: class.to_string(),
                 kind,

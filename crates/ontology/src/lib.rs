@@ -946,22 +946,31 @@ mod tests {
         (from_quads, Ontology::from_store(&store, graph()).map_err(|e| e.to_string()))
     }
 
-    #[test]
-    fn the_index_from_quads_is_the_index_by_sparql_on_every_shipped_ontology() {
+    /// Every document of a known format in `ontologies/` and `tests/data/`.
+    fn shipped_documents() -> Vec<(std::path::PathBuf, Vec<u8>, RdfFormat)> {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut checked = 0;
+        let mut out = Vec::new();
         for dir in ["ontologies", "tests/data"] {
             for entry in std::fs::read_dir(root.join(dir)).unwrap() {
                 let path = entry.unwrap().path();
                 let Ok(format) = format_from_name(&path.to_string_lossy()) else { continue };
                 let data = std::fs::read(&path).unwrap();
-                if parse(&data, format, &graph()).is_err() {
-                    continue;
-                }
-                let (a, b) = both_ways(&data, format);
-                assert_eq!(a, b, "{}", path.display());
-                checked += 1;
+                out.push((path, data, format));
             }
+        }
+        out
+    }
+
+    #[test]
+    fn the_index_from_quads_is_the_index_by_sparql_on_every_shipped_ontology() {
+        let mut checked = 0;
+        for (path, data, format) in shipped_documents() {
+            if parse(&data, format, &graph()).is_err() {
+                continue;
+            }
+            let (a, b) = both_ways(&data, format);
+            assert_eq!(a, b, "{}", path.display());
+            checked += 1;
         }
         assert!(checked >= 6, "only {checked} documents");
     }
@@ -1263,19 +1272,12 @@ mod tests {
     /// default limit (this is what the default was chosen on).
     #[test]
     fn shipped_ontologies_nest_a_few_levels() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut seen = 0;
-        for dir in ["ontologies", "tests/data"] {
-            for entry in std::fs::read_dir(root.join(dir)).unwrap() {
-                let path = entry.unwrap().path();
-                let Ok(format) = format_from_name(&path.to_string_lossy()) else { continue };
-                let data = std::fs::read(&path).unwrap();
-                let depth = nesting_depth(&data, format).unwrap();
-                assert!(depth <= 4, "{} nests {depth} levels", path.display());
-                seen += 1;
-            }
+        let documents = shipped_documents();
+        for (path, data, format) in &documents {
+            let depth = nesting_depth(data, *format).unwrap();
+            assert!(depth <= 4, "{} nests {depth} levels", path.display());
         }
-        assert!(seen >= 3);
+        assert!(documents.len() >= 3);
     }
 
     /// An exported map (oxigraph's JSON-LD of a graph with IRIs, blank
