@@ -177,8 +177,17 @@ fn a_rejected_reload_leaves_the_previous_ontology_in_place() {
     let before = store.len().unwrap();
     assert!(Ontology::load_file(&store, g.clone(), &path("tests/data/not_rdf.ttl"), None).is_err());
     assert_eq!(store.len().unwrap(), before);
-    let again = Ontology::from_store(&store, g).unwrap();
+    let again = Ontology::from_store(&store, g.clone()).unwrap();
     assert!(again.resolve("Bakery", None).is_ok());
+    // A document that parses but that the index refuses (triples, no class):
+    // its quads were written beside the index, and are rolled back.
+    let no_classes = b"<urn:x:a> <urn:x:b> <urn:x:c> .\n<urn:x:a> <http://www.w3.org/2000/01/rdf-schema#label> \"a\" .";
+    match Ontology::load(&store, g.clone(), no_classes, RdfFormat::NTriples) {
+        Err(OntologyError::NoClasses) => {}
+        other => panic!("expected NoClasses, got {other:?}"),
+    }
+    assert_eq!(store.len().unwrap(), before);
+    assert!(Ontology::from_store(&store, g).unwrap().resolve("Bakery", None).is_ok());
 }
 
 #[test]
