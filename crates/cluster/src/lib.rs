@@ -331,6 +331,7 @@ impl StepLog for NatsLog {
         let (subject, name) = (self.subject(stream), stream.to_string());
         let heads = self.heads.clone();
         let durable = self.durable.clone();
+        let timeout = self.timeout;
         self.rt().spawn(async move {
             let head = match known {
                 Some(h) => h,
@@ -341,14 +342,29 @@ impl StepLog for NatsLog {
             };
             let chain = chain_next(&head.chain, &record);
             let link = hex(&chain);
-            let publish = PublishMessage::build()
-                .payload(record.into())
-                .message_id(&link)
-                .expected_last_subject_sequence(head.last)
-                .header(CHAIN_HEADER, link.as_str());
-            let acked = match js.send_publish(subject, publish).await {
-                Ok(ack) => ack.await,
-                Err(e) => Err(e),
+            // "No responders" (async-nats's StreamNotFound) means no server
+            // took the message into the stream: right after the stream is
+            // made, or while its leader is being elected, its subjects have
+            // no interest yet. Nothing was stored, so sending it again (same
+            // message id, same expected sequence) is safe, until the log's
+            // timeout; any other outcome is final.
+            let started = std::time::Instant::now();
+            let acked = loop {
+                let publish = PublishMessage::build()
+                    .payload(record.clone().into())
+                    .message_id(&link)
+                    .expected_last_subject_sequence(head.last)
+                    .header(CHAIN_HEADER, link.as_str());
+                let acked = match js.send_publish(subject.clone(), publish).await {
+                    Ok(ack) => ack.await,
+                    Err(e) => Err(e),
+                };
+                match acked {
+                    Err(e) if e.kind() == PublishErrorKind::StreamNotFound && started.elapsed() < timeout => {
+                        tokio::time::sleep(Duration::from_millis(20)).await;
+                    }
+                    other => break other,
+                }
             };
             let mut heads = heads.lock().unwrap_or_else(|p| p.into_inner());
             match acked {
