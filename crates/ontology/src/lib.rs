@@ -27,6 +27,7 @@ mod facts;
 pub mod fuzz;
 mod labels;
 pub mod sparql;
+mod split;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -292,50 +293,39 @@ fn parse_jsonld(
     })
 }
 
-/// The parse itself, on the calling thread.
+/// The parse itself: in pieces on several threads when the document is
+/// large enough and can be cut (see `split`), else on the calling thread.
+/// Either way the same quads, in the same order.
 fn parse_here(
     data: &[u8],
     format: RdfFormat,
     graph: &NamedNode,
     graphs: &[String],
 ) -> Result<Vec<Quad>, OntologyError> {
-    let datasets = format.supports_datasets();
-    let parser = if datasets {
-        RdfParser::from_format(format)
-    } else {
-        RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone())
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(MAX_PARSE_THREADS);
+    let mut quads = match split::parse_in_pieces(data, format, graph, threads, split::MIN_PARALLEL_BYTES) {
+        Some(quads) => quads,
+        None => parse_whole(data, format, graph)?,
     };
-    let mut quads = Vec::new();
+    if !format.supports_datasets() {
+        return Ok(quads);
+    }
     // The graphs the document has, for the message when one asked for is not.
     let mut found: BTreeSet<String> = BTreeSet::new();
     let into: GraphName = graph.clone().into();
-    for quad in parser.for_slice(data) {
-        match quad {
-            Ok(mut q) if datasets => {
-                let name = match &q.graph_name {
-                    GraphName::DefaultGraph => String::new(),
-                    GraphName::NamedNode(n) => n.as_str().to_string(),
-                    GraphName::BlankNode(b) => b.to_string(),
-                };
-                let take = graphs.is_empty() || graphs.contains(&name);
-                found.insert(name);
-                if take {
-                    q.graph_name = into.clone();
-                    quads.push(q);
-                }
-            }
-            Ok(q) => quads.push(q),
-            Err(e) => {
-                let (line, column) = e.location().map(|r| (r.start.line + 1, r.start.column + 1)).unwrap_or((0, 0));
-                return Err(OntologyError::Syntax {
-                    format: format.name().to_string(),
-                    line,
-                    column,
-                    message: e.to_string(),
-                });
-            }
+    quads.retain_mut(|q| {
+        let name = match &q.graph_name {
+            GraphName::DefaultGraph => String::new(),
+            GraphName::NamedNode(n) => n.as_str().to_string(),
+            GraphName::BlankNode(b) => b.to_string(),
+        };
+        let take = graphs.is_empty() || graphs.contains(&name);
+        found.insert(name);
+        if take {
+            q.graph_name = into.clone();
         }
-    }
+        take
+    });
     if let Some(missing) = graphs.iter().find(|g| !found.contains(*g)) {
         return Err(OntologyError::UnknownGraph {
             graph: missing.clone(),
@@ -343,6 +333,25 @@ fn parse_here(
         });
     }
     Ok(quads)
+}
+
+/// Threads a parse in pieces takes at most: past a few, the document's
+/// quads are collected faster than they are parsed.
+const MAX_PARSE_THREADS: usize = 4;
+
+/// The whole document parsed on the calling thread: triples in `graph`, a
+/// dataset's quads in their own graphs; a syntax error with its line and
+/// column (1-based).
+fn parse_whole(data: &[u8], format: RdfFormat, graph: &NamedNode) -> Result<Vec<Quad>, OntologyError> {
+    let parser = if format.supports_datasets() {
+        RdfParser::from_format(format)
+    } else {
+        RdfParser::from_format(format).without_named_graphs().with_default_graph(graph.clone())
+    };
+    parser.for_slice(data).collect::<Result<Vec<Quad>, _>>().map_err(|e| {
+        let (line, column) = e.location().map(|r| (r.start.line + 1, r.start.column + 1)).unwrap_or((0, 0));
+        OntologyError::Syntax { format: format.name().to_string(), line, column, message: e.to_string() }
+    })
 }
 
 fn iri_of(term: &Option<Term>) -> Option<&str> {
