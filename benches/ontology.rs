@@ -72,26 +72,28 @@ fn loading_throughput(c: &mut Criterion) {
     let mut g = c.benchmark_group("ontology_load");
     g.sample_size(10).measurement_time(Duration::from_secs(5)).warm_up_time(Duration::from_millis(100));
     g.throughput(Throughput::Elements(triples));
+    // Each measures the time until the result is there; freeing it (400,000
+    // quads, and a whole store) is left out of the timing
+    // (`iter_with_large_drop`): it is not what a caller waits for.
     // Parse, validation and the index (from the parsed quads), nothing
     // stored: what turns a document into what localization uses.
     g.bench_function(format!("{n}_classes_{triples}_triples_indexed"), |b| {
-        b.iter(|| black_box(Ontology::prepare(data.as_bytes(), RdfFormat::Turtle, graph.clone()).unwrap()))
+        b.iter_with_large_drop(|| Ontology::prepare(data.as_bytes(), RdfFormat::Turtle, graph.clone()).unwrap())
     });
     // The same and the quads committed into an in-memory store.
     g.bench_function(format!("{n}_classes_{triples}_triples"), |b| {
-        b.iter(|| {
+        b.iter_with_large_drop(|| {
             let store = Store::new().unwrap();
-            black_box(Ontology::load(&store, graph.clone(), data.as_bytes(), RdfFormat::Turtle).unwrap())
+            let ontology = Ontology::load(&store, graph.clone(), data.as_bytes(), RdfFormat::Turtle).unwrap();
+            (store, ontology)
         })
     });
     // What LoadOntology runs before it stores: parse, index and the
     // version's canonical hash (RDFC-1.0, on a thread beside the index).
     g.bench_function(format!("{n}_classes_{triples}_triples_with_canonical_hash"), |b| {
-        b.iter(|| {
-            black_box(
-                Ontology::prepare_reasoned(data.as_bytes(), RdfFormat::Turtle, graph.clone(), 64, &[], Reasoning::None)
-                    .unwrap(),
-            )
+        b.iter_with_large_drop(|| {
+            Ontology::prepare_reasoned(data.as_bytes(), RdfFormat::Turtle, graph.clone(), 64, &[], Reasoning::None)
+                .unwrap()
         })
     });
     g.finish();
