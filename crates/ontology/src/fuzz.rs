@@ -9,7 +9,11 @@
 //! are at least 1 and at most the depth — and every label of a class
 //! resolves to a set that contains it. And the index computed from the
 //! quads (what loading runs) is the index the SPARQL queries give on a store
-//! holding them (what a restart runs), or both refuse alike.
+//! holding them (what a restart runs), or both refuse alike. And a
+//! document parsed in pieces (`split`, forced here whatever its size, on 2
+//! and 3 threads) gives the quads of its whole parse, canonically equal
+//! (its anonymous blank nodes are fresh in each parse), whenever it is
+//! parsed in pieces at all.
 
 use oxigraph::io::{JsonLdProfileSet, RdfFormat};
 use oxigraph::model::NamedNode;
@@ -40,6 +44,7 @@ pub fn ontology_load(data: &[u8]) {
         _ => RdfFormat::JsonLd { profile: JsonLdProfileSet::empty() },
     };
     let graph = NamedNode::new_unchecked("urn:semmap:fuzz:ontology");
+    in_pieces_as_whole(document, format, &graph);
     let ontology = match Ontology::prepare(document, format, graph.clone()) {
         Ok((ontology, quads)) => {
             assert_eq!(Ok(&ontology), by_sparql(&quads, &graph).as_ref(), "the index from quads is not SPARQL's");
@@ -86,5 +91,20 @@ pub fn ontology_load(data: &[u8]) {
             let found = ontology.resolve(text, lang).unwrap_or_else(|e| panic!("label {text:?} of class {i}: {e}"));
             assert!(found.contains(&ClassId(i as u32)), "label {text:?} resolves to {found:?}, not class {i}");
         }
+    }
+}
+
+/// The oracle of `split`: parsed in pieces, `document` gives what its whole
+/// parse gives (the same canonical form), or is not parsed in pieces.
+fn in_pieces_as_whole(document: &[u8], format: RdfFormat, graph: &NamedNode) {
+    for threads in [2, 3] {
+        let Some(pieces) = super::split::parse_in_pieces(document, format, graph, threads, 0) else { continue };
+        let whole = super::parse_whole(document, format, graph).expect("parsed in pieces, refused whole");
+        assert_eq!(
+            super::canonical_hash(&pieces).ok(),
+            super::canonical_hash(&whole).ok(),
+            "parsed in {threads} pieces, not the whole parse's quads"
+        );
+        assert_eq!(pieces.len(), whole.len(), "parsed in {threads} pieces, not as many quads");
     }
 }
