@@ -5,9 +5,11 @@
 //! Ends with the store's size per place.
 //!
 //! `cargo bench --profile dev --bench load` runs K = 1, 16, 64 for 10 s each,
-//! once with `--durability fsync` (the default) and once with `os`; beside
-//! the walkers, a probe session steps and queries its own step at once,
-//! whose query latency is what reading one's own writes costs a caller;
+//! once with `--durability fsync` (the default) and once with `os`; then,
+//! for each K, the walkers again for as long with a probe session beside
+//! them that steps and queries its own step at once, whose query latency is
+//! what reading one's own writes costs a caller (apart, so that the probe's
+//! queries are not counted in Localize's CPU per call);
 //! `cargo bench --profile dev --bench load -- --soak` drives 64 sessions for
 //! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
 //! throughput and store size every 30 s; without `--bench` (as `cargo test
@@ -312,8 +314,36 @@ fn run(durability: &str, ks: &[usize], duration: Duration, max_calls: usize) {
                 .await
                 .unwrap();
             }
-            // The probe steps and at once reads its step back, while the
-            // walkers load the server.
+            // Throughput and CPU per call first, the walkers alone: the
+            // probe's queries (each makes its session's graph) are not
+            // Localize calls, and their CPU is not counted in Localize's.
+            let chans = channels.clone();
+            let walk = move |task: usize, i: usize| {
+                let mut c = SessionServiceClient::new(chans[task % chans.len()].clone());
+                async move {
+                    c.localize(step_request(&format!("k{k}-{task}"), task, i)).await.expect("localize");
+                }
+            };
+            let f = drive(&server, k, duration, max_calls, walk.clone()).await;
+            print("Localize", k, &f);
+            let chans = channels.clone();
+            let h = drive(&server, k, duration, max_calls, move |task, _| {
+                let mut c = HealthClient::new(chans[task % chans.len()].clone());
+                async move {
+                    c.check(HealthCheckRequest { service: String::new() }).await.expect("health");
+                }
+            })
+            .await;
+            print("Health", k, &h);
+            println!(
+                "          K={k:<3} Localize reaches {:.1}% of the trivial RPC's throughput; server CPU per call {:.1}x the trivial RPC's",
+                100.0 * (f.calls as f64 / f.secs) / (h.calls as f64 / h.secs),
+                f.cpu_ms_per_call / h.cpu_ms_per_call
+            );
+            // Then reading one's writes under that load: the walkers again
+            // (their walk goes on from a later point of the lattice), and
+            // beside them the probe, which steps and at once reads its step
+            // back.
             let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
             let probe_task = {
                 let (mut c, mut q, stop, probe) = (c.clone(), q.clone(), stop.clone(), probe.clone());
@@ -329,38 +359,18 @@ fn run(durability: &str, ks: &[usize], duration: Duration, max_calls: usize) {
                     (lat, n)
                 })
             };
-            let chans = channels.clone();
-            let f = drive(&server, k, duration, max_calls, move |task, i| {
-                let mut c = SessionServiceClient::new(chans[task % chans.len()].clone());
-                async move {
-                    c.localize(step_request(&format!("k{k}-{task}"), task, i)).await.expect("localize");
-                }
-            })
-            .await;
+            let later = f.calls;
+            let under = drive(&server, k, duration, max_calls, move |task, i| walk(task, later + i)).await;
             stop.store(true, std::sync::atomic::Ordering::Relaxed);
             let (mut lat, n) = probe_task.await.unwrap();
             probe_steps = n;
-            print("Localize", k, &f);
             lat.sort_by(f64::total_cmp);
             println!(
-                "          K={k:<3} probe query straight after its step, under load: n={} p50 {:.2} ms  p99 {:.2} ms",
+                "          K={k:<3} probe query straight after its step, under load ({:.0} Localize calls/s beside it): n={} p50 {:.2} ms  p99 {:.2} ms",
+                under.calls as f64 / under.secs,
                 lat.len(),
                 percentile(&lat, 0.5),
                 percentile(&lat, 0.99)
-            );
-            let chans = channels.clone();
-            let h = drive(&server, k, duration, max_calls, move |task, _| {
-                let mut c = HealthClient::new(chans[task % chans.len()].clone());
-                async move {
-                    c.check(HealthCheckRequest { service: String::new() }).await.expect("health");
-                }
-            })
-            .await;
-            print("Health", k, &h);
-            println!(
-                "          K={k:<3} Localize reaches {:.1}% of the trivial RPC's throughput; server CPU per call {:.1}x the trivial RPC's",
-                100.0 * (f.calls as f64 / f.secs) / (h.calls as f64 / h.secs),
-                f.cpu_ms_per_call / h.cpu_ms_per_call
             );
             for s in 0..k {
                 let info = c.get_session(pb::GetSessionRequest { session_id: format!("k{k}-{s}") }).await.unwrap();
