@@ -254,32 +254,10 @@ fn turtle_depth(data: &[u8], n3: bool) -> Result<usize, OntologyError> {
                     i += 1;
                 }
             }
-            q @ (b'"' | b'\'') => {
-                if at(i + 1) == Some(q) && at(i + 2) == Some(q) {
-                    i += 3;
-                    loop {
-                        match at(i) {
-                            None => return Ok(d.max),
-                            Some(b'\\') => i += 2,
-                            Some(c) if c == q && at(i + 1) == Some(q) && at(i + 2) == Some(q) => {
-                                i += 2;
-                                break;
-                            }
-                            Some(_) => i += 1,
-                        }
-                    }
-                } else {
-                    i += 1;
-                    loop {
-                        match at(i) {
-                            None | Some(b'\n' | b'\r') => return Ok(d.max),
-                            Some(b'\\') => i += 2,
-                            Some(c) if c == q => break,
-                            Some(_) => i += 1,
-                        }
-                    }
-                }
-            }
+            b'"' | b'\'' => match string_end(data, i) {
+                Some(end) => i = end,
+                None => return Ok(d.max),
+            },
             b'<' => match at(i + 1) {
                 Some(b'<') => {
                     d.open();
@@ -338,9 +316,39 @@ fn turtle_depth(data: &[u8], n3: bool) -> Result<usize, OntologyError> {
     Ok(d.max)
 }
 
+/// The index of the last byte of the Turtle string opened by the quote at
+/// `start` (`"`, `'`, or three of either), as oxttl finds it: a backslash
+/// escapes the byte after it, and a short string ends at a line break.
+/// `None` when it does not close.
+pub(crate) fn string_end(data: &[u8], start: usize) -> Option<usize> {
+    let q = data[start];
+    let at = |i: usize| data.get(i).copied();
+    let mut i = start;
+    if at(i + 1) == Some(q) && at(i + 2) == Some(q) {
+        i += 3;
+        loop {
+            match at(i)? {
+                b'\\' => i += 2,
+                c if c == q && at(i + 1) == Some(q) && at(i + 2) == Some(q) => return Some(i + 2),
+                _ => i += 1,
+            }
+        }
+    } else {
+        i += 1;
+        loop {
+            match at(i)? {
+                b'\n' | b'\r' => return None,
+                b'\\' => i += 2,
+                c if c == q => return Some(i),
+                _ => i += 1,
+            }
+        }
+    }
+}
+
 /// The index of the `>` that ends the IRI opened by the `<` at `start`, as
 /// oxttl finds it: the first `>`, a backslash escaping the byte after it.
-fn iri_end(data: &[u8], start: usize) -> Option<usize> {
+pub(crate) fn iri_end(data: &[u8], start: usize) -> Option<usize> {
     let mut i = start + 1;
     while i < data.len() {
         match data[i] {

@@ -302,7 +302,13 @@ fn parse_here(
     graph: &NamedNode,
     graphs: &[String],
 ) -> Result<Vec<Quad>, OntologyError> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(MAX_PARSE_THREADS);
+    // available_parallelism reads the cgroup's CPU limit from files: only
+    // for a document large enough to be cut.
+    let threads = if data.len() >= split::MIN_PARALLEL_BYTES {
+        std::thread::available_parallelism().map_or(1, |n| n.get()).min(MAX_PARSE_THREADS)
+    } else {
+        1
+    };
     let mut quads = match split::parse_in_pieces(data, format, graph, threads, split::MIN_PARALLEL_BYTES) {
         Some(quads) => quads,
         None => parse_whole(data, format, graph)?,
@@ -449,7 +455,7 @@ impl Ontology {
     pub fn load(store: &Store, graph: NamedNode, data: &[u8], format: RdfFormat) -> Result<Ontology, OntologyError> {
         let quads = parse_selected(data, format, &graph, DEFAULT_RDF_MAX_DEPTH, &[])?;
         // The index and the store's writes read the same parsed quads and
-        // take about as long each (400,000 quads: 0.56 s and 0.63 s), so
+        // take about as long each (400,000 quads: about half a second), so
         // they run side by side: the writes go into a transaction on a
         // thread of its own, which commits only once the index has accepted
         // the ontology. A refused one drops the transaction, which rolls it

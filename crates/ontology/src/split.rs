@@ -28,6 +28,8 @@
 use oxigraph::io::{RdfFormat, RdfParser};
 use oxigraph::model::{NamedNode, Quad};
 
+use super::depth::{iri_end, string_end};
+
 /// Documents smaller than this are parsed on the calling thread alone:
 /// below it a thread costs more than it saves.
 pub const MIN_PARALLEL_BYTES: usize = 1 << 20;
@@ -69,41 +71,10 @@ fn scan_turtle(data: &[u8], mut event: impl FnMut(Event)) -> Option<()> {
                 }
                 continue;
             }
-            q @ (b'"' | b'\'') => {
-                if at(i + 1) == Some(q) && at(i + 2) == Some(q) {
-                    i += 3;
-                    loop {
-                        match at(i) {
-                            None => return None,
-                            Some(b'\\') => i += 2,
-                            Some(c) if c == q && at(i + 1) == Some(q) && at(i + 2) == Some(q) => {
-                                i += 2;
-                                break;
-                            }
-                            Some(_) => i += 1,
-                        }
-                    }
-                } else {
-                    i += 1;
-                    loop {
-                        match at(i) {
-                            None | Some(b'\n' | b'\r') => return None,
-                            Some(b'\\') => i += 2,
-                            Some(c) if c == q => break,
-                            Some(_) => i += 1,
-                        }
-                    }
-                }
-            }
+            b'"' | b'\'' => i = string_end(data, i)?,
             // An IRI (`<<`, RDF 1.2's quoted triples, is not enabled in
             // oxigraph's build: such a document fails to parse anyway).
-            b'<' => {
-                let end = data[i + 1..].iter().position(|&b| b == b'>' || b == b'\n')?;
-                if data[i + 1 + end] != b'>' {
-                    return None;
-                }
-                i += end + 1;
-            }
+            b'<' => i = iri_end(data, i)?,
             b'[' | b'(' | b'{' => depth += 1,
             b']' | b')' | b'}' => depth = depth.checked_sub(1)?,
             // An escape in a local name (`ex:a\.b`): the next byte is the
