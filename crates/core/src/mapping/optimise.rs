@@ -178,7 +178,7 @@ pub(crate) struct Solution {
 /// [`SKIP_BELOW_WHITENED`] of the map, so no optimisation is due.
 pub(crate) fn closure_fits(map: &TopoMap, steps: &[WalkedStep], params: &EngineParams) -> bool {
     let Some(last) = steps.last() else { return true };
-    match odometry_residual(map, &BTreeMap::new(), &[], last, last.heading_offset_rad, params) {
+    match residual_on_map(map, last, params) {
         Some((r, w)) => w * r.norm_squared() < SKIP_BELOW_WHITENED,
         None => true,
     }
@@ -207,40 +207,57 @@ fn heading_weight(step: &WalkedStep, params: &EngineParams) -> f64 {
     1.0 / (f64::from(step.legs.max(1)) * q * q)
 }
 
-/// The position of a place under the current unknowns: from `x` when it
-/// is one of them, else from the map.
-fn position(map: &TopoMap, index: &BTreeMap<PlaceId, usize>, x: &[f64], id: PlaceId) -> Option<Point2<f64>> {
-    match index.get(&id) {
-        Some(&i) => Some(Point2::new(x[2 * i], x[2 * i + 1])),
-        None => map.place(id).map(|p| p.position_in_map),
-    }
-}
-
-/// rₖ = X(t) − X(f) − R(ψ)aₖ and its weight, at the heading `psi` (the
-/// step's own, or the current iterate's); None for a step that stays at one
-/// place (it says nothing of the geometry) or names a missing place.
-fn odometry_residual(
-    map: &TopoMap,
-    index: &BTreeMap<PlaceId, usize>,
-    x: &[f64],
+/// rₖ = X(t) − X(f) − R(ψ)aₖ and its weight, at the heading `psi`, for a
+/// step whose ends are at `xf` and `xt`.
+fn residual_between(
+    xf: Point2<f64>,
+    xt: Point2<f64>,
     step: &WalkedStep,
     psi: f64,
     params: &EngineParams,
-) -> Option<(Vector2<f64>, f64)> {
+) -> (Vector2<f64>, f64) {
+    let ra = rotate(psi, step.displacement_in_walker);
+    (xt - xf - ra, odometry_weight(step, params))
+}
+
+/// The newest step's residual against the map as it is (no unknowns);
+/// None for a step that stays at one place or names a missing place.
+fn residual_on_map(map: &TopoMap, step: &WalkedStep, params: &EngineParams) -> Option<(Vector2<f64>, f64)> {
     if step.from == step.to {
         return None;
     }
-    let xf = position(map, index, x, step.from)?;
-    let xt = position(map, index, x, step.to)?;
-    let ra = rotate(psi, step.displacement_in_walker);
-    Some((xt - xf - ra, odometry_weight(step, params)))
+    let xf = map.place(step.from)?.position_in_map;
+    let xt = map.place(step.to)?.position_in_map;
+    Some(residual_between(xf, xt, step, step.heading_offset_rad, params))
+}
+
+/// Where one end of a step is during an optimisation: an unknown (the
+/// index of its x in the unknowns, y after it) or a fixed place.
+#[derive(Clone, Copy, Debug)]
+enum End {
+    Unknown(usize),
+    Fixed(Point2<f64>),
+}
+
+impl End {
+    fn at(self, x: &[f64]) -> Point2<f64> {
+        match self {
+            End::Unknown(i) => Point2::new(x[i], x[i + 1]),
+            End::Fixed(p) => p,
+        }
+    }
 }
 
 /// The unknowns' layout: 2 per created place (in id order), then one ψ per
-/// step.
+/// step; and every step's two ends resolved against it once, so that the
+/// cost and the normal equations, evaluated several times per
+/// optimisation, look no place up.
 struct Layout {
     index: BTreeMap<PlaceId, usize>,
     places: usize,
+    /// Step k's (from, to), or None when its odometry factor says nothing
+    /// of the geometry: it stays at one place or names a missing place.
+    ends: Vec<Option<(End, End)>>,
 }
 
 impl Layout {
@@ -250,7 +267,12 @@ impl Layout {
         ids.sort_unstable();
         ids.dedup();
         let index: BTreeMap<PlaceId, usize> = ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
-        Layout { places: index.len(), index }
+        let end = |id: PlaceId| match index.get(&id) {
+            Some(&i) => Some(End::Unknown(2 * i)),
+            None => map.place(id).map(|p| End::Fixed(p.position_in_map)),
+        };
+        let ends = steps.iter().map(|s| if s.from == s.to { None } else { Some((end(s.from)?, end(s.to)?)) }).collect();
+        Layout { places: index.len(), index, ends }
     }
 
     fn psi(&self, k: usize) -> usize {
@@ -259,6 +281,19 @@ impl Layout {
 
     fn len(&self, steps: usize) -> usize {
         2 * self.places + steps
+    }
+
+    /// Step k's odometry residual and weight at the unknowns `x`.
+    fn residual(
+        &self,
+        x: &[f64],
+        k: usize,
+        step: &WalkedStep,
+        psi: f64,
+        params: &EngineParams,
+    ) -> Option<(Vector2<f64>, f64)> {
+        let (from, to) = self.ends[k]?;
+        Some(residual_between(from.at(x), to.at(x), step, psi, params))
     }
 }
 
@@ -278,14 +313,7 @@ fn unknowns(map: &TopoMap, layout: &Layout, steps: &[WalkedStep]) -> Vec<f64> {
 
 /// F(θ): every factor's whitened squared residual, the odometry factor of
 /// step `leave_out` (if any) excepted.
-fn cost(
-    map: &TopoMap,
-    layout: &Layout,
-    steps: &[WalkedStep],
-    x: &[f64],
-    params: &EngineParams,
-    leave_out: Option<usize>,
-) -> f64 {
+fn cost(layout: &Layout, steps: &[WalkedStep], x: &[f64], params: &EngineParams, leave_out: Option<usize>) -> f64 {
     let mut f = 0.0;
     let mut prev_psi = 0.0;
     for (k, s) in steps.iter().enumerate() {
@@ -295,7 +323,7 @@ fn cost(
         if s.rejected || leave_out == Some(k) {
             continue;
         }
-        if let Some((r, w)) = odometry_residual(map, &layout.index, x, s, psi, params) {
+        if let Some((r, w)) = layout.residual(x, k, s, psi, params) {
             f += w * r.norm_squared();
         }
     }
@@ -311,7 +339,7 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     let n = layout.len(steps.len());
     let mut x = unknowns(map, &layout, steps);
     let newest = steps.len().checked_sub(1);
-    let before = cost(map, &layout, steps, &x, params, newest);
+    let before = cost(&layout, steps, &x, params, newest);
     let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::new();
     let mut g = vec![0.0; n];
     // The chord method: JᵀWJ is factored at the starting point and kept;
@@ -329,18 +357,18 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     // those of a fresh factorisation (the same symbolic one), bit for bit.
     let mut symbolic: Option<SymbolicLlt<usize>> = None;
     let mut fresh;
-    let mut cost_now = cost(map, &layout, steps, &x, params, None);
+    let mut cost_now = cost(&layout, steps, &x, params, None);
     for _ in 0..MAX_ITERATIONS {
         g.iter_mut().for_each(|v| *v = 0.0);
         let llt = match &factor {
             Some(llt) => {
-                normal_equations(map, &layout, steps, &x, params, None, &mut g);
+                normal_equations(&layout, steps, &x, params, None, &mut g);
                 fresh = false;
                 llt
             }
             None => {
                 triplets.clear();
-                normal_equations(map, &layout, steps, &x, params, Some(&mut triplets), &mut g);
+                normal_equations(&layout, steps, &x, params, Some(&mut triplets), &mut g);
                 let h = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).ok()?;
                 fresh = true;
                 let analysis = match &symbolic {
@@ -361,7 +389,7 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
             *v += d;
             largest = largest.max(d.abs());
         }
-        let cost_next = cost(map, &layout, steps, &x, params, None);
+        let cost_next = cost(&layout, steps, &x, params, None);
         // NaN counts as a rise.
         if cost_next.is_nan() || cost_next > cost_now {
             for (i, v) in x.iter_mut().enumerate() {
@@ -392,7 +420,6 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
 /// Accumulate JᵀWr at `x` and, when `triplets` is given, the lower
 /// triangle of JᵀWJ (as triplets; faer sums duplicates).
 fn normal_equations(
-    map: &TopoMap,
     layout: &Layout,
     steps: &[WalkedStep],
     x: &[f64],
@@ -427,21 +454,22 @@ fn normal_equations(
         if s.rejected || s.from == s.to {
             continue;
         }
-        let Some((r, w)) = odometry_residual(map, &layout.index, x, s, psi, params) else { continue };
+        let Some((r, w)) = layout.residual(x, k, s, psi, params) else { continue };
+        let Some((from, to)) = layout.ends[k] else { continue };
         // r = X(t) − X(f) − R(ψ)a: ∂r/∂X(t) = I, ∂r/∂X(f) = −I,
         // ∂r/∂ψ = −R′(ψ)a = ((Ra)_y, −(Ra)_x).
         let ra = rotate(psi, s.displacement_in_walker);
-        let mut cols: Vec<(usize, Vector2<f64>)> = Vec::with_capacity(5);
-        if let Some(&i) = layout.index.get(&s.to) {
-            cols.push((2 * i, Vector2::new(1.0, 0.0)));
-            cols.push((2 * i + 1, Vector2::new(0.0, 1.0)));
+        let mut cols = [(0, Vector2::zeros()); 5];
+        let mut used = 0;
+        for (end, sign) in [(to, 1.0), (from, -1.0)] {
+            if let End::Unknown(i) = end {
+                cols[used] = (i, Vector2::new(sign, 0.0));
+                cols[used + 1] = (i + 1, Vector2::new(0.0, sign));
+                used += 2;
+            }
         }
-        if let Some(&i) = layout.index.get(&s.from) {
-            cols.push((2 * i, Vector2::new(-1.0, 0.0)));
-            cols.push((2 * i + 1, Vector2::new(0.0, -1.0)));
-        }
-        cols.push((ik, Vector2::new(ra.y, -ra.x)));
-        add(&cols, r, w);
+        cols[used] = (ik, Vector2::new(ra.y, -ra.x));
+        add(&cols[..=used], r, w);
     }
 }
 
@@ -558,7 +586,7 @@ mod tests {
         let n = layout.len(steps.len());
         let x = unknowns(&map, &layout, &steps);
         let (mut t, mut g) = (Vec::new(), vec![0.0; n]);
-        normal_equations(&map, &layout, &steps, &x, &params, Some(&mut t), &mut g);
+        normal_equations(&layout, &steps, &x, &params, Some(&mut t), &mut g);
         let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
         for e in &t {
             dense[(e.row, e.col)] += e.val;
