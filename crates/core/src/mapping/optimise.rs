@@ -49,7 +49,7 @@ use std::collections::BTreeMap;
 use faer::Side;
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat, Triplet};
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -356,6 +356,13 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     // the symbolic analysis are made once per optimisation. The numbers are
     // those of a fresh factorisation (the same symbolic one), bit for bit.
     let mut symbolic: Option<SymbolicLlt<usize>> = None;
+    // Likewise the matrix's own pattern, with the order that sums the
+    // triplets into it (a sort of them by column and row): made once,
+    // re-filled at each factorisation. `new_from_argsort` is what
+    // `try_new_from_triplets` calls after making that order, so the sums
+    // are the same bit for bit.
+    let mut pattern: Option<(SymbolicSparseColMat<usize>, Argsort<usize>)> = None;
+    let mut values: Vec<f64> = Vec::new();
     let mut fresh;
     let mut cost_now = cost(&layout, steps, &x, params, None);
     for _ in 0..MAX_ITERATIONS {
@@ -369,7 +376,17 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
             None => {
                 triplets.clear();
                 normal_equations(&layout, steps, &x, params, Some(&mut triplets), &mut g);
-                let h = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).ok()?;
+                let (structure, order) = match &pattern {
+                    Some(p) => p,
+                    None => {
+                        let pairs: Vec<Pair<usize, usize>> =
+                            triplets.iter().map(|t| Pair { row: t.row, col: t.col }).collect();
+                        pattern.insert(SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?)
+                    }
+                };
+                values.clear();
+                values.extend(triplets.iter().map(|t| t.val));
+                let h = SparseColMat::<usize, f64>::new_from_argsort(structure.clone(), order, &values).ok()?;
                 fresh = true;
                 let analysis = match &symbolic {
                     Some(s) => s.clone(),
