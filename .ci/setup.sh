@@ -20,6 +20,8 @@
 #                          (python3-venv), Debian's chromium (browser test),
 #                          gdal-bin (ogrinfo reads the GeoJSON export)
 #   SEMMAP_NEED_CONTAINER=1 podman and curl (the server's container image)
+#   SEMMAP_NEED_CLUSTER=1  haproxy (the router in front of the cluster
+#                          tests' localizers, docs/haproxy.cfg)
 # Env: SEMMAP_SETUP_QUIET=1 silences the "installing" line.
 set -euo pipefail
 
@@ -71,6 +73,15 @@ semmap_have_node20() {
   major="$(node -p 'process.versions.node.split(".")[0]' 2>/dev/null)" || return 1
   [ "${major:-0}" -ge 20 ] 2>/dev/null
 }
+# Debian puts haproxy in /usr/sbin, which an unprivileged PATH may lack; the
+# tests look there too (crates/testkit/src/router.rs).
+semmap_have_haproxy() {
+  local h
+  for h in "${SEMMAP_HAPROXY:-}" /usr/sbin/haproxy /usr/local/sbin/haproxy "$(command -v haproxy 2>/dev/null || true)"; do
+    [ -n "$h" ] && semmap_runs "$h" -v && return 0
+  done
+  return 1
+}
 semmap_have_python_venv() {
   command -v python3 >/dev/null 2>&1 || return 1
   # ensurepip.version() reads the bundled pip wheel: it fails where Debian's
@@ -117,6 +128,10 @@ if [ "${SEMMAP_NEED_CONTAINER:-0}" = "1" ]; then
     semmap_apt+=(curl)
     semmap_why+=("curl: .ci/container.sh --check asks the server in the image over HTTP")
   fi
+fi
+if [ "${SEMMAP_NEED_CLUSTER:-0}" = "1" ] && ! semmap_have_haproxy; then
+  semmap_apt+=(haproxy)
+  semmap_why+=("haproxy: the cluster tests route gRPC to their localizers through HAProxy (docs/haproxy.cfg)")
 fi
 if ! semmap_runs cargo --version; then
   semmap_other+=("cargo not found: install Rust with rustup (https://rustup.rs), then open a new shell")

@@ -36,7 +36,7 @@ apt_get="$(command -v apt-get)"
 cp .ci/setup.sh "$work/setup.sh" && chmod 644 "$work/setup.sh"
 
 # Everything setup.sh checks must be here before the cases can mean anything.
-SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 CARGO_TARGET_DIR="$work/target" bash -c 'source .ci/setup.sh' || {
+SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 SEMMAP_NEED_CLUSTER=1 CARGO_TARGET_DIR="$work/target" bash -c 'source .ci/setup.sh' || {
   echo "test-setup: setup.sh fails with nothing hidden" >&2
   exit 1
 }
@@ -65,12 +65,12 @@ run_case() {
     mount --bind '$work/apt-get' '$apt_get'
     $hide
     if [ '$user' = root ]; then
-      cd '$ROOT' && SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 CARGO_TARGET_DIR='$work/target' \
+      cd '$ROOT' && SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 SEMMAP_NEED_CLUSTER=1 CARGO_TARGET_DIR='$work/target' \
         timeout 60 bash -c 'source .ci/setup.sh'
     else
       # A copy the unprivileged user can read: the clone may be in a
       # directory only root can enter (mktemp -d makes it 0700).
-      cd '$work' && HOME='$work' CARGO_TARGET_DIR='$work/target' SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 \
+      cd '$work' && HOME='$work' CARGO_TARGET_DIR='$work/target' SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 SEMMAP_NEED_CLUSTER=1 \
         PATH=\"\$PATH\" timeout 60 setpriv --reuid=65534 --regid=65534 --clear-groups bash -c 'source ./setup.sh'
     fi
   " >"$out" 2>&1
@@ -110,12 +110,13 @@ run_case cargo "rustup" root "mount --bind /dev/null '$(program_file cargo)'"
 run_case podman "podman" root "mount --bind /dev/null '$(program_file podman)'"
 run_case curl "curl" root "mount --bind /dev/null '$(program_file curl)'"
 run_case ogrinfo "gdal-bin" root "mount --bind /dev/null '$(program_file ogrinfo)'"
+run_case haproxy "haproxy" root "mount --bind /dev/null '$(program_file haproxy)'"
 
 # Nothing hidden, inside a namespace with apt-get disabled too: must pass,
 # and must not have tried to install anything.
 if unshare -m --propagation private bash -c "
     mount --bind '$work/apt-get' '$apt_get'
-    cd '$ROOT' && SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 CARGO_TARGET_DIR='$work/target' timeout 60 bash -c 'source .ci/setup.sh'
+    cd '$ROOT' && SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CONTAINER=1 SEMMAP_NEED_CLUSTER=1 CARGO_TARGET_DIR='$work/target' timeout 60 bash -c 'source .ci/setup.sh'
   " >"$work/all.out" 2>&1; then
   echo "ok   everything present: setup.sh passes without apt-get"
   pass=$((pass + 1))

@@ -3,7 +3,7 @@
 # and the benches' smoke runs. Does its own set-up (see setup.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 source .ci/setup.sh
+SEMMAP_NEED_NODE=1 SEMMAP_NEED_CLIENTS=1 SEMMAP_NEED_CLUSTER=1 source .ci/setup.sh
 
 echo "== setup.sh: a missing prerequisite stops it in seconds, naming the package (.ci/test-setup.sh)"
 bash .ci/test-setup.sh

@@ -3,6 +3,9 @@
 //! localizers serve the same session, by turns or after one of them is
 //! killed, and answer exactly as one embedded server walking it alone;
 //! the step log holds one chain of records, one per answered step.
+//! Behind HAProxy (the committed docs/haproxy.cfg), a session's calls all
+//! reach one localizer and move only when it dies, and the paper's
+//! experiment run through the router equals the in-process run.
 
 use std::time::Duration;
 
@@ -11,6 +14,7 @@ use semmap_grpc::pb;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_testkit::Server;
 use semmap_testkit::nats::NatsCluster;
+use semmap_testkit::router::Router;
 use tonic::transport::Channel;
 
 mod common;
@@ -158,4 +162,117 @@ async fn a_killed_localizer_s_session_goes_on_elsewhere_unchanged() {
     let c = localizer(&dir.path().join("c"), &cluster);
     let gone = client(c.url()).await.get_session(pb::GetSessionRequest { session_id: "w".into() }).await;
     assert_eq!(gone.unwrap_err().code(), tonic::Code::NotFound);
+}
+
+/// A request about session `id` with the router's affinity header, as the
+/// clients send it.
+fn about<T>(id: &str, message: T) -> tonic::Request<T> {
+    let mut req = tonic::Request::new(message);
+    req.metadata_mut().insert(semmap_grpc::SESSION_HEADER, id.parse().unwrap());
+    req
+}
+
+/// The ids of the sessions a localizer holds (its own memory: what it has
+/// created or read from the log).
+async fn held(url: String) -> std::collections::BTreeSet<String> {
+    let mut c = client(url).await;
+    let r = c.list_sessions(pb::ListSessionsRequest { page_size: 1000, ..Default::default() }).await.unwrap();
+    r.into_inner().sessions.into_iter().map(|s| s.id).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn behind_the_router_a_session_stays_on_one_localizer_until_it_dies() {
+    let walk = walk();
+    let expected = serial(&walk).await;
+    let (first, second) = walk.split_at(7);
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let mut localizers = [localizer(&dir.path().join("a"), &cluster), localizer(&dir.path().join("b"), &cluster)];
+    let backends: Vec<String> = localizers.iter().map(|l| l.addr().to_string()).collect();
+    let router = Router::start(&dir.path().join("router"), &backends).expect("haproxy starts");
+    let mut c = client(router.url()).await;
+    // Seven: an odd number, so that round robin would send a session's
+    // calls to both localizers in turn.
+    let ids: Vec<String> = (0..7).map(|i| format!("r{i}")).collect();
+    for id in &ids {
+        c.create_session(about(id, create_req(id))).await.unwrap();
+    }
+    // The sessions' steps interleaved, as concurrent walkers' would be.
+    for st in first {
+        for id in &ids {
+            let r = c.localize(about(id, localize_req(id, st))).await.unwrap().into_inner();
+            assert_eq!(r, expected[r.step as usize - 1], "session {id}, step {}", r.step);
+        }
+    }
+    // Affinity: every session was created and stepped on one localizer
+    // only (one that had served a step of another's session would hold it
+    // too), and the hash spread them over both.
+    let (on_a, on_b) = (held(localizers[0].url()).await, held(localizers[1].url()).await);
+    assert!(on_a.is_disjoint(&on_b), "a session reached both localizers: {on_a:?} {on_b:?}");
+    assert_eq!(on_a.union(&on_b).cloned().collect::<Vec<_>>(), ids);
+    assert!(!on_a.is_empty() && !on_b.is_empty(), "the hash put every session on one localizer: {on_a:?}");
+
+    // A dies: its sessions move to B, read from the log, and go on as if
+    // never moved; B's own sessions stay where they were.
+    localizers[0].kill();
+    for st in second {
+        for id in &ids {
+            let r = c.localize(about(id, localize_req(id, st))).await.unwrap_or_else(|e| panic!("{id}: {e}"));
+            let r = r.into_inner();
+            assert_eq!(r, expected[r.step as usize - 1], "session {id} after the move, step {}", r.step);
+        }
+    }
+    let after = held(localizers[1].url()).await;
+    assert_eq!(after.iter().cloned().collect::<Vec<_>>(), ids, "B holds every session once A is gone");
+    for id in &ids {
+        assert_eq!(records_of(&cluster, id), walk.len(), "session {id}: one chain, one record per step");
+    }
+    // And its health checks take the dead one out of the ring.
+    let started = std::time::Instant::now();
+    while !router.log_text().contains("is DOWN") {
+        assert!(started.elapsed() < Duration::from_secs(10), "HAProxy kept the dead localizer: {}", router.log_text());
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+#[test]
+fn the_experiment_through_the_router_equals_the_in_process_run() {
+    use oxigraph::model::NamedNode;
+    use oxigraph::store::Store;
+    use semmap_ontology::{Ontology, RdfFormat};
+    use semmap_sim::experiment::{SimParams, Variant, run_experiment, run_experiment_with};
+    use semmap_sim::remote::RemoteFactory;
+    use semmap_sim::{World, builtin_worlds, feature_classes};
+
+    let path = std::path::Path::new("ontologies/urban.ttl");
+    let o = Ontology::load_file(&Store::new().unwrap(), NamedNode::new("urn:test:urban").unwrap(), path, None).unwrap();
+    let f = feature_classes(&o);
+    // One simple and one hard world, one run each, two error levels, two
+    // variants, both modes: 16 episodes, each a session on the cluster.
+    let worlds: Vec<World> = builtin_worlds(&f).unwrap().into_iter().step_by(12).collect();
+    let sim = SimParams { runs_per_world: 1, error_levels_deg: vec![1.0, 5.0], seed: 7, ..SimParams::default() };
+    let variants = [Variant::preset("default").unwrap(), Variant::preset("heading").unwrap()];
+    let local = run_experiment(&o, &worlds, &variants, &sim, &|| {}).unwrap();
+
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let localizers = [localizer(&dir.path().join("a"), &cluster), localizer(&dir.path().join("b"), &cluster)];
+    let backends: Vec<String> = localizers.iter().map(|l| l.addr().to_string()).collect();
+    let router = Router::start(&dir.path().join("router"), &backends).expect("haproxy starts");
+    let hash = semmap_ontology::canonical_hash_of_document(&std::fs::read(path).unwrap(), RdfFormat::Turtle).unwrap();
+    let factory = RemoteFactory::connect(&router.url(), None, "urban", &hash).unwrap();
+    let remote = run_experiment_with(&factory, &o, &worlds, &variants, &sim, &|| {}).unwrap();
+    assert_eq!(remote.runs.len(), local.runs.len());
+    for (r, l) in remote.runs.iter().zip(&local.runs) {
+        assert_eq!(r, l, "a run through the router differs");
+    }
+    assert_eq!(remote.snapshots, local.snapshots);
+    assert_eq!(remote.cells, local.cells);
+    drop(factory);
+    // Every episode's session was deleted at its end, through the router,
+    // on the localizer that held it.
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    for l in &localizers {
+        assert!(rt.block_on(held(l.url())).is_empty(), "a finished episode's session is left on {}", l.addr());
+    }
 }

@@ -33,6 +33,14 @@ pub mod pb {
     pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/semmap_descriptor.bin"));
 }
 
+/// The header in which clients name the session a call is about, on every
+/// call about one session (its value is the request's `session_id`). The
+/// service does not read it: it is for a router in front of many
+/// localizers, which sends all of a session's calls to one of them by
+/// hashing it (docs/haproxy.cfg, docs/cluster.md). Browsers may send it
+/// (it is allowed by CORS).
+pub const SESSION_HEADER: &str = "semmap-session-id";
+
 /// Server settings beyond the hub's.
 #[derive(Clone, Debug)]
 pub struct ServiceConfig {
@@ -189,6 +197,7 @@ pub async fn serve(
             header("x-grpc-web"),
             header("x-user-agent"),
             header("grpc-timeout"),
+            header(SESSION_HEADER),
         ])
         .expose_headers([header("grpc-status"), header("grpc-message"), header("grpc-status-details-bin")])
         .max_age(Duration::from_secs(3600));

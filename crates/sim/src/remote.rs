@@ -33,6 +33,18 @@ impl Interceptor for Bearer {
 
 type Sessions = SessionServiceClient<InterceptedService<Channel, Bearer>>;
 
+/// A request about session `id`, with the id in the header a router hashes
+/// ([`semmap_grpc::SESSION_HEADER`]) so that all of a session's calls reach
+/// one localizer. An id that cannot be a header value goes without it (the
+/// server then names what is wrong with it).
+fn about<T>(id: &str, message: T) -> tonic::Request<T> {
+    let mut req = tonic::Request::new(message);
+    if let Ok(v) = MetadataValue::try_from(id) {
+        req.metadata_mut().insert(semmap_grpc::SESSION_HEADER, v);
+    }
+    req
+}
+
 fn remote(e: impl std::fmt::Display) -> MapperError {
     MapperError::Remote(e.to_string())
 }
@@ -134,7 +146,7 @@ impl RemoteMapper<'_> {
         if let Some(id) = self.session.take() {
             let mut c = self.client.clone();
             // Best effort: a session left behind is only litter.
-            let _ = self.block(c.delete_session(pb::DeleteSessionRequest { session_id: id }));
+            let _ = self.block(c.delete_session(about(&id, pb::DeleteSessionRequest { session_id: id.clone() })));
         }
     }
 }
@@ -152,7 +164,7 @@ impl Mapper for RemoteMapper<'_> {
             origin: None,
         };
         let mut c = self.client.clone();
-        self.block(c.create_session(req)).map_err(|s| status("CreateSession", s))?;
+        self.block(c.create_session(about(&id, req))).map_err(|s| status("CreateSession", s))?;
         self.session = Some(id);
         Ok(())
     }
@@ -169,12 +181,12 @@ impl Mapper for RemoteMapper<'_> {
             })
             .collect();
         let req = pb::LocalizeRequest {
-            session_id: id,
+            session_id: id.clone(),
             odometry: Some(pb::Odometry { motion: Some(pb::odometry::Motion::Legs(pb::Legs { legs })) }),
             labels: words.to_vec(),
         };
         let mut c = self.client.clone();
-        let r = self.block(c.localize(req)).map_err(|s| status("Localize", s))?.into_inner();
+        let r = self.block(c.localize(about(&id, req))).map_err(|s| status("Localize", s))?.into_inner();
         let p = r.position.unwrap_or_default();
         Ok(MapperStep { node: r.place_id, created: r.created, position_m: [p.x_m, p.y_m] })
     }
@@ -182,7 +194,9 @@ impl Mapper for RemoteMapper<'_> {
     fn nodes(&self) -> Result<Vec<(u64, [f64; 2])>, MapperError> {
         let Some(id) = self.session.clone() else { return Ok(Vec::new()) };
         let mut c = self.client.clone();
-        let m = self.block(c.get_map(pb::GetMapRequest { session_id: id })).map_err(|s| status("GetMap", s))?;
+        let m = self
+            .block(c.get_map(about(&id, pb::GetMapRequest { session_id: id.clone() })))
+            .map_err(|s| status("GetMap", s))?;
         Ok(m.into_inner()
             .places
             .iter()

@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod nats;
+pub mod router;
 
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Read};
