@@ -28,6 +28,9 @@ use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_client::HealthClient;
 
+mod common;
+use common::step_request;
+
 /// The real binary on `dir`, logging warnings.
 fn start_server(dir: &std::path::Path) -> Server {
     start_server_with(dir, "fsync")
@@ -67,35 +70,6 @@ async fn probe_query(q: &mut QueryServiceClient<Channel>, session: &str, expect:
     let text = String::from_utf8(data).unwrap();
     assert_eq!(text.lines().nth(1).map(str::trim), Some(expect.to_string().as_str()), "read-your-writes: {text}");
     ms
-}
-
-const WORDS: [&str; 8] = ["bakery", "church", "pharmacy", "pizzeria", "bus stop", "fountain", "school", "cinema"];
-
-/// A deterministic walk over a 10×10 lattice of places 60 m apart, each with
-/// a fixed label; session k starts at a different corner of the sequence.
-fn step_request(session: &str, k: usize, i: usize) -> pb::LocalizeRequest {
-    let at = |n: usize| {
-        let cell = (n * 7 + k * 13) % 100;
-        ((cell % 10) as f64 * 60.0, (cell / 10) as f64 * 60.0, WORDS[(cell * 5) % WORDS.len()])
-    };
-    let (x0, y0, _) = at(i);
-    let (x1, y1, word) = at(i + 1);
-    let legs = [
-        (if x1 >= x0 { 0.0 } else { std::f64::consts::PI }, (x1 - x0).abs()),
-        (std::f64::consts::FRAC_PI_2 * (y1 - y0).signum(), (y1 - y0).abs()),
-    ];
-    pb::LocalizeRequest {
-        session_id: session.into(),
-        odometry: Some(pb::Odometry {
-            motion: Some(pb::odometry::Motion::Legs(pb::Legs {
-                legs: legs
-                    .iter()
-                    .map(|&(h, d)| pb::Leg { heading_rad: h, distance_m: d, ..Default::default() })
-                    .collect(),
-            })),
-        }),
-        labels: vec![word.into()],
-    }
 }
 
 struct Figures {

@@ -7,10 +7,13 @@
 
 For asyncio, ``semmap_client.aio.AsyncClient`` has the same surface with
 coroutines. Results are the dataclasses of ``semmap_client.models``; failures raise
-``SemmapError`` with the gRPC status code and message. The generated
-protobuf/gRPC stubs are in ``semmap_client.pb``.
+``SemmapError`` with the gRPC status code and message. Every call about one
+session carries its id in the ``SESSION_HEADER`` (``semmap-session-id``)
+header, for a router's session affinity. The generated protobuf/gRPC stubs
+are in ``semmap_client.pb``.
 """
 
+from ._requests import SESSION_HEADER
 from .client import Client, MapWatch, QueryAnswer, Row, Walker
 from .errors import SemmapError
 from .models import (
@@ -77,6 +80,7 @@ __all__ = [
     "RelationKind",
     "ResultFormat",
     "Row",
+    "SESSION_HEADER",
     "SaidWord",
     "SemmapError",
     "SessionInfo",

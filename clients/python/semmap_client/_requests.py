@@ -25,6 +25,29 @@ from .models import (
 )
 from .pb import ontology_pb2, query_pb2, session_pb2
 
+SESSION_HEADER = "semmap-session-id"
+"""The header naming the session a call is about, sent with every call about one session.
+
+Its value is the call's session id. The server does not read it: a router in
+front of many localizers hashes it to send all of a session's calls to the
+same one (``docs/haproxy.cfg``). Calls about no single session (ontologies,
+``ListSessions``, ``Query``) carry none.
+"""
+
+Metadata = tuple[tuple[str, str], ...]
+
+
+def about(session_id: str) -> Metadata:
+    """The metadata of a call about ``session_id``: ``SESSION_HEADER`` with the id.
+
+    Empty for an empty id (the server makes one up) or one that is no valid
+    header value (not printable ASCII): the server refuses such an id with
+    its own message, which a header grpcio would not send must not hide.
+    """
+    if session_id and session_id.isascii() and session_id.isprintable():
+        return ((SESSION_HEADER, session_id),)
+    return ()
+
 
 def odometry(legs: Sequence[Leg | tuple[float, float]] | None, displacement: tuple[float, float] | None) -> Observation:
     """The odometry of a step as an ``Observation`` without labels."""

@@ -63,7 +63,7 @@ from .pb import (
 )
 
 T = TypeVar("T")
-Metadata = tuple[tuple[str, str], ...]
+Metadata = rq.Metadata
 
 
 class AsyncWalker:
@@ -186,8 +186,10 @@ class AsyncClient:
     bytes to trust) or ``credentials`` for TLS, ``server_name`` when the
     certificate names another host than ``target``'s; ``timeout`` (seconds)
     for every call but the streams that last as long as the walk or watch.
-    ``channel`` takes a ready ``grpc.aio.Channel`` instead. Use as an async
-    context manager, or ``await close()``.
+    ``channel`` takes a ready ``grpc.aio.Channel`` instead. Every call about
+    one session carries its id in the ``semmap-session-id`` header
+    (``SESSION_HEADER``), as ``Client``'s do. Use as an async context
+    manager, or ``await close()``.
     """
 
     def __init__(
@@ -216,7 +218,7 @@ class AsyncClient:
         self._timeout = timeout
         # The token goes with every call as metadata (grpc.aio's interceptors
         # would do the same with more machinery).
-        self._metadata: Metadata | None = (("authorization", f"Bearer {token}"),) if token else None
+        self._token: Metadata = (("authorization", f"Bearer {token}"),) if token else ()
         # grpcio-tools generates untyped *_grpc.py; the message types are typed (.pyi).
         self._sessions = session_pb2_grpc.SessionServiceStub(channel)  # type: ignore[no-untyped-call]
         self._ontologies = ontology_pb2_grpc.OntologyServiceStub(channel)  # type: ignore[no-untyped-call]
@@ -243,9 +245,14 @@ class AsyncClient:
         except asyncio.TimeoutError:
             raise SemmapError(grpc.StatusCode.UNAVAILABLE, f"not connected after {timeout} s", "wait_ready") from None
 
-    async def _call(self, method: str, fn: Callable[..., Awaitable[T]], request: object) -> T:
+    def _metadata(self, about: str = "") -> Metadata | None:
+        """A call's metadata: the token, and ``SESSION_HEADER`` for a call about session ``about``."""
+        return (*self._token, *rq.about(about)) or None
+
+    async def _call(self, method: str, fn: Callable[..., Awaitable[T]], request: object, about: str = "") -> T:
+        """Await ``fn``; ``about``: the id of the session the call is about, sent as ``SESSION_HEADER``."""
         try:
-            return await fn(request, timeout=self._timeout, metadata=self._metadata)
+            return await fn(request, timeout=self._timeout, metadata=self._metadata(about))
         except grpc.RpcError as err:
             raise SemmapError.from_rpc_error(err, method) from None
 
@@ -266,17 +273,17 @@ class AsyncClient:
         and its places get GeoSPARQL geometries; without, positions are local metres.
         """
         req = rq.create_session(ontology, session_id, language, params, origin)
-        return SessionInfo.from_pb((await self._call("CreateSession", self._sessions.CreateSession, req)).session)
+        return SessionInfo.from_pb((await self._call("CreateSession", self._sessions.CreateSession, req, session_id)).session)
 
     async def get_session(self, session_id: str) -> SessionInfo:
         """Describe one session."""
         req = session_pb2.GetSessionRequest(session_id=session_id)
-        return SessionInfo.from_pb((await self._call("GetSession", self._sessions.GetSession, req)).session)
+        return SessionInfo.from_pb((await self._call("GetSession", self._sessions.GetSession, req, session_id)).session)
 
     async def migrate_session(self, session_id: str, ontology_version: int = 0) -> SessionInfo:
         """Move a session to a newer version of its ontology (as ``Client.migrate_session``)."""
         req = session_pb2.MigrateSessionRequest(session_id=session_id, ontology_version=ontology_version)
-        return SessionInfo.from_pb((await self._call("MigrateSession", self._sessions.MigrateSession, req)).session)
+        return SessionInfo.from_pb((await self._call("MigrateSession", self._sessions.MigrateSession, req, session_id)).session)
 
     async def list_sessions(self, *, page_size: int = 0) -> AsyncIterator[SessionInfo]:
         """Every session, sorted by id; pages are fetched as the iteration advances."""
@@ -293,7 +300,7 @@ class AsyncClient:
     async def delete_session(self, session_id: str) -> None:
         """Delete a session and its map."""
         req = session_pb2.DeleteSessionRequest(session_id=session_id)
-        await self._call("DeleteSession", self._sessions.DeleteSession, req)
+        await self._call("DeleteSession", self._sessions.DeleteSession, req, session_id)
 
     async def localize(
         self,
@@ -309,7 +316,7 @@ class AsyncClient:
         (a ``Leg`` may carry its accuracy: ``heading_sd_rad``, ``distance_sd_m``).
         """
         req = rq.localize(session_id, labels, legs, displacement)
-        return Step.from_pb(await self._call("Localize", self._sessions.Localize, req))
+        return Step.from_pb(await self._call("Localize", self._sessions.Localize, req, session_id))
 
     async def walk(
         self, session_id: str, steps: Iterable[Observation] | AsyncIterable[Observation]
@@ -332,7 +339,7 @@ class AsyncClient:
                     yield rq.walk_observation(session_id, obs)
 
         # No per-call timeout: a walk lasts as long as the walker walks.
-        call = self._sessions.Walk(requests(), metadata=self._metadata)
+        call = self._sessions.Walk(requests(), metadata=self._metadata(session_id))
         try:
             async for response in call:
                 yield _walk_result(response)
@@ -341,12 +348,12 @@ class AsyncClient:
 
     def walker(self, session_id: str) -> AsyncWalker:
         """An interactive walk over one Walk stream: ``await step()`` sends a step and waits for its result."""
-        return AsyncWalker(self._sessions.Walk(metadata=self._metadata), session_id)
+        return AsyncWalker(self._sessions.Walk(metadata=self._metadata(session_id)), session_id)
 
     async def get_map(self, session_id: str) -> Map:
         """The whole map of a session and the current belief."""
         req = session_pb2.GetMapRequest(session_id=session_id)
-        return Map.from_pb(await self._call("GetMap", self._sessions.GetMap, req))
+        return Map.from_pb(await self._call("GetMap", self._sessions.GetMap, req, session_id))
 
     def watch(self, session_id: str, *, min_interval_ms: int = 0) -> AsyncMapWatch:
         """Watch a session (WatchSession): its map at once, then again after each step.
@@ -356,12 +363,12 @@ class AsyncClient:
         until cancelled.
         """
         req = session_pb2.WatchSessionRequest(session_id=session_id, min_interval_ms=min_interval_ms)
-        return AsyncMapWatch(self._sessions.WatchSession(req, metadata=self._metadata))
+        return AsyncMapWatch(self._sessions.WatchSession(req, metadata=self._metadata(session_id)))
 
     async def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
         """The map as Turtle, JSON-LD or GeoJSON (WGS 84 if the session has an origin, else local metres)."""
         req = session_pb2.ExportMapRequest(session_id=session_id, format=pb_enum(format))
-        r = await self._call("ExportMap", self._sessions.ExportMap, req)
+        r = await self._call("ExportMap", self._sessions.ExportMap, req, session_id)
         return ExportedMap(r.content, r.media_type)
 
     async def import_map(
@@ -381,7 +388,7 @@ class AsyncClient:
         ``origin`` None keeps the origin the document carries (if any).
         """
         req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id, origin)
-        return SessionInfo.from_pb((await self._call("ImportMap", self._sessions.ImportMap, req)).session)
+        return SessionInfo.from_pb((await self._call("ImportMap", self._sessions.ImportMap, req, session_id)).session)
 
     # -- ontologies ----------------------------------------------------------
 
@@ -452,7 +459,7 @@ class AsyncClient:
         media_type = ""
         rows = 0
         try:
-            async for chunk in self._query.Query(req, timeout=self._timeout, metadata=self._metadata):
+            async for chunk in self._query.Query(req, timeout=self._timeout, metadata=self._metadata()):
                 data += chunk.data
                 media_type = chunk.media_type
                 if chunk.last:

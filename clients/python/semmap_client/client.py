@@ -125,7 +125,10 @@ class Walker:
     def __init__(self, stub: session_pb2_grpc.SessionServiceStub, session_id: str) -> None:
         self._session_id = session_id
         self._queue: queue.Queue[session_pb2.WalkRequest | None] = queue.Queue()
-        self._responses: Iterator[session_pb2.WalkResponse] = stub.Walk(iter(self._queue.get, None))
+        # The stream is opened here, naming its session (SESSION_HEADER).
+        self._responses: Iterator[session_pb2.WalkResponse] = stub.Walk(
+            iter(self._queue.get, None), metadata=rq.about(session_id) or None
+        )
         self._closed = False
 
     def step(
@@ -275,7 +278,10 @@ class Client:
     when the certificate names a host other than ``target``'s. Without
     either the channel is plaintext, as ``semmap serve`` listens by default.
     ``timeout`` (seconds) applies to every call so a dead server fails a call
-    instead of hanging it. Use as a context manager, or call ``close()``.
+    instead of hanging it. ``channel`` takes a ready ``grpc.Channel`` instead
+    (one with interceptors, say). Every call about one session carries its id
+    in the ``semmap-session-id`` header (``SESSION_HEADER``), by which a router
+    keeps a session on one localizer. Use as a context manager, or call ``close()``.
     """
 
     def __init__(
@@ -334,9 +340,10 @@ class Client:
         except grpc.FutureTimeoutError:
             raise SemmapError(grpc.StatusCode.UNAVAILABLE, f"not connected after {timeout} s", "wait_ready") from None
 
-    def _call(self, method: str, fn: Callable[..., T], request: object) -> T:
+    def _call(self, method: str, fn: Callable[..., T], request: object, about: str = "") -> T:
+        """Call ``fn``; ``about``: the id of the session the call is about, sent as ``SESSION_HEADER``."""
         with _translated(method):
-            return fn(request, timeout=self._timeout)
+            return fn(request, timeout=self._timeout, metadata=rq.about(about) or None)
 
     # -- sessions ------------------------------------------------------------
 
@@ -355,12 +362,12 @@ class Client:
         and its places get GeoSPARQL geometries; without, positions are local metres.
         """
         req = rq.create_session(ontology, session_id, language, params, origin)
-        return SessionInfo.from_pb(self._call("CreateSession", self._sessions.CreateSession, req).session)
+        return SessionInfo.from_pb(self._call("CreateSession", self._sessions.CreateSession, req, session_id).session)
 
     def get_session(self, session_id: str) -> SessionInfo:
         """Describe one session."""
         req = session_pb2.GetSessionRequest(session_id=session_id)
-        return SessionInfo.from_pb(self._call("GetSession", self._sessions.GetSession, req).session)
+        return SessionInfo.from_pb(self._call("GetSession", self._sessions.GetSession, req, session_id).session)
 
     def migrate_session(self, session_id: str, ontology_version: int = 0) -> SessionInfo:
         """Move a session to a newer version of its ontology (0: the latest).
@@ -370,7 +377,7 @@ class Client:
         observed is not in that version, or for an older version.
         """
         req = session_pb2.MigrateSessionRequest(session_id=session_id, ontology_version=ontology_version)
-        return SessionInfo.from_pb(self._call("MigrateSession", self._sessions.MigrateSession, req).session)
+        return SessionInfo.from_pb(self._call("MigrateSession", self._sessions.MigrateSession, req, session_id).session)
 
     def list_sessions(self, *, page_size: int = 0) -> Iterator[SessionInfo]:
         """Every session, sorted by id; pages are fetched lazily as the iterator advances."""
@@ -385,7 +392,8 @@ class Client:
 
     def delete_session(self, session_id: str) -> None:
         """Delete a session and its map."""
-        self._call("DeleteSession", self._sessions.DeleteSession, session_pb2.DeleteSessionRequest(session_id=session_id))
+        req = session_pb2.DeleteSessionRequest(session_id=session_id)
+        self._call("DeleteSession", self._sessions.DeleteSession, req, session_id)
 
     def localize(
         self,
@@ -401,7 +409,7 @@ class Client:
         (a ``Leg`` may carry its accuracy: ``heading_sd_rad``, ``distance_sd_m``).
         """
         req = rq.localize(session_id, labels, legs, displacement)
-        return Step.from_pb(self._call("Localize", self._sessions.Localize, req))
+        return Step.from_pb(self._call("Localize", self._sessions.Localize, req, session_id))
 
     def walk(self, session_id: str, steps: Iterable[Observation]) -> Iterator[Step | SemmapError]:
         """Send steps over the bidirectional Walk stream, yielding each step's result as it comes.
@@ -423,7 +431,7 @@ class Client:
 
         # No per-call timeout: a walk lasts as long as the walker walks.
         with _translated("Walk"):
-            for response in self._sessions.Walk(requests()):
+            for response in self._sessions.Walk(requests(), metadata=rq.about(session_id) or None):
                 yield _walk_result(response)
 
     def walker(self, session_id: str) -> Walker:
@@ -436,7 +444,7 @@ class Client:
     def get_map(self, session_id: str) -> Map:
         """The whole map of a session and the current belief."""
         req = session_pb2.GetMapRequest(session_id=session_id)
-        return Map.from_pb(self._call("GetMap", self._sessions.GetMap, req))
+        return Map.from_pb(self._call("GetMap", self._sessions.GetMap, req, session_id))
 
     def watch(self, session_id: str, *, min_interval_ms: int = 0) -> MapWatch:
         """Watch a session (WatchSession): its map at once, then again after each step.
@@ -446,12 +454,12 @@ class Client:
         call has no timeout: it lasts until cancelled.
         """
         req = session_pb2.WatchSessionRequest(session_id=session_id, min_interval_ms=min_interval_ms)
-        return MapWatch(self._sessions.WatchSession(req))
+        return MapWatch(self._sessions.WatchSession(req, metadata=rq.about(session_id) or None))
 
     def export_map(self, session_id: str, format: MapFormat = MapFormat.TURTLE) -> ExportedMap:
         """The map as Turtle, JSON-LD or GeoJSON (WGS 84 if the session has an origin, else local metres)."""
         req = session_pb2.ExportMapRequest(session_id=session_id, format=pb_enum(format))
-        r = self._call("ExportMap", self._sessions.ExportMap, req)
+        r = self._call("ExportMap", self._sessions.ExportMap, req, session_id)
         return ExportedMap(r.content, r.media_type)
 
     def import_map(
@@ -471,7 +479,7 @@ class Client:
         ``origin`` None keeps the origin the document carries (if any).
         """
         req = rq.import_map(content, ontology, format, session_id, language, params, start_place_id, origin)
-        return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req).session)
+        return SessionInfo.from_pb(self._call("ImportMap", self._sessions.ImportMap, req, session_id).session)
 
     # -- ontologies ----------------------------------------------------------
 

@@ -8,6 +8,12 @@ import type { Interceptor } from "@connectrpc/connect";
 export interface ConnectOptions {
   /** The API token, sent as `authorization: Bearer <token>`; none when unset. */
   token?: string;
+  /**
+   * More interceptors for the transport (logging, tracing, headers of your
+   * own). They run after the token's, in order, so they see every header a
+   * call sends: the token and the session's (`SESSION_HEADER`).
+   */
+  interceptors?: Interceptor[];
 }
 
 /** Options of the Node transports: a token, and TLS for an `https://` base URL. */
@@ -30,4 +36,9 @@ export function bearer(token: string | undefined): Interceptor[] {
       return next(req);
     },
   ];
+}
+
+/** A transport's interceptors for `opts`: the token's, then the caller's own. */
+export function interceptorsOf(opts: ConnectOptions): Interceptor[] {
+  return [...bearer(opts.token), ...(opts.interceptors ?? [])];
 }

@@ -8,7 +8,7 @@
  * (`./node.js`) or a gRPC-Web transport in browsers and React Native
  * (`./web.js`).
  */
-import { Code, createClient, type Client as ConnectClient, type Transport } from "@connectrpc/connect";
+import { Code, createClient, type CallOptions, type Client as ConnectClient, type Transport } from "@connectrpc/connect";
 import type { MessageInitShape } from "@bufbuild/protobuf";
 
 import { SemmapError, translated } from "./errors.js";
@@ -40,6 +40,28 @@ import {
 // .likelihoodModel: exported here because src/gen is not in the package's
 // exports, so callers could not set those fields by name otherwise.
 export { DecisionRule, LikelihoodModel, MapFormat, RdfFormat, Reasoning, RelationKind, ResultFormat };
+
+/**
+ * The header naming the session a call is about, sent by every call about
+ * one session (CreateSession with a given id, GetSession, MigrateSession,
+ * DeleteSession, Localize, Walk, GetMap, WatchSession, ExportMap, ImportMap
+ * with a given id) with that session's id. The server does not read it: a
+ * router in front of many localizers hashes it to send all of a session's
+ * calls to the same one (docs/haproxy.cfg). Calls about no single session
+ * (ontologies, ListSessions, Query) send none. The server allows it by CORS,
+ * so browsers send it too.
+ */
+export const SESSION_HEADER = "semmap-session-id";
+
+/**
+ * Call options naming session `sessionId` in SESSION_HEADER. None for an
+ * empty id (the server makes one up) or one that is no header value (not
+ * printable ASCII): the server refuses such an id with its own message,
+ * which a header the transport would refuse must not hide.
+ */
+function about(sessionId: string): CallOptions {
+  return /^[\x20-\x7e]+$/.test(sessionId) ? { headers: { [SESSION_HEADER]: sessionId } } : {};
+}
 
 /**
  * Engine parameters: any field left out takes the server's default.
@@ -379,7 +401,8 @@ function odometry(o: Observation): MessageInitShape<typeof OdometrySchema> {
 
 /**
  * The semmap API over one Connect transport. Every method throws
- * `SemmapError` on failure.
+ * `SemmapError` on failure. Every call about one session names it in
+ * SESSION_HEADER, by which a router keeps a session on one localizer.
  */
 export class SemmapClient {
   readonly sessions: ConnectClient<typeof SessionService>;
@@ -397,20 +420,18 @@ export class SemmapClient {
 
   /** Create a session on the latest version of `ontology`; the id is generated unless given. */
   async createSession(ontology: string, opts: CreateSessionOptions = {}): Promise<SessionInfo> {
+    const sessionId = opts.sessionId ?? "";
     const r = await translated("CreateSession", () =>
-      this.sessions.createSession({
-        ontology,
-        sessionId: opts.sessionId ?? "",
-        language: opts.language ?? "",
-        params: opts.params,
-        origin: originInit(opts.origin),
-      }),
+      this.sessions.createSession(
+        { ontology, sessionId, language: opts.language ?? "", params: opts.params, origin: originInit(opts.origin) },
+        about(sessionId),
+      ),
     );
     return sessionInfo(r.session);
   }
 
   async getSession(sessionId: string): Promise<SessionInfo> {
-    return sessionInfo((await translated("GetSession", () => this.sessions.getSession({ sessionId }))).session);
+    return sessionInfo((await translated("GetSession", () => this.sessions.getSession({ sessionId }, about(sessionId)))).session);
   }
 
   /**
@@ -421,7 +442,7 @@ export class SemmapClient {
    */
   async migrateSession(sessionId: string, ontologyVersion = 0): Promise<SessionInfo> {
     return sessionInfo(
-      (await translated("MigrateSession", () => this.sessions.migrateSession({ sessionId, ontologyVersion }))).session,
+      (await translated("MigrateSession", () => this.sessions.migrateSession({ sessionId, ontologyVersion }, about(sessionId)))).session,
     );
   }
 
@@ -436,13 +457,13 @@ export class SemmapClient {
   }
 
   async deleteSession(sessionId: string): Promise<void> {
-    await translated("DeleteSession", () => this.sessions.deleteSession({ sessionId }));
+    await translated("DeleteSession", () => this.sessions.deleteSession({ sessionId }, about(sessionId)));
   }
 
   /** One step: what is seen and the motion since the last place. Works over gRPC-Web too. */
   async localize(sessionId: string, obs: Observation): Promise<Step> {
     const odo = odometry(obs); // a caller's mistake stays a TypeError, not a server error
-    const r = await translated("Localize", () => this.sessions.localize({ sessionId, labels: obs.labels, odometry: odo }));
+    const r = await translated("Localize", () => this.sessions.localize({ sessionId, labels: obs.labels, odometry: odo }, about(sessionId)));
     return stepOf(r);
   }
 
@@ -463,7 +484,7 @@ export class SemmapClient {
       for await (const obs of steps) yield { sessionId, labels: obs.labels, odometry: odometry(obs) };
     }
     try {
-      for await (const r of this.sessions.walk(requests())) {
+      for await (const r of this.sessions.walk(requests(), about(sessionId))) {
         if (r.error) yield new SemmapError(r.error.code as Code, r.error.message, "Walk");
         else if (r.step) yield stepOf(r.step);
       }
@@ -473,7 +494,7 @@ export class SemmapClient {
   }
 
   async getMap(sessionId: string): Promise<SemMap> {
-    return mapOf(await translated("GetMap", () => this.sessions.getMap({ sessionId })));
+    return mapOf(await translated("GetMap", () => this.sessions.getMap({ sessionId }, about(sessionId))));
   }
 
   /**
@@ -485,7 +506,10 @@ export class SemmapClient {
    */
   async *watch(sessionId: string, opts: { minIntervalMs?: number; signal?: AbortSignal } = {}): AsyncGenerator<SemMap> {
     try {
-      const stream = this.sessions.watchSession({ sessionId, minIntervalMs: opts.minIntervalMs ?? 0 }, { signal: opts.signal });
+      const stream = this.sessions.watchSession(
+        { sessionId, minIntervalMs: opts.minIntervalMs ?? 0 },
+        { ...about(sessionId), signal: opts.signal },
+      );
       for await (const r of stream) if (r.map) yield mapOf(r.map);
     } catch (err) {
       // An abort the caller asked for is the end of the watch, not an error.
@@ -496,7 +520,7 @@ export class SemmapClient {
 
   /** The map as Turtle (default), JSON-LD or GeoJSON (WGS 84 if the session has an origin, else local metres). */
   async exportMap(sessionId: string, format: MapFormat = MapFormat.TURTLE): Promise<{ content: Uint8Array; mediaType: string; text: string }> {
-    const r = await translated("ExportMap", () => this.sessions.exportMap({ sessionId, format }));
+    const r = await translated("ExportMap", () => this.sessions.exportMap({ sessionId, format }, about(sessionId)));
     return { content: r.content, mediaType: r.mediaType, text: utf8.decode(r.content) };
   }
 
@@ -506,19 +530,17 @@ export class SemmapClient {
     ontology: string,
     opts: CreateSessionOptions & { format?: MapFormat; startPlaceId?: number } = {},
   ): Promise<SessionInfo> {
+    const sessionId = opts.sessionId ?? "";
     const r = await translated("ImportMap", () =>
-      this.sessions.importMap({
-        content,
-        format: opts.format ?? MapFormat.TURTLE,
-        startPlaceId: BigInt(opts.startPlaceId ?? 0),
-        session: {
-          ontology,
-          sessionId: opts.sessionId ?? "",
-          language: opts.language ?? "",
-          params: opts.params,
-          origin: originInit(opts.origin),
+      this.sessions.importMap(
+        {
+          content,
+          format: opts.format ?? MapFormat.TURTLE,
+          startPlaceId: BigInt(opts.startPlaceId ?? 0),
+          session: { ontology, sessionId, language: opts.language ?? "", params: opts.params, origin: originInit(opts.origin) },
         },
-      }),
+        about(sessionId),
+      ),
     );
     return sessionInfo(r.session);
   }

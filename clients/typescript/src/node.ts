@@ -6,7 +6,7 @@ import { createGrpcTransport, createGrpcWebTransport } from "@connectrpc/connect
 import type { Transport } from "@connectrpc/connect";
 
 import { SemmapClient } from "./client.js";
-import { bearer, type NodeConnectOptions } from "./auth.js";
+import { interceptorsOf, type NodeConnectOptions } from "./auth.js";
 
 export type { ConnectOptions, NodeConnectOptions } from "./auth.js";
 
@@ -19,12 +19,12 @@ function tls(opts: NodeConnectOptions): { ca?: string | Buffer; servername?: str
 
 /** gRPC over HTTP/2 (cleartext for `http://`): every RPC, including the bidirectional Walk. */
 export function grpcTransport(baseUrl: string, opts: NodeConnectOptions = {}): Transport {
-  return createGrpcTransport({ baseUrl, interceptors: bearer(opts.token), nodeOptions: tls(opts) });
+  return createGrpcTransport({ baseUrl, interceptors: interceptorsOf(opts), nodeOptions: tls(opts) });
 }
 
 /** gRPC-Web over HTTP/1.1, as a browser would call: unary and server streaming only. */
 export function grpcWebTransport(baseUrl: string, opts: NodeConnectOptions = {}): Transport {
-  return createGrpcWebTransport({ baseUrl, httpVersion: "1.1", interceptors: bearer(opts.token), nodeOptions: tls(opts) });
+  return createGrpcWebTransport({ baseUrl, httpVersion: "1.1", interceptors: interceptorsOf(opts), nodeOptions: tls(opts) });
 }
 
 /** A client over gRPC, e.g. `connectNode("https://semmap.example:50051", { token, ca })`. */

@@ -6,12 +6,12 @@ import { createGrpcWebTransport } from "@connectrpc/connect-web";
 import type { Transport } from "@connectrpc/connect";
 
 import { SemmapClient } from "./client.js";
-import { bearer, type ConnectOptions } from "./auth.js";
+import { interceptorsOf, type ConnectOptions } from "./auth.js";
 
 export type { ConnectOptions } from "./auth.js";
 
 export function webTransport(baseUrl: string, opts: ConnectOptions = {}): Transport {
-  return createGrpcWebTransport({ baseUrl, interceptors: bearer(opts.token) });
+  return createGrpcWebTransport({ baseUrl, interceptors: interceptorsOf(opts) });
 }
 
 /**

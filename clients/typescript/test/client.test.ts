@@ -9,6 +9,7 @@ import { after, before, describe, test } from "node:test";
 
 import { create, fromBinary, isFieldSet, toBinary } from "@bufbuild/protobuf";
 import { FeatureSet_FieldPresence } from "@bufbuild/protobuf/wkt";
+import type { Interceptor, Transport } from "@connectrpc/connect";
 
 import {
   Code,
@@ -17,6 +18,7 @@ import {
   MapFormat,
   RelationKind,
   ResultFormat,
+  SESSION_HEADER,
   SemmapClient,
   SemmapError,
   type EngineParams,
@@ -24,7 +26,7 @@ import {
   type Step,
 } from "../src/index.js";
 import { EngineParamsSchema } from "../src/gen/semmap/v1/session_pb.js";
-import { grpcTransport, grpcWebTransport } from "../src/node.js";
+import { grpcTransport, grpcWebTransport, type NodeConnectOptions } from "../src/node.js";
 import { SQUARE_WALK, TESTDATA, startServer, type RunningServer } from "./server.js";
 
 const SMM = "PREFIX smm: <https://w3id.org/semmap/vocab#>\n";
@@ -139,6 +141,128 @@ async function walkSquare(c: SemmapClient, id: string, steps = SQUARE_WALK): Pro
   const out: Step[] = [];
   for (const s of steps) out.push(await c.localize(id, s));
   return out;
+}
+
+/** One call as a transport sent it: the method (`GetMap`) and the two headers that matter here. */
+interface SentCall {
+  method: string;
+  session: string | null;
+  authorization: string | null;
+}
+
+// Every call about one session, then the calls about none.
+const SESSION_CALLS = [
+  "CreateSession", "GetSession", "MigrateSession", "DeleteSession", "Localize", "Walk",
+  "GetMap", "WatchSession", "ExportMap", "ImportMap",
+];
+const OTHER_CALLS = [
+  "ListOntologies", "GetOntology", "LoadOntology", "DeleteOntology", "ResolveLabel",
+  "Relate", "Likelihood", "ListSessions", "Query",
+];
+
+/**
+ * Walks through every call of the wrapper over a transport with a recording
+ * interceptor (given by the `interceptors` option, so it runs after the
+ * token's and sees each header as sent), checking after each call that it
+ * carried SESSION_HEADER with its session's id, or none for a call about
+ * no single session, and the token's authorization when there is one.
+ */
+async function checkSessionHeaders(
+  makeTransport: (baseUrl: string, opts?: NodeConnectOptions) => Transport,
+  baseUrl: string,
+  prefix: string,
+  token?: string,
+): Promise<void> {
+  const sent: SentCall[] = [];
+  const record: Interceptor = (next) => async (req) => {
+    sent.push({ method: req.method.name, session: req.header.get(SESSION_HEADER), authorization: req.header.get("authorization") });
+    return next(req);
+  };
+  const c = new SemmapClient(makeTransport(baseUrl, { token, interceptors: [record] }));
+  let seen = 0;
+  const checked = new Set<string>();
+  const expect = (method: string, session: string | null) => {
+    const fresh = sent.slice(seen);
+    seen = sent.length;
+    assert.ok(fresh.length > 0, `no ${method} call was sent`);
+    for (const call of fresh) {
+      assert.deepEqual(call, { method, session, authorization: token ? `Bearer ${token}` : null });
+    }
+    checked.add(method);
+  };
+  // alice-like tenants are no admins: an ontology is refused them, after it was sent as any call.
+  const admin = async (call: Promise<unknown>) => {
+    try {
+      await call;
+    } catch (err) {
+      assert.ok(token && err instanceof SemmapError && err.code === Code.PermissionDenied, String(err));
+    }
+  };
+  const sid = `${prefix}-hdr`;
+  const copy = `${prefix}-hdr-copy`;
+  await c.createSession("urban", { sessionId: sid, language: "en" });
+  expect("CreateSession", sid);
+  await c.getSession(sid);
+  expect("GetSession", sid);
+  await c.localize(sid, SQUARE_WALK[0]!);
+  expect("Localize", sid);
+  const walked: (Step | SemmapError)[] = [];
+  for await (const s of c.walk(sid, SQUARE_WALK.slice(1, 3))) walked.push(s);
+  assert.equal(walked.length, 2);
+  expect("Walk", sid);
+  await c.getMap(sid);
+  expect("GetMap", sid);
+  const stop = new AbortController();
+  for await (const m of c.watch(sid, { signal: stop.signal })) {
+    assert.equal(m.steps, 3);
+    stop.abort();
+  }
+  expect("WatchSession", sid);
+  const ttl = await c.exportMap(sid);
+  expect("ExportMap", sid);
+  await c.importMap(ttl.content, "urban", { sessionId: copy });
+  expect("ImportMap", copy);
+  await c.migrateSession(sid);
+  expect("MigrateSession", sid);
+  await c.deleteSession(copy);
+  expect("DeleteSession", copy);
+  // An id the server makes up is not known yet: no header.
+  const made = await c.createSession("urban");
+  expect("CreateSession", null);
+  const imported = await c.importMap(ttl.content, "urban");
+  expect("ImportMap", null);
+  await c.deleteSession(made.id);
+  expect("DeleteSession", made.id);
+  await c.deleteSession(imported.id);
+  expect("DeleteSession", imported.id);
+  // An id that is no header value (not printable ASCII) goes without one, refused by the server.
+  for (const bad of ["café", "tab\there", "del\x7f"]) {
+    await rejectsWith(c.getSession(bad), Code.InvalidArgument, "session_id");
+    expect("GetSession", null);
+  }
+
+  await c.listOntologies();
+  expect("ListOntologies", null);
+  await c.getOntology("urban");
+  expect("GetOntology", null);
+  await admin(c.loadOntology(`${prefix}-hdr-garden`, GARDEN, { fileName: "garden.ttl" }));
+  expect("LoadOntology", null);
+  await c.resolveLabel("urban", "bakery");
+  expect("ResolveLabel", null);
+  await c.relate("urban", "bakery", "shop");
+  expect("Relate", null);
+  await c.likelihood("urban", "bakery", ["shop"]);
+  expect("Likelihood", null);
+  await admin(c.deleteOntology(`${prefix}-hdr-garden`));
+  expect("DeleteOntology", null);
+  const ids: string[] = [];
+  for await (const s of c.listSessions()) ids.push(s.id);
+  assert.ok(ids.includes(sid));
+  expect("ListSessions", null);
+  // A query of this one session still goes round robin: Query names none.
+  assert.equal((await c.select(SMM + "SELECT ?p WHERE { ?p a smm:Place }", { sessions: [sid] })).length, 3);
+  expect("Query", null);
+  assert.deepEqual([...checked].sort(), [...SESSION_CALLS, ...OTHER_CALLS].sort());
 }
 
 for (const [name, makeTransport] of [
@@ -418,6 +542,10 @@ for (const [name, makeTransport] of [
       assert.deepEqual(maps, [0]);
     });
 
+    test(`every call about a session sends ${SESSION_HEADER} with its id, and no other call does`, async () => {
+      await checkSessionHeaders(makeTransport, server.baseUrl, id("plain"));
+    });
+
     test("walk over the Walk stream gives what localize gives", async () => {
       const expected = await walkSquare(c, id("walk-ref"));
       await c.createSession("urban", { sessionId: id("walk"), language: "en" });
@@ -458,6 +586,9 @@ describe("with API tokens", () => {
       const s = await c.createSession("urban", { sessionId: `tok-${name}` });
       assert.equal(s.id, `tok-${name}`);
       await rejectsWith(new SemmapClient(makeTransport(secured.baseUrl, { token: "wrong-token-0123456789" })).listOntologies(), Code.Unauthenticated, "unknown API token");
+    });
+    test(`over ${name}: the token and ${SESSION_HEADER} go together`, async () => {
+      await checkSessionHeaders(makeTransport, secured.baseUrl, `tok-${name}`, TOKEN);
     });
   }
 });

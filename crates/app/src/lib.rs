@@ -140,16 +140,26 @@ pub(crate) fn slot_of(session: Session, instance: u64) -> Arc<SessionSlot> {
     })
 }
 
-/// Replay a session registered at start-up, if it is not yet: its stream
-/// replaces the placeholder. One that cannot be restored is quarantined
-/// (removed from the sessions, its reason kept), and the reason returned.
+/// Why a session registered from the step log is not replayed.
+pub(crate) enum Unrestored {
+    /// For good: it is quarantined, for this reason.
+    Quarantined(String),
+    /// Not now: reading its records failed in a way that may pass (a
+    /// cluster electing a leader); it stays to be replayed at its next call.
+    Later(semmap_journal::JournalError),
+}
+
+/// Replay a session registered at start-up (or read from a shared log), if
+/// it is not yet: its stream replaces the placeholder. One that cannot be
+/// restored is quarantined (removed from the sessions, its reason kept);
+/// one whose records cannot be read just now is left to be replayed later.
 /// Lock order: the slot's `unrestored`, then the registry, then the session.
 fn restore_slot(
     registry: &RwLock<Registry>,
     log: Option<&dyn StepLog>,
     key: &str,
     slot: &Arc<SessionSlot>,
-) -> Result<(), String> {
+) -> Result<(), Unrestored> {
     let mut unrestored = lock(&slot.unrestored);
     let Some(mut r) = unrestored.take() else {
         return Ok(());
@@ -159,6 +169,12 @@ fn restore_slot(
     // before serving was most of a restart's time (1.3 s for 10^6 records).
     let after = r.snapshot.as_ref().map_or(0, |(l, _)| *l);
     let restored = match log.map_or(Ok(Vec::new()), |log| log.tail(&r.stream, after)) {
+        // A session is never quarantined for a log that cannot answer now:
+        // with a cluster that is every leader election.
+        Err(e @ semmap_journal::JournalError::Unavailable(_)) => {
+            *unrestored = Some(r);
+            return Err(Unrestored::Later(e));
+        }
         Err(e) => Ok(Err(format!("reading its step log failed: {e}"))),
         Ok(tail) => {
             r.tail = tail;
@@ -180,7 +196,7 @@ fn restore_slot(
         reg.sessions.remove(key);
     }
     reg.quarantined.insert(key.to_string(), why.clone());
-    Err(why)
+    Err(Unrestored::Quarantined(why))
 }
 
 #[derive(Default)]
@@ -473,7 +489,9 @@ impl Hub {
                     }
                     match restore_slot(&registry, log.as_deref(), &key, &slot) {
                         Ok(()) => restored += 1,
-                        Err(_) => quarantined += 1,
+                        Err(Unrestored::Quarantined(_)) => quarantined += 1,
+                        // Replayed at its first call instead.
+                        Err(Unrestored::Later(_)) => {}
                     }
                 }
                 tracing::info!(
@@ -522,10 +540,13 @@ impl Hub {
 
     /// Replay a session registered at start-up if it is not yet (see
     /// [`restore_slot`]); a session that cannot be is quarantined, and the
-    /// call gets FAILED_PRECONDITION.
+    /// call gets FAILED_PRECONDITION; one whose log cannot be read now,
+    /// UNAVAILABLE.
     pub(crate) fn ready(&self, key: &str, slot: &Arc<SessionSlot>) -> Result<(), HubError> {
-        restore_slot(&self.registry, self.log.as_deref(), key, slot)
-            .map_err(|why| quarantined_error(public_id(key), &why))
+        restore_slot(&self.registry, self.log.as_deref(), key, slot).map_err(|e| match e {
+            Unrestored::Quarantined(why) => quarantined_error(public_id(key), &why),
+            Unrestored::Later(e) => HubError::Journal(e),
+        })
     }
 
     /// Replay, on this thread, every session registered at start-up that

@@ -44,7 +44,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use async_nats::jetstream::{self, context::PublishErrorKind, message::PublishMessage, object_store, stream};
+use async_nats::jetstream::{
+    self,
+    context::{PublishError, PublishErrorKind},
+    message::PublishMessage,
+    object_store, stream,
+};
 use futures_util::StreamExt;
 use semmap_journal::{Done, JournalError, Lsn, Recovered, StepLog};
 use sha2::{Digest, Sha256};
@@ -267,21 +272,27 @@ impl NatsLog {
         snapshots: object_store::ObjectStore,
         subject: String,
         name: String,
+        timeout: Duration,
     ) -> Result<Head, JournalError> {
-        match stream_handle.get_last_raw_message_by_subject(&subject).await {
-            Ok(m) => {
+        let last = patiently(timeout, "reading a session's last record", || async {
+            match stream_handle.get_last_raw_message_by_subject(&subject).await {
+                Ok(m) => Ok(Some(m)),
+                Err(e) if e.kind() == jetstream::stream::LastRawMessageErrorKind::NoMessageFound => Ok(None),
+                Err(e) => Err(unavailable("reading a session's last record", e)),
+            }
+        })
+        .await?;
+        match last {
+            Some(m) => {
                 let chain = m.headers.get(CHAIN_HEADER).and_then(|v| chain_of(v.as_str())).ok_or_else(|| {
                     JournalError::Corrupt(format!("record {} of {name:?} has no chain header", m.sequence))
                 })?;
                 Ok(Head { last: m.sequence, chain })
             }
-            Err(e) if e.kind() == jetstream::stream::LastRawMessageErrorKind::NoMessageFound => {
-                match read_snapshot(&snapshots, &name).await? {
-                    Some((upto, chain, _)) => Ok(Head { last: upto, chain }),
-                    None => Ok(Head { last: 0, chain: chain_start(&name) }),
-                }
-            }
-            Err(e) => Err(unavailable("reading a session's last record", e)),
+            None => match read_snapshot(&snapshots, &name, timeout).await? {
+                Some((upto, chain, _)) => Ok(Head { last: upto, chain }),
+                None => Ok(Head { last: 0, chain: chain_start(&name) }),
+            },
         }
     }
 }
@@ -298,18 +309,89 @@ impl Drop for NatsLog {
     }
 }
 
+/// The longest one try of a request may take before it is sent again
+/// (within the log's timeout). A request to a stream leader that has just
+/// died is never answered: waiting the whole timeout for it, then again for
+/// the next request, made a leader loss cost walkers 10 s where the
+/// election takes 2-3; tried again each second, the first try after the
+/// election is answered.
+const ATTEMPT: Duration = Duration::from_secs(1);
+
+/// `attempt()` until it is answered, each try cut after [`ATTEMPT`] and a
+/// try refused as unavailable made again, until `timeout` has passed; the
+/// last try's outcome (or a time-out naming `what`). For reads, which may
+/// be sent any number of times.
+async fn patiently<T, E, Fut>(
+    timeout: Duration,
+    what: &str,
+    mut attempt: impl FnMut() -> Fut,
+) -> Result<T, JournalError>
+where
+    Fut: Future<Output = Result<T, E>>,
+    E: Into<JournalError>,
+{
+    let started = std::time::Instant::now();
+    loop {
+        let left = timeout.saturating_sub(started.elapsed());
+        match tokio::time::timeout(ATTEMPT.min(left), attempt()).await {
+            Ok(Ok(answer)) => return Ok(answer),
+            // Refused for now (no responders, a request timed out inside
+            // the client): asked again while there is time.
+            Ok(Err(e)) => match e.into() {
+                JournalError::Unavailable(_) if started.elapsed() < timeout => {
+                    tokio::time::sleep(Duration::from_millis(20)).await;
+                }
+                e => return Err(e),
+            },
+            Err(_) if started.elapsed() < timeout => {}
+            Err(_) => return Err(unavailable(what, "timed out")),
+        }
+    }
+}
+
 async fn read_snapshot(
     snapshots: &object_store::ObjectStore,
     name: &str,
+    timeout: Duration,
 ) -> Result<Option<(Lsn, [u8; 32], Vec<u8>)>, JournalError> {
-    let mut object = match snapshots.get(hex(name.as_bytes())).await {
-        Ok(o) => o,
-        Err(e) if e.kind() == object_store::GetErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(unavailable("reading a snapshot", e)),
-    };
+    let got = patiently(timeout, "reading a snapshot", || async {
+        match snapshots.get(hex(name.as_bytes())).await {
+            Ok(o) => Ok(Some(o)),
+            Err(e) if e.kind() == object_store::GetErrorKind::NotFound => Ok(None),
+            Err(e) => Err(unavailable("reading a snapshot", e)),
+        }
+    })
+    .await?;
+    let Some(mut object) = got else { return Ok(None) };
     let mut bytes = Vec::new();
     object.read_to_end(&mut bytes).await.map_err(|e| unavailable("reading a snapshot", e))?;
     parse_snapshot(name, &bytes).map(Some)
+}
+
+/// Whether a refused publish stored nothing and may succeed if sent again
+/// unchanged:
+/// - "no responders" (async-nats's StreamNotFound): no server took the
+///   message into the stream — right after the stream is made, or while
+///   its leader is being elected, its subjects have no interest yet;
+/// - JetStream 10163 (expected last sequence per subject not ready: a new
+///   leader cannot check the expected sequence until it has caught up) and
+///   10164 (wrong last sequence, without a number: another message on the
+///   subject is still being replicated, so its last sequence is not known
+///   yet; a benchmark at 64 walkers met it). Sent again once the other is
+///   stored, the message is refused as fenced (10071) if the other was
+///   another writer's, or deduplicated by its id if it was this one.
+fn nothing_stored_yet(e: &async_nats::jetstream::context::PublishError) -> bool {
+    use async_nats::jetstream::ErrorCode;
+    if e.kind() == PublishErrorKind::StreamNotFound {
+        return true;
+    }
+    let api = std::error::Error::source(e).and_then(|s| s.downcast_ref::<async_nats::jetstream::Error>());
+    matches!(
+        api.map(async_nats::jetstream::Error::error_code),
+        Some(
+            ErrorCode::STREAM_EXPECTED_LAST_SEQ_PER_SUBJECT_NOT_READY | ErrorCode::STREAM_WRONG_LAST_SEQUENCE_CONSTANT
+        )
+    )
 }
 
 impl StepLog for NatsLog {
@@ -335,19 +417,17 @@ impl StepLog for NatsLog {
         self.rt().spawn(async move {
             let head = match known {
                 Some(h) => h,
-                None => match NatsLog::read_head(handle, snapshots, subject.clone(), name.clone()).await {
+                None => match NatsLog::read_head(handle, snapshots, subject.clone(), name.clone(), timeout).await {
                     Ok(h) => h,
                     Err(e) => return done(Err(e)),
                 },
             };
             let chain = chain_next(&head.chain, &record);
             let link = hex(&chain);
-            // "No responders" (async-nats's StreamNotFound) means no server
-            // took the message into the stream: right after the stream is
-            // made, or while its leader is being elected, its subjects have
-            // no interest yet. Nothing was stored, so sending it again (same
-            // message id, same expected sequence) is safe, until the log's
-            // timeout; any other outcome is final.
+            // Some refusals store nothing and pass (`nothing_stored_yet`):
+            // sending the message again (same message id, same expected
+            // sequence) is safe, until the log's timeout; any other outcome
+            // is final.
             let started = std::time::Instant::now();
             let acked = loop {
                 let publish = PublishMessage::build()
@@ -355,14 +435,24 @@ impl StepLog for NatsLog {
                     .message_id(&link)
                     .expected_last_subject_sequence(head.last)
                     .header(CHAIN_HEADER, link.as_str());
-                let acked = match js.send_publish(subject.clone(), publish).await {
-                    Ok(ack) => ack.await,
-                    Err(e) => Err(e),
+                let attempt = async {
+                    match js.send_publish(subject.clone(), publish).await {
+                        Ok(ack) => ack.await,
+                        Err(e) => Err(e),
+                    }
                 };
+                // Unanswered after ATTEMPT (a leader that died with it):
+                // sent again, its message id making a stored first copy a
+                // duplicate, so the step is stored once either way.
+                let left = timeout.saturating_sub(started.elapsed());
+                let acked = tokio::time::timeout(ATTEMPT.min(left), attempt)
+                    .await
+                    .unwrap_or_else(|_| Err(PublishError::new(PublishErrorKind::TimedOut)));
                 match acked {
-                    Err(e) if e.kind() == PublishErrorKind::StreamNotFound && started.elapsed() < timeout => {
+                    Err(e) if nothing_stored_yet(&e) && started.elapsed() < timeout => {
                         tokio::time::sleep(Duration::from_millis(20)).await;
                     }
+                    Err(e) if e.kind() == PublishErrorKind::TimedOut && started.elapsed() < timeout => {}
                     other => break other,
                 }
             };
@@ -468,6 +558,7 @@ impl StepLog for NatsLog {
 
     fn heads(&self) -> Result<Vec<Recovered>, JournalError> {
         let snapshots = self.snapshots.clone();
+        let timeout = self.timeout;
         self.wait(async move {
             let mut list = snapshots.list().await.map_err(|e| unavailable("listing snapshots", e))?;
             let mut names = Vec::new();
@@ -483,7 +574,7 @@ impl StepLog for NatsLog {
             }
             let mut out = Vec::with_capacity(names.len());
             for name in names {
-                if let Some((upto, _, state)) = read_snapshot(&snapshots, &name).await? {
+                if let Some((upto, _, state)) = read_snapshot(&snapshots, &name, timeout).await? {
                     out.push(Recovered { stream: name, snapshot: Some((upto, state)), tail: Vec::new() });
                 }
             }
@@ -495,8 +586,9 @@ impl StepLog for NatsLog {
     fn head(&self, stream: &str) -> Result<Option<Recovered>, JournalError> {
         let snapshots = self.snapshots.clone();
         let name = stream.to_string();
+        let timeout = self.timeout;
         self.wait(async move {
-            Ok(read_snapshot(&snapshots, &name).await?.map(|(upto, _, state)| Recovered {
+            Ok(read_snapshot(&snapshots, &name, timeout).await?.map(|(upto, _, state)| Recovered {
                 stream: name,
                 snapshot: Some((upto, state)),
                 tail: Vec::new(),
@@ -511,7 +603,7 @@ impl StepLog for NatsLog {
         let (records, head) = self.wait(async move {
             // The chain's value at `after`: the snapshot's, the record's at
             // `after`, or the start.
-            let anchor = match read_snapshot(&snapshots, &name).await? {
+            let anchor = match read_snapshot(&snapshots, &name, timeout).await? {
                 Some((upto, chain, _)) if upto == after => chain,
                 _ if after == 0 => chain_start(&name),
                 _ => {
@@ -594,5 +686,30 @@ impl StepLog for NatsLog {
 
     fn shared(&self) -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A publish refused by the server with JetStream error `code`.
+    fn refused(code: u64) -> PublishError {
+        let api: async_nats::jetstream::Error =
+            serde_json::from_str(&format!(r#"{{"code":400,"err_code":{code},"description":"refused"}}"#)).unwrap();
+        let kind = if code == 10071 { PublishErrorKind::WrongLastSequence } else { PublishErrorKind::Other };
+        PublishError::with_source(kind, api)
+    }
+
+    #[test]
+    fn only_refusals_that_stored_nothing_are_sent_again() {
+        assert!(nothing_stored_yet(&PublishError::new(PublishErrorKind::StreamNotFound)));
+        assert!(nothing_stored_yet(&refused(10163)), "a new leader not ready to check the expected sequence");
+        assert!(nothing_stored_yet(&refused(10164)), "another message on the subject still being replicated");
+        // Fenced: another writer's record is stored; final.
+        assert!(!nothing_stored_yet(&refused(10071)));
+        // Unknown outcome (the record may be stored) and other refusals.
+        assert!(!nothing_stored_yet(&PublishError::new(PublishErrorKind::TimedOut)));
+        assert!(!nothing_stored_yet(&refused(10077)));
     }
 }

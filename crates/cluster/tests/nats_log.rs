@@ -108,3 +108,49 @@ fn a_record_out_of_chain_is_detected() {
         other => panic!("a record out of chain was read: {other:?}"),
     }
 }
+
+/// What sending an append again after a lost acknowledgement relies on
+/// (`NatsLog` does after each second without an answer): the same message
+/// (id and expected subject sequence) sent twice is stored once, and the
+/// second send is answered as a duplicate of the first, at its sequence,
+/// not refused as fenced although the subject's last sequence has moved.
+#[test]
+fn an_append_sent_twice_is_stored_once_and_acknowledged_twice() {
+    use async_nats::jetstream::context::PublishErrorKind;
+    use async_nats::jetstream::message::PublishMessage;
+
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(dir.path()).expect("a three-node cluster starts");
+    let a = log(&cluster, "t4");
+    a.snapshot("s", 0, b"snap").unwrap();
+    let first = a.append("s", b"one").unwrap();
+    let subject = format!("semmap.t4.r.{}", "s".bytes().map(|b| format!("{b:02x}")).collect::<String>());
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let urls: Vec<async_nats::ServerAddr> = cluster.urls().split(',').map(|u| u.parse().unwrap()).collect();
+    let link: String =
+        chain_next(&chain_next(&chain_start("s"), b"one"), b"two").iter().map(|b| format!("{b:02x}")).collect();
+    rt.block_on(async {
+        let js = async_nats::jetstream::new(async_nats::connect(urls).await.unwrap());
+        let send = || {
+            let m = PublishMessage::build()
+                .payload("two".into())
+                .message_id(&link)
+                .expected_last_subject_sequence(first)
+                .header(CHAIN_HEADER, link.as_str());
+            js.send_publish(subject.clone(), m)
+        };
+        let stored = send().await.unwrap().await.unwrap();
+        assert!(!stored.duplicate);
+        let again = send().await.unwrap().await.expect("a second copy is acknowledged, not fenced");
+        assert!(again.duplicate, "the second copy is a duplicate");
+        assert_eq!(again.sequence, stored.sequence);
+        // Another message expecting the old sequence is fenced, as before.
+        let other = PublishMessage::build()
+            .payload("two'".into())
+            .message_id("another id")
+            .expected_last_subject_sequence(first);
+        let e = js.send_publish(subject.clone(), other).await.unwrap().await.unwrap_err();
+        assert_eq!(e.kind(), PublishErrorKind::WrongLastSequence);
+    });
+    assert_eq!(records(&log(&cluster, "t4"), "s", 0), vec![b"one".to_vec(), b"two".to_vec()]);
+}

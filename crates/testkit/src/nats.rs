@@ -140,10 +140,56 @@ impl NatsCluster {
         self.start_node(i)
     }
 
+    /// CPU time (user + system) of the running nodes together, seconds.
+    pub fn cpu_seconds(&self) -> f64 {
+        self.nodes.iter().filter_map(|n| n.child.as_ref()).map(|c| crate::cpu_seconds_of(c.id())).sum()
+    }
+
+    /// Which node (0, 1 or 2) leads stream `stream`'s Raft group, as a
+    /// running node's monitoring endpoint (`/jsz?streams=true`) reports
+    /// it; `None` while there is no leader or no node answers.
+    pub fn stream_leader(&self, stream: &str) -> Option<usize> {
+        for node in self.nodes.iter().filter(|n| n.child.is_some()) {
+            let Some(body) = http_get(node.monitor_port, "/jsz?streams=true") else { continue };
+            let flat: String = body.chars().filter(|c| !c.is_whitespace()).collect();
+            // A stream's detail is `{"name":"S","created":…,"cluster":
+            // {"name":…,"raft_group":…,"leader":"n2",…,"replicas":[{…}]},
+            // "config":…}`: the leader is in the cluster block before its
+            // first closing brace, and absent while there is none.
+            let key = format!("{{\"name\":\"{stream}\",\"created\"");
+            let Some(at) = flat.find(&key) else { continue };
+            let rest = &flat[at + key.len()..];
+            let next_stream = rest.find(",\"created\"").unwrap_or(rest.len());
+            let Some(c) = rest[..next_stream].find("\"cluster\":{") else { continue };
+            let block = &rest[c..];
+            let block = &block[..block.find('}').unwrap_or(block.len())];
+            let Some(l) = block.find("\"leader\":\"") else { continue };
+            let name: String = block[l + 10..].chars().take_while(|&c| c != '"').collect();
+            if let Some(i) = self.nodes.iter().position(|n| n.name == name) {
+                return Some(i);
+            }
+        }
+        None
+    }
+
     /// The store directory of node `i`.
     pub fn store_dir(&self, i: usize) -> PathBuf {
         self.dir.join(format!("{}-store", self.nodes[i].name))
     }
+}
+
+/// The body of `GET path` on a node's monitoring port, if it answers 200.
+fn http_get(port: u16, path: &str) -> Option<String> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+    let _ = s.set_read_timeout(Some(Duration::from_secs(2)));
+    s.write_all(format!("GET {path} HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n").as_bytes()).ok()?;
+    let mut answer = String::new();
+    let _ = s.read_to_string(&mut answer);
+    if !(answer.starts_with("HTTP/1.0 200") || answer.starts_with("HTTP/1.1 200")) {
+        return None;
+    }
+    answer.split_once("\r\n\r\n").map(|(_, body)| body.to_string())
 }
 
 /// GET /healthz on the monitoring port answers 200 (JetStream ready).

@@ -121,6 +121,11 @@ impl Router {
         format!("http://127.0.0.1:{}", self.port)
     }
 
+    /// HAProxy's CPU time (user + system), seconds.
+    pub fn cpu_seconds(&self) -> f64 {
+        self.child.as_ref().map_or(0.0, |c| crate::cpu_seconds_of(c.id()))
+    }
+
     /// What HAProxy has logged (warnings: servers going down and up).
     pub fn log_text(&self) -> String {
         std::fs::read_to_string(&self.log).unwrap_or_default()
