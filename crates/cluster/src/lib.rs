@@ -409,7 +409,11 @@ impl StepLog for NatsLog {
 
     fn append_then(&self, stream: &str, record: Vec<u8>, done: Done) {
         let known = self.heads.lock().unwrap_or_else(|p| p.into_inner()).get(stream).copied();
-        let (js, handle, snapshots) = (self.js.clone(), self.stream.clone(), self.snapshots.clone());
+        // The stream's handle holds its whole `Info` (config and state):
+        // cloned only when the head must be read (a profile of a localizer
+        // at 64 walkers spent 1 % of its CPU cloning and dropping it).
+        let js = self.js.clone();
+        let reader = known.is_none().then(|| (self.stream.clone(), self.snapshots.clone()));
         let (subject, name) = (self.subject(stream), stream.to_string());
         let heads = self.heads.clone();
         let durable = self.durable.clone();
@@ -417,10 +421,13 @@ impl StepLog for NatsLog {
         self.rt().spawn(async move {
             let head = match known {
                 Some(h) => h,
-                None => match NatsLog::read_head(handle, snapshots, subject.clone(), name.clone(), timeout).await {
-                    Ok(h) => h,
-                    Err(e) => return done(Err(e)),
-                },
+                None => {
+                    let (handle, snapshots) = reader.expect("cloned when the head is not known");
+                    match NatsLog::read_head(handle, snapshots, subject.clone(), name.clone(), timeout).await {
+                        Ok(h) => h,
+                        Err(e) => return done(Err(e)),
+                    }
+                }
             };
             let chain = chain_next(&head.chain, &record);
             let link = hex(&chain);
