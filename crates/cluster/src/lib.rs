@@ -199,31 +199,54 @@ impl NatsLog {
             let mut js = jetstream::new(client);
             js.set_timeout(timeout);
             let name = format!("SEMMAP_{}", partition.to_uppercase());
-            let stream = js
-                .get_or_create_stream(stream::Config {
-                    name: name.clone(),
-                    subjects: vec![format!("semmap.{partition}.r.>")],
-                    num_replicas: replicas,
-                    storage: stream::StorageType::File,
-                    // Deduplication of retried publishes for two minutes.
-                    duplicate_window: Duration::from_secs(120),
-                    allow_direct: true,
-                    ..Default::default()
-                })
-                .await
-                .map_err(|e| unavailable("creating the step log's stream", e))?;
+            let stream_config = stream::Config {
+                name: name.clone(),
+                subjects: vec![format!("semmap.{partition}.r.>")],
+                num_replicas: replicas,
+                storage: stream::StorageType::File,
+                // Deduplication of retried publishes for two minutes.
+                duplicate_window: Duration::from_secs(120),
+                allow_direct: true,
+                ..Default::default()
+            };
+            // A cluster that is still forming (electing its meta leader,
+            // placing the stream's replicas: seconds on a loaded machine,
+            // where a test run's localizer once gave up after one 5 s try)
+            // is waited for, up to STARTUP.
+            let started = std::time::Instant::now();
+            let deadline = timeout.max(STARTUP);
+            let stream = loop {
+                match js.get_or_create_stream(stream_config.clone()).await {
+                    Ok(s) => break s,
+                    Err(e) if started.elapsed() < deadline => {
+                        tracing::warn!(error = %e, "the step log's stream is not ready yet; trying again");
+                        tokio::time::sleep(Duration::from_millis(250)).await;
+                    }
+                    Err(e) => return Err(unavailable("creating the step log's stream", e)),
+                }
+            };
             let bucket = format!("semmap-{partition}-snapshots");
-            let snapshots = match js.get_object_store(&bucket).await {
-                Ok(s) => s,
-                Err(_) => js
-                    .create_object_store(object_store::Config {
-                        bucket: bucket.clone(),
-                        num_replicas: replicas,
-                        storage: stream::StorageType::File,
-                        ..Default::default()
-                    })
-                    .await
-                    .map_err(|e| unavailable("creating the snapshot store", e))?,
+            let snapshots = loop {
+                let made = match js.get_object_store(&bucket).await {
+                    Ok(s) => Ok(s),
+                    Err(_) => js
+                        .create_object_store(object_store::Config {
+                            bucket: bucket.clone(),
+                            num_replicas: replicas,
+                            storage: stream::StorageType::File,
+                            ..Default::default()
+                        })
+                        .await
+                        .map_err(|e| e.to_string()),
+                };
+                match made {
+                    Ok(s) => break s,
+                    Err(e) if started.elapsed() < deadline => {
+                        tracing::warn!(error = %e, "the snapshot store is not ready yet; trying again");
+                        tokio::time::sleep(Duration::from_millis(250)).await;
+                    }
+                    Err(e) => return Err(unavailable("creating the snapshot store", e)),
+                }
             };
             Ok::<_, JournalError>((js, stream, snapshots))
         })?;
@@ -316,6 +339,10 @@ impl Drop for NatsLog {
 /// election takes 2-3; tried again each second, the first try after the
 /// election is answered.
 const ATTEMPT: Duration = Duration::from_secs(1);
+
+/// How long a localizer starting waits for the cluster to have its stream
+/// and snapshot store (at least the log's timeout).
+const STARTUP: Duration = Duration::from_secs(30);
 
 /// `attempt()` until it is answered, each try cut after [`ATTEMPT`] and a
 /// try refused as unavailable made again, until `timeout` has passed; the
