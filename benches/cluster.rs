@@ -20,6 +20,7 @@
 //!
 //! `cargo bench --profile dev --bench cluster`; without `--bench` (as
 //! `cargo test --all-targets` runs it) a short smoke run of every phase.
+//! `SEMMAP_CLUSTER_KILLS=N` changes the number of leader kills (5).
 
 use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
