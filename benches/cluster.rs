@@ -26,10 +26,12 @@ use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use semmap_grpc::about_session;
 use semmap_grpc::pb;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_testkit::Server;
 use semmap_testkit::nats::NatsCluster;
+use semmap_testkit::percentile;
 use semmap_testkit::router::Router;
 use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
@@ -49,13 +51,6 @@ struct Sizes {
     places: usize,
 }
 
-/// A request about session `id`, with the router's affinity header.
-fn about<T>(id: &str, message: T) -> tonic::Request<T> {
-    let mut req = tonic::Request::new(message);
-    req.metadata_mut().insert(semmap_grpc::SESSION_HEADER, id.parse().expect("an ASCII id"));
-    req
-}
-
 fn create(id: &str) -> pb::CreateSessionRequest {
     pb::CreateSessionRequest { ontology: "urban".into(), session_id: id.into(), ..Default::default() }
 }
@@ -70,13 +65,6 @@ fn localizer(dir: &std::path::Path, cluster: &NatsCluster) -> Server {
 
 async fn channel(url: String) -> Channel {
     Channel::from_shared(url).unwrap().connect().await.expect("connect")
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
 }
 
 /// What a phase of calls measured.
@@ -127,14 +115,14 @@ async fn walk(channels: &[Channel], prefix: &str, k: usize, duration: Duration) 
     let mut c = SessionServiceClient::new(channels[0].clone());
     for s in 0..k {
         let id = format!("{prefix}-{s}");
-        c.create_session(about(&id, create(&id))).await.expect("create");
+        c.create_session(about_session(&id, create(&id))).await.expect("create");
     }
     let (chans, prefix) = (channels.to_vec(), prefix.to_string());
     drive(k, duration, move |task, i| {
         let mut c = SessionServiceClient::new(chans[task % chans.len()].clone());
         let id = format!("{prefix}-{task}");
         async move {
-            c.localize(about(&id, step_request(&id, task, i))).await.expect("localize");
+            c.localize(about_session(&id, step_request(&id, task, i))).await.expect("localize");
         }
     })
     .await
@@ -245,7 +233,7 @@ fn main() {
         let mut c = SessionServiceClient::new(routed[0].clone());
         for s in 0..k {
             let id = format!("ll-{s}");
-            c.create_session(about(&id, create(&id))).await.expect("create");
+            c.create_session(about_session(&id, create(&id))).await.expect("create");
         }
         // Each walker's answer times, and its last answered step.
         let answers = Arc::new(Mutex::new(vec![Vec::<Instant>::new(); k]));
@@ -262,7 +250,7 @@ fn main() {
                     let id = format!("ll-{task}");
                     let mut i = 0;
                     while Instant::now() < end {
-                        match c.localize(about(&id, step_request(&id, task, i))).await {
+                        match c.localize(about_session(&id, step_request(&id, task, i))).await {
                             Ok(r) => {
                                 answers.lock().unwrap()[task].push(Instant::now());
                                 last_step.lock().unwrap()[task] = r.into_inner().step;
@@ -354,7 +342,7 @@ fn main() {
 
         println!("== replica loss: the localizer holding a {}-place session SIGKILLed", sizes.places);
         let id = "big";
-        c.create_session(about(id, create(id))).await.expect("create");
+        c.create_session(about_session(id, create(id))).await.expect("create");
         // Due east, 80 m a step: nothing mapped is ever predicted, so every
         // step is a new place.
         let step = |i: usize| pb::LocalizeRequest {
@@ -371,10 +359,10 @@ fn main() {
             labels: vec![["bakery", "church", "pharmacy", "school"][i % 4].into()],
         };
         for i in 0..sizes.places {
-            c.localize(about(id, step(i))).await.expect("localize");
+            c.localize(about_session(id, step(i))).await.expect("localize");
         }
         let t = Instant::now();
-        let warm = c.localize(about(id, step(sizes.places))).await.expect("localize").into_inner();
+        let warm = c.localize(about_session(id, step(sizes.places))).await.expect("localize").into_inner();
         let warm_ms = t.elapsed().as_secs_f64() * 1e3;
         let holder = if held(localizers[0].url()).await.contains(id) { 0 } else { 1 };
         let killed_at = Instant::now();
@@ -382,7 +370,7 @@ fn main() {
         let mut failed = Vec::new();
         let moved = loop {
             let t = Instant::now();
-            match c.localize(about(id, step(sizes.places + 1))).await {
+            match c.localize(about_session(id, step(sizes.places + 1))).await {
                 Ok(r) => break r.into_inner(),
                 Err(e) => {
                     failed.push(format!("{:?} after {:.0} ms", e.code(), t.elapsed().as_secs_f64() * 1e3));
@@ -394,7 +382,7 @@ fn main() {
         let first_ms = killed_at.elapsed().as_secs_f64() * 1e3;
         assert_eq!(moved.step, warm.step + 1, "the moved session goes on from its last step");
         let places = SessionServiceClient::new(routed[1].clone())
-            .get_session(about(id, pb::GetSessionRequest { session_id: id.into() }))
+            .get_session(about_session(id, pb::GetSessionRequest { session_id: id.into() }))
             .await
             .expect("the session")
             .into_inner()

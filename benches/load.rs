@@ -24,6 +24,7 @@ use semmap_grpc::pb;
 use semmap_grpc::pb::query_service_client::QueryServiceClient;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_testkit::Server;
+use semmap_testkit::percentile;
 use tonic::transport::Channel;
 use tonic_health::pb::HealthCheckRequest;
 use tonic_health::pb::health_client::HealthClient;
@@ -79,13 +80,6 @@ struct Figures {
     p99: f64,
     p999: f64,
     cpu_ms_per_call: f64,
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
 }
 
 async fn drive<F, Fut>(server: &Server, k: usize, duration: Duration, max_calls: usize, call: F) -> Figures

@@ -10,6 +10,7 @@
 use std::time::Duration;
 
 use semmap_app::StepLog;
+use semmap_grpc::about_session;
 use semmap_grpc::pb;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
 use semmap_testkit::Server;
@@ -164,14 +165,6 @@ async fn a_killed_localizer_s_session_goes_on_elsewhere_unchanged() {
     assert_eq!(gone.unwrap_err().code(), tonic::Code::NotFound);
 }
 
-/// A request about session `id` with the router's affinity header, as the
-/// clients send it.
-fn about<T>(id: &str, message: T) -> tonic::Request<T> {
-    let mut req = tonic::Request::new(message);
-    req.metadata_mut().insert(semmap_grpc::SESSION_HEADER, id.parse().unwrap());
-    req
-}
-
 /// The ids of the sessions a localizer holds (its own memory: what it has
 /// created or read from the log).
 async fn held(url: String) -> std::collections::BTreeSet<String> {
@@ -195,12 +188,12 @@ async fn behind_the_router_a_session_stays_on_one_localizer_until_it_dies() {
     // calls to both localizers in turn.
     let ids: Vec<String> = (0..7).map(|i| format!("r{i}")).collect();
     for id in &ids {
-        c.create_session(about(id, create_req(id))).await.unwrap();
+        c.create_session(about_session(id, create_req(id))).await.unwrap();
     }
     // The sessions' steps interleaved, as concurrent walkers' would be.
     for st in first {
         for id in &ids {
-            let r = c.localize(about(id, localize_req(id, st))).await.unwrap().into_inner();
+            let r = c.localize(about_session(id, localize_req(id, st))).await.unwrap().into_inner();
             assert_eq!(r, expected[r.step as usize - 1], "session {id}, step {}", r.step);
         }
     }
@@ -217,7 +210,7 @@ async fn behind_the_router_a_session_stays_on_one_localizer_until_it_dies() {
     localizers[0].kill();
     for st in second {
         for id in &ids {
-            let r = c.localize(about(id, localize_req(id, st))).await.unwrap_or_else(|e| panic!("{id}: {e}"));
+            let r = c.localize(about_session(id, localize_req(id, st))).await.unwrap_or_else(|e| panic!("{id}: {e}"));
             let r = r.into_inner();
             assert_eq!(r, expected[r.step as usize - 1], "session {id} after the move, step {}", r.step);
         }

@@ -428,7 +428,7 @@ fn map_optimisation_improves_f1_and_purity_on_a_fixed_seed() {
 /// places), a fixed slope of 0.1 m per metre is a spread of tens of metres
 /// that takes distinct places for one: a walker that reports its
 /// odometry's accuracy with every leg (`reported`) keeps them apart at ±1°,
-/// where `optimised` merges (docs/simulation.md: purity 0.98 / 0.91 / 0.86
+/// where `optimised` merges (docs/simulation.md: purity 0.98 / 0.91 / 0.85
 /// against ≥ 0.996 on 48 runs a cell). World seed and master seed are
 /// ones no setting was tuned on.
 #[test]

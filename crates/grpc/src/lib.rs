@@ -41,6 +41,19 @@ pub mod pb {
 /// (it is allowed by CORS).
 pub const SESSION_HEADER: &str = "semmap-session-id";
 
+/// A request about session `session_id`, with the id in [`SESSION_HEADER`]
+/// so that a router sends all of the session's calls to one localizer, as
+/// the clients send it. An id that cannot be a header value (not visible
+/// ASCII) goes without the header: the server then names what is wrong with
+/// the request's `session_id`.
+pub fn about_session<T>(session_id: &str, message: T) -> tonic::Request<T> {
+    let mut req = tonic::Request::new(message);
+    if let Ok(v) = tonic::metadata::MetadataValue::try_from(session_id) {
+        req.metadata_mut().insert(SESSION_HEADER, v);
+    }
+    req
+}
+
 /// Server settings beyond the hub's.
 #[derive(Clone, Debug)]
 pub struct ServiceConfig {

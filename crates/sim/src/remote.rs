@@ -13,6 +13,7 @@ use tonic::transport::Channel;
 
 use crate::{Mapper, MapperError, MapperFactory, MapperStep};
 use semmap_core::mapping::{EngineParams, Leg};
+use semmap_grpc::about_session;
 use semmap_grpc::pb;
 use semmap_grpc::pb::ontology_service_client::OntologyServiceClient;
 use semmap_grpc::pb::session_service_client::SessionServiceClient;
@@ -32,18 +33,6 @@ impl Interceptor for Bearer {
 }
 
 type Sessions = SessionServiceClient<InterceptedService<Channel, Bearer>>;
-
-/// A request about session `id`, with the id in the header a router hashes
-/// ([`semmap_grpc::SESSION_HEADER`]) so that all of a session's calls reach
-/// one localizer. An id that cannot be a header value goes without it (the
-/// server then names what is wrong with it).
-fn about<T>(id: &str, message: T) -> tonic::Request<T> {
-    let mut req = tonic::Request::new(message);
-    if let Ok(v) = MetadataValue::try_from(id) {
-        req.metadata_mut().insert(semmap_grpc::SESSION_HEADER, v);
-    }
-    req
-}
 
 fn remote(e: impl std::fmt::Display) -> MapperError {
     MapperError::Remote(e.to_string())
@@ -146,7 +135,8 @@ impl RemoteMapper<'_> {
         if let Some(id) = self.session.take() {
             let mut c = self.client.clone();
             // Best effort: a session left behind is only litter.
-            let _ = self.block(c.delete_session(about(&id, pb::DeleteSessionRequest { session_id: id.clone() })));
+            let _ =
+                self.block(c.delete_session(about_session(&id, pb::DeleteSessionRequest { session_id: id.clone() })));
         }
     }
 }
@@ -164,7 +154,7 @@ impl Mapper for RemoteMapper<'_> {
             origin: None,
         };
         let mut c = self.client.clone();
-        self.block(c.create_session(about(&id, req))).map_err(|s| status("CreateSession", s))?;
+        self.block(c.create_session(about_session(&id, req))).map_err(|s| status("CreateSession", s))?;
         self.session = Some(id);
         Ok(())
     }
@@ -186,7 +176,7 @@ impl Mapper for RemoteMapper<'_> {
             labels: words.to_vec(),
         };
         let mut c = self.client.clone();
-        let r = self.block(c.localize(about(&id, req))).map_err(|s| status("Localize", s))?.into_inner();
+        let r = self.block(c.localize(about_session(&id, req))).map_err(|s| status("Localize", s))?.into_inner();
         let p = r.position.unwrap_or_default();
         Ok(MapperStep { node: r.place_id, created: r.created, position_m: [p.x_m, p.y_m] })
     }
@@ -195,7 +185,7 @@ impl Mapper for RemoteMapper<'_> {
         let Some(id) = self.session.clone() else { return Ok(Vec::new()) };
         let mut c = self.client.clone();
         let m = self
-            .block(c.get_map(about(&id, pb::GetMapRequest { session_id: id.clone() })))
+            .block(c.get_map(about_session(&id, pb::GetMapRequest { session_id: id.clone() })))
             .map_err(|s| status("GetMap", s))?;
         Ok(m.into_inner()
             .places

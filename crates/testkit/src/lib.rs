@@ -319,6 +319,15 @@ impl Server {
     }
 }
 
+/// The `q` quantile (0–1) of `sorted` (ascending), the nearest rank
+/// round((n − 1)·q); NaN when it is empty.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
+}
+
 /// CPU time (user + system) of process `pid`, seconds, from /proc (Linux);
 /// 0 for a process that is gone.
 pub fn cpu_seconds_of(pid: u32) -> f64 {

@@ -80,6 +80,16 @@ const COST_SETTLED: f64 = 1e-3;
 /// are not), so a few suffice from the previous optimum.
 const MAX_ITERATIONS: usize = 10;
 
+/// Numeric factorisations of JᵀWJ at most per optimisation: the one at
+/// the starting point and one more where a chord iteration first fails to
+/// lower the cost. A closure that would need a third is one whose rotations
+/// keep moving the linearisation away (a large heading correction); the
+/// iterate reached, the lowest cost seen, is taken, so that one closure
+/// costs at most one ordering, two factorisations and [`MAX_ITERATIONS`]
+/// solves (without the cap, one closure of the 5,000-step bench walk took
+/// four factorisations and 1.6 times as long as the next slowest).
+const MAX_FACTORISATIONS: usize = 2;
+
 /// A place moves (its position is rewritten and reported) only when the
 /// optimum puts it at least this far from where it is, metres.
 pub const MOVE_AT_LEAST_M: f64 = 1e-3;
@@ -348,8 +358,9 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     // little from the previous optimum, so this usually converges (linearly,
     // not quadratically) for the price of one factorisation. An iteration
     // that raises the cost is taken back and the matrix re-factored where
-    // the iterate is (a Gauss–Newton step); when even that step raises it,
-    // the iterate is the optimum to the tolerances.
+    // the iterate is (a Gauss–Newton step), at most [`MAX_FACTORISATIONS`]
+    // times; when even that step raises it, the iterate is the optimum to
+    // the tolerances.
     let mut factor: Option<Llt<usize, f64>> = None;
     // The sparsity pattern is the same at every iterate (the same factors),
     // so a re-factorisation redoes only the numeric part: the ordering and
@@ -364,18 +375,29 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     let mut pattern: Option<(SymbolicSparseColMat<usize>, Argsort<usize>)> = None;
     let mut values: Vec<f64> = Vec::new();
     let mut fresh;
-    let mut cost_now = cost(&layout, steps, &x, params, None);
-    for _ in 0..MAX_ITERATIONS {
-        g.iter_mut().for_each(|v| *v = 0.0);
+    let mut factorisations = 0;
+    // F and JᵀWr at x: made by the pass that assembles JᵀWJ at the first
+    // iteration (and at each re-factorisation), and by the pass that
+    // evaluates each new iterate, so the next chord iteration has its
+    // gradient without another pass.
+    let mut cost_now = f64::NAN;
+    let mut g_next = vec![0.0; n];
+    let mut delta = vec![0.0; n];
+    for iteration in 0..MAX_ITERATIONS {
         let llt = match &factor {
             Some(llt) => {
-                normal_equations(&layout, steps, &x, params, None, &mut g);
                 fresh = false;
                 llt
             }
             None => {
                 triplets.clear();
-                normal_equations(&layout, steps, &x, params, Some(&mut triplets), &mut g);
+                g.iter_mut().for_each(|v| *v = 0.0);
+                let f = evaluate(&layout, steps, &x, params, Some(&mut triplets), &mut g);
+                // After a rise x is back where it was, up to the rounding
+                // of (x + δ) − δ; F stays the one evaluated there first.
+                if iteration == 0 {
+                    cost_now = f;
+                }
                 let (structure, order) = match &pattern {
                     Some(p) => p,
                     None => {
@@ -388,6 +410,7 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
                 values.extend(triplets.iter().map(|t| t.val));
                 let h = SparseColMat::<usize, f64>::new_from_argsort(structure.clone(), order, &values).ok()?;
                 fresh = true;
+                factorisations += 1;
                 let analysis = match &symbolic {
                     Some(s) => s.clone(),
                     None => symbolic.insert(SymbolicLlt::try_new(h.symbolic(), Side::Lower).ok()?).clone(),
@@ -395,29 +418,30 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
                 factor.insert(Llt::try_new_with_symbolic(analysis, h.as_ref(), Side::Lower).ok()?)
             }
         };
-        let rhs = faer::Mat::from_fn(n, 1, |i, _| -g[i]);
-        let delta = llt.solve(&rhs);
+        delta.iter_mut().zip(&g).for_each(|(d, gi)| *d = -gi);
+        llt.solve_in_place(faer::MatMut::from_column_major_slice_mut(&mut delta, n, 1));
         let mut largest: f64 = 0.0;
-        for (i, v) in x.iter_mut().enumerate() {
-            let d = delta[(i, 0)];
+        for (v, &d) in x.iter_mut().zip(&delta) {
             if !d.is_finite() {
                 return None;
             }
             *v += d;
             largest = largest.max(d.abs());
         }
-        let cost_next = cost(&layout, steps, &x, params, None);
+        g_next.iter_mut().for_each(|v| *v = 0.0);
+        let cost_next = evaluate(&layout, steps, &x, params, None, &mut g_next);
         // NaN counts as a rise.
         if cost_next.is_nan() || cost_next > cost_now {
-            for (i, v) in x.iter_mut().enumerate() {
-                *v -= delta[(i, 0)];
+            for (v, &d) in x.iter_mut().zip(&delta) {
+                *v -= d;
             }
-            if fresh {
+            if fresh || factorisations == MAX_FACTORISATIONS {
                 break;
             }
             factor = None;
             continue;
         }
+        std::mem::swap(&mut g, &mut g_next);
         let settled = cost_now - cost_next < COST_SETTLED;
         cost_now = cost_next;
         if largest < CONVERGED || settled {
@@ -434,16 +458,19 @@ pub(crate) fn optimise(map: &TopoMap, steps: &[WalkedStep], params: &EngineParam
     Some(Solution { positions, headings, check: ClosureCheck { delta_chi2, accepted: delta_chi2 <= CLOSURE_CHI2 } })
 }
 
-/// Accumulate JᵀWr at `x` and, when `triplets` is given, the lower
-/// triangle of JᵀWJ (as triplets; faer sums duplicates).
-fn normal_equations(
+/// F(θ) at `x` (as [`cost`] with nothing left out), accumulating JᵀWr
+/// into `g` and, when `triplets` is given, the lower triangle of JᵀWJ (as
+/// triplets; faer sums duplicates). One pass over the factors, so that
+/// each R(ψₖ)aₖ is computed once for the cost, the residual and its
+/// Jacobian; every sum is taken in [`cost`]'s order, so F is the same bits.
+fn evaluate(
     layout: &Layout,
     steps: &[WalkedStep],
     x: &[f64],
     params: &EngineParams,
     mut triplets: Option<&mut Vec<Triplet<usize, usize, f64>>>,
     g: &mut [f64],
-) {
+) -> f64 {
     // One factor's Jacobian as (unknown, column of J) pairs.
     let mut add = |cols: &[(usize, Vector2<f64>)], r: Vector2<f64>, w: f64| {
         for (a, &(ia, ca)) in cols.iter().enumerate() {
@@ -455,6 +482,7 @@ fn normal_equations(
             }
         }
     };
+    let mut f = 0.0;
     let mut prev: Option<usize> = None;
     for (k, s) in steps.iter().enumerate() {
         let ik = layout.psi(k);
@@ -464,18 +492,27 @@ fn normal_equations(
         let w = heading_weight(s, params);
         let e1 = Vector2::new(1.0, 0.0);
         match prev {
-            Some(ip) => add(&[(ik, e1), (ip, -e1)], Vector2::new(psi - x[ip], 0.0), w),
-            None => add(&[(ik, e1)], Vector2::new(psi, 0.0), w),
+            Some(ip) => {
+                let d = psi - x[ip];
+                f += w * d.powi(2);
+                add(&[(ik, e1), (ip, -e1)], Vector2::new(d, 0.0), w);
+            }
+            None => {
+                f += w * psi.powi(2);
+                add(&[(ik, e1)], Vector2::new(psi, 0.0), w);
+            }
         }
         prev = Some(ik);
-        if s.rejected || s.from == s.to {
+        if s.rejected {
             continue;
         }
-        let Some((r, w)) = layout.residual(x, k, s, psi, params) else { continue };
         let Some((from, to)) = layout.ends[k] else { continue };
         // r = X(t) − X(f) − R(ψ)a: ∂r/∂X(t) = I, ∂r/∂X(f) = −I,
         // ∂r/∂ψ = −R′(ψ)a = ((Ra)_y, −(Ra)_x).
         let ra = rotate(psi, s.displacement_in_walker);
+        let r = to.at(x) - from.at(x) - ra;
+        let w = odometry_weight(s, params);
+        f += w * r.norm_squared();
         let mut cols = [(0, Vector2::zeros()); 5];
         let mut used = 0;
         for (end, sign) in [(to, 1.0), (from, -1.0)] {
@@ -488,6 +525,7 @@ fn normal_equations(
         cols[used] = (ik, Vector2::new(ra.y, -ra.x));
         add(&cols[..=used], r, w);
     }
+    f
 }
 
 #[cfg(test)]
@@ -589,7 +627,8 @@ mod tests {
 
     /// The Gauss–Newton step agrees with a dense solve of the same normal
     /// equations (the triplets' duplicates are summed, the lower triangle
-    /// is enough).
+    /// is enough), and the pass that makes them gives F as [`cost`] does,
+    /// bit for bit.
     #[test]
     fn the_sparse_solve_matches_a_dense_one() {
         let params = EngineParams { heading_drift_sd_rad: 0.05, length_sd: 0.02, ..Default::default() };
@@ -603,7 +642,8 @@ mod tests {
         let n = layout.len(steps.len());
         let x = unknowns(&map, &layout, &steps);
         let (mut t, mut g) = (Vec::new(), vec![0.0; n]);
-        normal_equations(&layout, &steps, &x, &params, Some(&mut t), &mut g);
+        let f = evaluate(&layout, &steps, &x, &params, Some(&mut t), &mut g);
+        assert_eq!(f.to_bits(), cost(&layout, &steps, &x, &params, None).to_bits(), "one pass, the same F");
         let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
         for e in &t {
             dense[(e.row, e.col)] += e.val;
