@@ -5,6 +5,17 @@ use std::time::Instant;
 
 mod simulate;
 
+/// The server's Rust allocations go to mimalloc instead of glibc's malloc.
+/// Why: a committed step allocates and frees many small buffers on the
+/// tokio workers (h2 frames, the decoded request, the record, the reply)
+/// while the step log's committer frees others; glibc's arenas pay for that
+/// in locking and free-list walks. In benches/load.rs (K = 16, fsync,
+/// 2026-12-22, three runs each) the server's CPU per Localize fell from
+/// 91-95 µs to 74-81 µs, the health check's from 32-35 to 30-34 µs.
+/// RocksDB's C++ allocations still use glibc (hence `trim_after_deletes`).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use semmap_core::semantics::{ClassId, ClassRelations, HopDecay, LikelihoodModel, Likelihoods, PaperTable};
