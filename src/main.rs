@@ -223,7 +223,30 @@ fn load(file: &std::path::Path, format: Option<&str>) -> anyhow::Result<(Ontolog
     Ok((ontology, started.elapsed().as_secs_f64()))
 }
 
+/// mimalloc's number for its `purge_delay` option (`mi_option_e` in the v3
+/// `mimalloc.h` that libmimalloc-sys 0.1.49 builds by default; its Rust
+/// bindings name only the options v2 and v3 share).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Make mimalloc give freed memory back to the OS at once. By default it
+/// delays a purge by 1 s and runs it only when a thread next calls into the
+/// allocator, so an idle server never purges after deletes
+/// (benches/reclaim.rs, 100 sessions of 1,000 steps deleted: RSS 231 MiB at
+/// once, still 188 MiB 30 s later; with purging at once 139 and 86 MiB).
+/// `MIMALLOC_PURGE_DELAY` in the environment still wins. mimalloc reads its
+/// options in its own constructor, before main, so the value is set
+/// outright rather than as a default (which would be ignored by then).
+fn allocator_options() {
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+        // SAFETY: mi_option_set stores a value in mimalloc's option table;
+        // it is not thread-safe, and it runs first thing in main, before
+        // any other thread exists. The purge delay is read at each purge.
+        unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, 0) };
+    }
+}
+
 fn main() -> std::process::ExitCode {
+    allocator_options();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -291,9 +314,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 /// Give freed memory back to the operating system after sessions are
-/// deleted. glibc's allocator keeps what is freed in its arenas: after 100
-/// sessions of 1,000 steps were deleted, the server held 103 MiB of RSS,
-/// and 37 MiB after one `malloc_trim(0)` (benches/reclaim.rs). A thread
+/// deleted. The Rust side's mimalloc purges at once (`allocator_options`);
+/// what C++ code (RocksDB) allocates goes to glibc's malloc, which keeps
+/// what is freed in its arenas: before mimalloc, when every allocation went
+/// there, the server held 103 MiB of RSS after 100 sessions of 1,000 steps
+/// were deleted, and 37 MiB after one `malloc_trim(0)` (benches/reclaim.rs). A thread
 /// checks every 5 s whether sessions were deleted since it last looked,
 /// and trims then and once more on the next tick (the step log's reclaim,
 /// which frees its memtables, follows the deletes by a moment). Trimming
