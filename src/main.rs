@@ -10,8 +10,9 @@ mod simulate;
 /// tokio workers (h2 frames, the decoded request, the record, the reply)
 /// while the step log's committer frees others; glibc's arenas pay for that
 /// in locking and free-list walks. In benches/load.rs (K = 16, fsync,
-/// 2026-12-22, three runs each) the server's CPU per Localize fell from
-/// 91-95 µs to 74-81 µs, the health check's from 32-35 to 30-34 µs.
+/// 2026-12-22, four interleaved pairs of runs) the server's CPU per
+/// Localize was 76-88 µs against glibc's 84-95 µs, the health check's
+/// 31-33 µs with either.
 /// RocksDB's C++ allocations still use glibc (hence `trim_after_deletes`).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
