@@ -11,7 +11,8 @@
 //! what reading one's own writes costs a caller (apart, so that the probe's
 //! queries are not counted in Localize's CPU per call);
 //! `cargo bench --profile dev --bench load -- --soak` drives 64 sessions for
-//! 10 minutes (`SEMMAP_SOAK_SECS` to change) and prints the server's memory,
+//! 10 minutes (`SEMMAP_SOAK_SECS` to change; `SEMMAP_LOAD_DURABILITY=os`
+//! for the `os` mode, fsync by default) and prints the server's memory,
 //! throughput and store size every 30 s; without `--bench` (as `cargo test
 //! --all-targets` runs it) it is a short smoke run. Bounded in calls and
 //! time; loopback only. `SEMMAP_LOAD_KS=16` and `SEMMAP_LOAD_DURABILITY=fsync`
@@ -32,12 +33,7 @@ use tonic_health::pb::health_client::HealthClient;
 mod common;
 use common::step_request;
 
-/// The real binary on `dir`, logging warnings.
-fn start_server(dir: &std::path::Path) -> Server {
-    start_server_with(dir, "fsync")
-}
-
-/// The real binary on `dir` with `--durability durability`.
+/// The real binary on `dir` with `--durability durability`, logging warnings.
 fn start_server_with(dir: &std::path::Path, durability: &str) -> Server {
     semmap_testkit::serve!(dir)
         .args(["--durability", durability])
@@ -148,10 +144,12 @@ fn dir_bytes(p: &std::path::Path) -> u64 {
         .unwrap_or(0)
 }
 
-/// Soak: 64 sessions walking for `secs`, a line of figures every 30 s.
-fn soak(secs: u64) {
+/// Soak: 64 sessions walking for `secs` on a server with `--durability
+/// durability`, a line of figures every 30 s.
+fn soak(secs: u64, durability: &str) {
+    println!("== soak, --durability {durability}, {secs} s");
     let dir = tempfile::tempdir().unwrap();
-    let server = start_server(dir.path());
+    let server = start_server_with(dir.path(), durability);
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().unwrap();
     rt.block_on(async {
         let url = server.url();
@@ -218,7 +216,8 @@ fn soak(secs: u64) {
 fn main() {
     if std::env::args().any(|a| a == "--soak") {
         let secs = std::env::var("SEMMAP_SOAK_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
-        soak(secs);
+        let durability = std::env::var("SEMMAP_LOAD_DURABILITY").unwrap_or_else(|_| "fsync".into());
+        soak(secs, &durability);
         return;
     }
     let full = std::env::args().any(|a| a == "--bench");
