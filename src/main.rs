@@ -483,3 +483,20 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     served
 }
+
+#[cfg(test)]
+mod tests {
+    /// The number `allocator_options` sets is mimalloc's purge delay: before
+    /// anything sets it, that number reads the purge delay's default in the
+    /// v3 sources (1,000 ms; options.c), which no option beside it shares.
+    /// A libmimalloc-sys that renumbered its options would fail here.
+    #[test]
+    fn purge_delay_is_the_option_set() {
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+            return;
+        }
+        // SAFETY: mi_option_get only reads mimalloc's option table.
+        let value = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
+        assert_eq!(value, 1000, "option {} is not mimalloc's purge_delay", super::MI_OPTION_PURGE_DELAY);
+    }
+}
