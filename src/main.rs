@@ -92,6 +92,13 @@ struct ServeArgs {
     /// store, when this process creates them (3 in production).
     #[arg(long, env = "SEMMAP_CLUSTER_REPLICAS", default_value_t = 3)]
     cluster_replicas: usize,
+    /// With --cluster: the partitions of tenants (streams p0 … pN-1; a
+    /// tenant's is a consistent hash of its name). Fixed when the cluster's
+    /// first process starts: a process with another number is refused
+    /// (docs/cluster.md, "Partitions").
+    #[arg(long, env = "SEMMAP_CLUSTER_PARTITIONS", default_value_t = 1,
+          value_parser = clap::value_parser!(u16).range(1..=1024))]
+    cluster_partitions: u16,
     /// Ontologies to load at start, as NAME=FILE (repeatable). The bundled
     /// `urban` and `indoor` are always available unless --no-bundled.
     #[arg(long = "preload", env = "SEMMAP_PRELOAD", value_delimiter = ',')]
@@ -403,6 +410,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         Some(urls) => {
             let cluster = semmap_cluster::ClusterConfig {
                 replicas: args.cluster_replicas,
+                partitions: semmap_cluster::partition_names(usize::from(args.cluster_partitions)),
                 ..semmap_cluster::ClusterConfig::from_urls(urls)
             };
             Arc::new(

@@ -269,3 +269,131 @@ fn the_experiment_through_the_router_equals_the_in_process_run() {
         assert!(rt.block_on(held(l.url())).is_empty(), "a finished episode's session is left on {}", l.addr());
     }
 }
+
+/// CreateSession of one id on two localizers at the same moment: the log
+/// lets exactly one of them have it (the other is ALREADY_EXISTS), and
+/// the session walks as if it had been created once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_localizers_creating_one_id_at_once_make_one_session() {
+    let walk = walk();
+    let expected = serial(&walk).await;
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let (a, b) = (localizer(&dir.path().join("a"), &cluster), localizer(&dir.path().join("b"), &cluster));
+    let (mut ca, mut cb) = (client(a.url()).await, client(b.url()).await);
+    for round in 0..4 {
+        let id = format!("twice-{round}");
+        let (ra, rb) = tokio::join!(ca.create_session(create_req(&id)), cb.create_session(create_req(&id)));
+        let codes = [&ra, &rb].map(|r| r.as_ref().err().map(|e| e.code()));
+        let made = codes.iter().filter(|c| c.is_none()).count();
+        assert_eq!(made, 1, "round {round}: exactly one creation of {id:?} succeeds: {codes:?}");
+        assert!(codes.contains(&Some(tonic::Code::AlreadyExists)), "round {round}: {codes:?}");
+        // Walked by turns on both: one session, as a serial run.
+        let mut answers = Vec::new();
+        for (i, st) in walk.iter().enumerate() {
+            let c = if i % 2 == 0 { &mut cb } else { &mut ca };
+            answers.push(c.localize(localize_req(&id, st)).await.unwrap().into_inner());
+        }
+        assert_eq!(answers, expected, "round {round}");
+        assert_eq!(records_of(&cluster, &id), walk.len());
+    }
+}
+
+async fn health_of(url: String, service: &str) -> Option<tonic_health::pb::health_check_response::ServingStatus> {
+    use tonic_health::pb::health_client::HealthClient;
+    let mut h = HealthClient::new(Channel::from_shared(url).unwrap().connect().await.ok()?);
+    let r = h.check(tonic_health::pb::HealthCheckRequest { service: service.into() }).await.ok()?;
+    tonic_health::pb::health_check_response::ServingStatus::try_from(r.into_inner().status).ok()
+}
+
+/// Wait (at most `within`) until the localizer's health of the server and
+/// of its session service are both `status`.
+async fn until_health(url: &str, status: tonic_health::pb::health_check_response::ServingStatus, within: Duration) {
+    let started = std::time::Instant::now();
+    loop {
+        let server = health_of(url.to_string(), "").await;
+        let sessions = health_of(url.to_string(), "semmap.v1.SessionService").await;
+        if server == Some(status) && sessions == Some(status) {
+            return;
+        }
+        assert!(started.elapsed() < within, "health stayed {server:?} / {sessions:?}, not {status:?}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// Two of the three NATS nodes killed: the cluster has no quorum, so a
+/// step cannot be made durable. It is refused UNAVAILABLE (not answered,
+/// not hung), and health reports the server and its session service
+/// NOT_SERVING while it lasts; once the nodes are back, SERVING again, and
+/// the walk goes on with every answered step kept, as a serial run.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_its_quorum_the_cluster_refuses_steps_and_health_says_so_until_it_is_back() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    let walk = walk();
+    let expected = serial(&walk).await;
+    let dir = tempfile::tempdir().unwrap();
+    let mut cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let a = localizer(&dir.path().join("a"), &cluster);
+    let mut c = client(a.url()).await;
+    c.create_session(create_req("w")).await.unwrap();
+    let mut answers = Vec::new();
+    for st in &walk[..5] {
+        answers.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+    }
+    until_health(&a.url(), ServingStatus::Serving, Duration::from_secs(10)).await;
+
+    cluster.kill(1);
+    cluster.kill(2);
+    let refused = c.localize(localize_req("w", &walk[5])).await.expect_err("a step without a quorum was answered");
+    assert_eq!(refused.code(), tonic::Code::Unavailable, "{refused:?}");
+    assert!(refused.message().contains("step log"), "the refusal says why: {refused:?}");
+    until_health(&a.url(), ServingStatus::NotServing, Duration::from_secs(20)).await;
+
+    cluster.restart(1).unwrap();
+    cluster.restart(2).unwrap();
+    until_health(&a.url(), ServingStatus::Serving, Duration::from_secs(60)).await;
+    // The refused step's outcome was unknown: it is in the log or not,
+    // whole. The walk goes on from wherever the log says it is.
+    let at = loop {
+        match c.get_session(pb::GetSessionRequest { session_id: "w".into() }).await {
+            Ok(r) => break r.into_inner().session.unwrap().steps as usize,
+            Err(e) if e.code() == tonic::Code::Unavailable => tokio::time::sleep(Duration::from_millis(200)).await,
+            Err(e) => panic!("the session after the outage: {e:?}"),
+        }
+    };
+    assert!(at == 5 || at == 6, "every answered step kept, the refused one whole or absent: {at} steps");
+    if at == 6 {
+        answers.push(expected[5].clone());
+    }
+    for st in &walk[at..] {
+        answers.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+    }
+    assert_eq!(answers, expected, "the walk across the outage answers as a serial run");
+    assert_eq!(records_of(&cluster, "w"), walk.len());
+}
+
+/// `--cluster-partitions`: the first localizer fixes the cluster's
+/// partitions; one started with another number is refused at start, and
+/// says what the cluster has.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_localizer_with_another_number_of_partitions_is_refused_at_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let a = semmap_testkit::serve!(dir.path().join("a"))
+        .args(["--cluster", &cluster.urls(), "--cluster-partitions", "2"])
+        .start()
+        .unwrap_or_else(|e| panic!("a localizer with two partitions did not start: {e}"));
+    let mut ca = client(a.url()).await;
+    ca.create_session(create_req("w")).await.unwrap();
+    let Err(refused) = semmap_testkit::serve!(dir.path().join("b"))
+        .args(["--cluster", &cluster.urls(), "--cluster-partitions", "3"])
+        .capture_stderr()
+        .start()
+    else {
+        panic!("a localizer with three partitions where the cluster has two started");
+    };
+    let text = refused.to_string();
+    assert!(text.contains("is partition 0 of 2") && text.contains("not 0 of 3"), "{text}");
+    // The first one serves on.
+    ca.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap();
+}

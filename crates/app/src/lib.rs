@@ -567,6 +567,13 @@ impl Hub {
         self.storage.write_fault().or_else(|| self.log.as_ref().and_then(|l| l.fault()))
     }
 
+    /// Why steps cannot be made durable just now, if they cannot, where
+    /// that passes without a restart (a shared step log that has lost its
+    /// quorum): the service reports itself unhealthy while it lasts.
+    pub fn log_outage(&self) -> Option<String> {
+        self.log.as_ref().and_then(|l| l.outage())
+    }
+
     /// Every quad the service shows, as sorted N-Quads lines: the store's
     /// (vocabulary, registry, ontologies) and every session's graph (tests
     /// and fuzzing compare these; not for big stores).

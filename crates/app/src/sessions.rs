@@ -202,13 +202,6 @@ impl Hub {
         ontology: Arc<LoadedOntology>,
         state: MapState,
     ) -> Result<SessionSummary, HubError> {
-        // On a shared log another process may have made the session: it is
-        // there if its stream has a head (a new stream would purge it).
-        if let Some(log) = self.log.as_ref().filter(|l| l.shared())
-            && log.head(&meta.id)?.is_some()
-        {
-            return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
-        }
         let mut reg = self.registry.write().expect("registry lock");
         if reg.sessions.contains_key(&meta.id) || reg.quarantined.contains_key(&meta.id) {
             return Err(HubError::AlreadyExists { kind: "session", name: public_id(&meta.id).to_string() });
@@ -239,15 +232,23 @@ impl Hub {
         reg.sessions.insert(key.clone(), new.clone());
         drop(reg);
         if let Some(log) = &self.log {
+            // On a shared log another process may have made the session, or
+            // be making it at this moment: the log's create settles which
+            // of them has the id, atomically.
             let bytes = log::snapshot_bytes(&guard.meta, &StateSnapshot::from(&guard.state));
-            if let Err(e) = log.snapshot(&key, 0, &bytes) {
+            let refused = match log.create(&key, &bytes) {
+                Ok(true) => None,
+                Ok(false) => Some(HubError::AlreadyExists { kind: "session", name: public_id(&key).to_string() }),
+                Err(e) => Some(e.into()),
+            };
+            if let Some(e) = refused {
                 guard.deleted = true;
                 drop(guard);
                 let mut reg = self.registry.write().expect("registry lock");
                 if reg.sessions.get(&key).is_some_and(|s| Arc::ptr_eq(s, &new)) {
                     reg.sessions.remove(&key);
                 }
-                return Err(e.into());
+                return Err(e);
             }
         }
         drop(guard);

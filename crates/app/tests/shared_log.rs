@@ -31,6 +31,13 @@ impl StepLog for Shared {
     fn snapshot(&self, stream: &str, upto: u64, state: &[u8]) -> Result<(), JournalError> {
         self.inner.snapshot(stream, upto, state)
     }
+    fn create(&self, stream: &str, state: &[u8]) -> Result<bool, JournalError> {
+        // Shared: whether the stream exists is the log's to say.
+        if self.head(stream)?.is_some() {
+            return Ok(false);
+        }
+        self.inner.snapshot(stream, 0, state).map(|()| true)
+    }
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError> {
         self.inner.drop_stream(stream)
     }

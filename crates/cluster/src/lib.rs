@@ -3,8 +3,9 @@
 //! session that moves (its localizer died, the router rebalanced) is
 //! reloaded, never forked.
 //!
-//! **Layout.** One JetStream stream per partition of tenants (this version:
-//! one partition, `p0`), replicated (`num_replicas`, 3 in production);
+//! **Layout.** One JetStream stream per partition of tenants (`p0`, `p1`,
+//! …: a tenant's partition is a jump consistent hash of its name, see
+//! [`partition_of`]), replicated (`num_replicas`, 3 in production);
 //! each session's records on its own subject `semmap.<partition>.r.<hex of
 //! the session key>`, so the stream's sequence numbers are the LSNs and a
 //! session's records are read with a subject filter. Snapshots go into a
@@ -47,6 +48,7 @@ use std::time::Duration;
 use async_nats::jetstream::{
     self,
     context::{PublishError, PublishErrorKind},
+    kv,
     message::PublishMessage,
     object_store, stream,
 };
@@ -64,9 +66,12 @@ pub struct ClusterConfig {
     /// The NATS servers (`nats://host:port`), any of which the client may
     /// use.
     pub servers: Vec<String>,
-    /// The partition this process serves (`p0`): names the stream, its
-    /// subjects and the snapshot store.
-    pub partition: String,
+    /// The partitions of tenants, in order (`p0`, `p1`, …; see
+    /// [`partition_names`]): each names a stream, its subjects, its
+    /// snapshot store and its claims' bucket. Every process of a cluster
+    /// must have the same list: the first to start records it (KV bucket
+    /// `semmap-layout`) and a process started with another is refused.
+    pub partitions: Vec<String>,
     /// Replicas of the stream and the snapshot store when this process
     /// creates them (3 in production; at most the cluster's size).
     pub replicas: usize,
@@ -80,11 +85,59 @@ impl ClusterConfig {
     pub fn from_urls(urls: &str) -> ClusterConfig {
         ClusterConfig {
             servers: urls.split(',').map(|u| u.trim().to_string()).filter(|u| !u.is_empty()).collect(),
-            partition: "p0".into(),
+            partitions: partition_names(1),
             replicas: 3,
             timeout: Duration::from_secs(5),
         }
     }
+}
+
+/// The names of `count` partitions: `p0` … `p{count-1}`.
+pub fn partition_names(count: usize) -> Vec<String> {
+    (0..count).map(|i| format!("p{i}")).collect()
+}
+
+/// The partition (0 ≤ p < `count`) of `tenant`: Lamping and Veach's jump
+/// consistent hash of the first 8 bytes of SHA-256(tenant). Going from n
+/// to n + 1 partitions moves a tenant only to the new partition, and only
+/// 1/(n + 1) of them; a hash rather than a table, so every process finds
+/// the same partition without asking anyone.
+pub fn partition_of(tenant: &str, count: usize) -> usize {
+    let digest = Sha256::digest(tenant.as_bytes());
+    jump_hash(u64::from_le_bytes(digest[..8].try_into().expect("8 bytes")), count)
+}
+
+/// Jump consistent hash (Lamping and Veach 2014, their code): `key`'s
+/// bucket of `count` (at least one).
+fn jump_hash(mut key: u64, count: usize) -> usize {
+    let (mut b, mut j) = (-1i64, 0i64);
+    while j < count.max(1) as i64 {
+        b = j;
+        key = key.wrapping_mul(2_862_933_555_777_941_757).wrapping_add(1);
+        j = ((b + 1) as f64 * ((1u64 << 31) as f64 / ((key >> 33) + 1) as f64)) as i64;
+    }
+    b as usize
+}
+
+/// The tenant of a session key (`tenant:id`; "" for a key without one):
+/// what picks its partition.
+fn tenant_of(stream: &str) -> &str {
+    stream.split_once(':').map_or("", |(t, _)| t)
+}
+
+/// One partition's stream and buckets.
+struct Partition {
+    stream: stream::Stream,
+    snapshots: object_store::ObjectStore,
+    /// The claims on session ids (`semmap-<partition>-sessions`): which
+    /// creation has an id (see `claim`).
+    claims: kv::Store,
+    /// `semmap.<partition>.r.`: a session's subject is this and the hex of
+    /// its key.
+    prefix: String,
+    /// Why the stream cannot take appends just now, as the probe last
+    /// found (see `probe`).
+    outage: Arc<Mutex<Option<String>>>,
 }
 
 /// What this process knows of one session's subject: where its last
@@ -100,9 +153,9 @@ pub struct NatsLog {
     /// `None` only while dropping (see `Drop`).
     runtime: Option<tokio::runtime::Runtime>,
     js: jetstream::Context,
-    stream: stream::Stream,
-    snapshots: object_store::ObjectStore,
-    prefix: String,
+    /// In [`ClusterConfig::partitions`]' order: a session's is
+    /// `partitions[partition_of(its tenant, partitions.len())]`.
+    partitions: Vec<Partition>,
     heads: Arc<Mutex<HashMap<String, Head>>>,
     durable: Arc<AtomicU64>,
     timeout: Duration,
@@ -186,9 +239,12 @@ impl NatsLog {
         if servers.is_empty() {
             return Err(JournalError::Unavailable("--cluster names no NATS server".into()));
         }
-        let partition = config.partition.clone();
+        if config.partitions.is_empty() {
+            return Err(JournalError::Unavailable("the step log needs at least one partition".into()));
+        }
+        let names = config.partitions.clone();
         let replicas = config.replicas;
-        let (js, stream, snapshots) = runtime.block_on(async move {
+        let (js, partitions) = runtime.block_on(async move {
             let client = tokio::time::timeout(
                 timeout,
                 async_nats::ConnectOptions::new().request_timeout(Some(timeout)).connect(servers),
@@ -198,68 +254,34 @@ impl NatsLog {
             .map_err(|e| unavailable("connecting to the NATS cluster", e))?;
             let mut js = jetstream::new(client);
             js.set_timeout(timeout);
-            let name = format!("SEMMAP_{}", partition.to_uppercase());
-            let stream_config = stream::Config {
-                name: name.clone(),
-                subjects: vec![format!("semmap.{partition}.r.>")],
-                num_replicas: replicas,
-                storage: stream::StorageType::File,
-                // Deduplication of retried publishes for two minutes.
-                duplicate_window: Duration::from_secs(120),
-                allow_direct: true,
-                ..Default::default()
-            };
             // A cluster that is still forming (electing its meta leader,
             // placing the stream's replicas: seconds on a loaded machine,
             // where a test run's localizer once gave up after one 5 s try)
             // is waited for, up to STARTUP.
-            let started = std::time::Instant::now();
-            let deadline = timeout.max(STARTUP);
-            let stream = loop {
-                match js.get_or_create_stream(stream_config.clone()).await {
-                    Ok(s) => break s,
-                    Err(e) if started.elapsed() < deadline => {
-                        tracing::warn!(error = %e, "the step log's stream is not ready yet; trying again");
-                        tokio::time::sleep(Duration::from_millis(250)).await;
-                    }
-                    Err(e) => return Err(unavailable("creating the step log's stream", e)),
-                }
-            };
-            let bucket = format!("semmap-{partition}-snapshots");
-            let snapshots = loop {
-                let made = match js.get_object_store(&bucket).await {
-                    Ok(s) => Ok(s),
-                    Err(_) => js
-                        .create_object_store(object_store::Config {
-                            bucket: bucket.clone(),
-                            num_replicas: replicas,
-                            storage: stream::StorageType::File,
-                            ..Default::default()
-                        })
-                        .await
-                        .map_err(|e| e.to_string()),
-                };
-                match made {
-                    Ok(s) => break s,
-                    Err(e) if started.elapsed() < deadline => {
-                        tracing::warn!(error = %e, "the snapshot store is not ready yet; trying again");
-                        tokio::time::sleep(Duration::from_millis(250)).await;
-                    }
-                    Err(e) => return Err(unavailable("creating the snapshot store", e)),
-                }
-            };
-            Ok::<_, JournalError>((js, stream, snapshots))
+            let made_by = std::time::Instant::now() + timeout.max(STARTUP);
+            check_layout(&js, &names, replicas, made_by).await?;
+            let mut partitions = Vec::with_capacity(names.len());
+            for name in &names {
+                partitions.push(open_partition(&js, name, replicas, made_by).await?);
+            }
+            Ok::<_, JournalError>((js, partitions))
         })?;
+        for p in &partitions {
+            runtime.spawn(probe(p.stream.clone(), p.outage.clone()));
+        }
         Ok(NatsLog {
             runtime: Some(runtime),
             js,
-            stream,
-            snapshots,
-            prefix: format!("semmap.{}.r.", config.partition),
+            partitions,
             heads: Arc::new(Mutex::new(HashMap::new())),
             durable: Arc::new(AtomicU64::new(0)),
             timeout,
         })
+    }
+
+    /// The partition `stream` (a session key) is in.
+    fn part(&self, stream: &str) -> &Partition {
+        &self.partitions[partition_of(tenant_of(stream), self.partitions.len())]
     }
 
     fn rt(&self) -> &tokio::runtime::Runtime {
@@ -267,7 +289,7 @@ impl NatsLog {
     }
 
     fn subject(&self, stream: &str) -> String {
-        format!("{}{}", self.prefix, hex(stream.as_bytes()))
+        format!("{}{}", self.part(stream).prefix, hex(stream.as_bytes()))
     }
 
     /// Run `f` on the client's runtime and wait for it here (callers are
@@ -328,6 +350,138 @@ impl Drop for NatsLog {
     fn drop(&mut self) {
         if let Some(rt) = self.runtime.take() {
             rt.shutdown_background();
+        }
+    }
+}
+
+/// The KV bucket `bucket` (one value per key, `replicas` copies), made if
+/// it is not there yet.
+async fn kv_bucket(
+    js: &jetstream::Context,
+    bucket: &str,
+    replicas: usize,
+    made_by: std::time::Instant,
+) -> Result<kv::Store, JournalError> {
+    until_made(made_by, &format!("the KV bucket {bucket}"), || async {
+        match js.get_key_value(bucket).await {
+            Ok(s) => Ok(s),
+            Err(_) => js
+                .create_key_value(kv::Config {
+                    bucket: bucket.to_string(),
+                    history: 1,
+                    num_replicas: replicas,
+                    storage: stream::StorageType::File,
+                    ..Default::default()
+                })
+                .await
+                .map_err(|e| e.to_string()),
+        }
+    })
+    .await
+}
+
+/// Partition `name`'s stream (`SEMMAP_<NAME>`, subjects
+/// `semmap.<name>.r.>`), snapshot store and claims' bucket, each made if
+/// it is not there yet.
+async fn open_partition(
+    js: &jetstream::Context,
+    name: &str,
+    replicas: usize,
+    made_by: std::time::Instant,
+) -> Result<Partition, JournalError> {
+    let stream_config = stream::Config {
+        name: format!("SEMMAP_{}", name.to_uppercase()),
+        subjects: vec![format!("semmap.{name}.r.>")],
+        num_replicas: replicas,
+        storage: stream::StorageType::File,
+        // Deduplication of retried publishes for two minutes.
+        duplicate_window: Duration::from_secs(120),
+        allow_direct: true,
+        ..Default::default()
+    };
+    let stream = until_made(made_by, &format!("the step log's stream of partition {name}"), || async {
+        js.get_or_create_stream(stream_config.clone()).await.map_err(|e| e.to_string())
+    })
+    .await?;
+    let bucket = format!("semmap-{name}-snapshots");
+    let snapshots = until_made(made_by, &format!("the snapshot store {bucket}"), || async {
+        match js.get_object_store(&bucket).await {
+            Ok(s) => Ok(s),
+            Err(_) => js
+                .create_object_store(object_store::Config {
+                    bucket: bucket.clone(),
+                    num_replicas: replicas,
+                    storage: stream::StorageType::File,
+                    ..Default::default()
+                })
+                .await
+                .map_err(|e| e.to_string()),
+        }
+    })
+    .await?;
+    let claims = kv_bucket(js, &format!("semmap-{name}-sessions"), replicas, made_by).await?;
+    Ok(Partition { stream, snapshots, claims, prefix: format!("semmap.{name}.r."), outage: Arc::new(Mutex::new(None)) })
+}
+
+/// The KV bucket that records each partition's place in the cluster's
+/// layout.
+pub const LAYOUT_BUCKET: &str = "semmap-layout";
+
+/// Record (the first process to start) or check (every other) each
+/// partition's place, `i of n`, in [`LAYOUT_BUCKET`]: a process started
+/// with another list of partitions would look for tenants in the wrong
+/// streams, so it is refused, naming what the cluster has.
+async fn check_layout(
+    js: &jetstream::Context,
+    names: &[String],
+    replicas: usize,
+    made_by: std::time::Instant,
+) -> Result<(), JournalError> {
+    let layout = kv_bucket(js, LAYOUT_BUCKET, replicas, made_by).await?;
+    let n = names.len();
+    for (i, name) in names.iter().enumerate() {
+        let place = format!("{i} of {n}");
+        let found = until_made(made_by, &format!("partition {name}'s place in {LAYOUT_BUCKET}"), || async {
+            match layout.create(name, place.clone().into()).await {
+                Ok(_) => Ok(place.clone()),
+                Err(refused) => match layout.get(name).await {
+                    Ok(Some(v)) => Ok(String::from_utf8_lossy(&v).into_owned()),
+                    Ok(None) => Err(refused.to_string()),
+                    Err(e) => Err(e.to_string()),
+                },
+            }
+        })
+        .await?;
+        if found != place {
+            return Err(JournalError::Unavailable(format!(
+                "partition {name:?} is partition {found} in the cluster's layout ({LAYOUT_BUCKET}), not {place} as \
+                 this process was started (--cluster-partitions {n}): every process of a cluster must have the \
+                 same partitions, or tenants are looked for in the wrong streams"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `make()` until it succeeds, every 250 ms until `by`: what a localizer
+/// starting does for each of the cluster's streams and buckets (`what`),
+/// which a cluster still forming cannot make at once.
+async fn until_made<T, Fut>(
+    by: std::time::Instant,
+    what: &str,
+    mut make: impl FnMut() -> Fut,
+) -> Result<T, JournalError>
+where
+    Fut: Future<Output = Result<T, String>>,
+{
+    loop {
+        match make().await {
+            Ok(made) => return Ok(made),
+            Err(e) if std::time::Instant::now() < by => {
+                tracing::warn!(error = %e, "{what} is not ready yet; trying again");
+                tokio::time::sleep(Duration::from_millis(250)).await;
+            }
+            Err(e) => return Err(unavailable(&format!("creating {what}"), e)),
         }
     }
 }
@@ -395,8 +549,163 @@ async fn read_snapshot(
     parse_snapshot(name, &bytes).map(Some)
 }
 
-/// Whether a refused publish stored nothing and may succeed if sent again
-/// unchanged:
+/// How often the probe asks the stream how it stands.
+const PROBE_EVERY: Duration = Duration::from_secs(1);
+
+/// How many probes in a row must find the stream unable to commit before
+/// the log reports an outage: one slow answer on a loaded machine is not.
+const PROBES_TO_REPORT: u32 = 2;
+
+/// A replica the stream's leader has not heard from for this long counts
+/// as down (Raft heartbeats come every second or so).
+const PEER_SILENT: Duration = Duration::from_secs(4);
+
+/// Every [`PROBE_EVERY`], ask the stream (its leader answers) whether it
+/// can commit an append now, and keep in `outage` why not: what health
+/// reports (NOT_SERVING) while a cluster has lost its quorum or elects a
+/// leader. Appends do not wait for it: they are tried, and fail
+/// UNAVAILABLE after the log's timeout if the cluster does not take them.
+async fn probe(stream: stream::Stream, outage: Arc<Mutex<Option<String>>>) {
+    let name = stream.cached_info().config.name.clone();
+    let mut failed = 0u32;
+    loop {
+        let found = match tokio::time::timeout(ATTEMPT, stream.get_info()).await {
+            Ok(Ok(info)) => quorum_lost(&info),
+            Ok(Err(e)) => Some(format!("the step log's stream {name} does not answer: {e}")),
+            Err(_) => Some(format!("the step log's stream {name} did not answer within {ATTEMPT:?}")),
+        };
+        failed = if found.is_some() { failed + 1 } else { 0 };
+        if found.is_none() || failed >= PROBES_TO_REPORT {
+            let mut now = outage.lock().unwrap_or_else(|p| p.into_inner());
+            if found != *now {
+                match &found {
+                    Some(why) => tracing::warn!(%why, "the step log cannot take steps"),
+                    None => tracing::info!("the step log takes steps again"),
+                }
+                *now = found;
+            }
+        }
+        tokio::time::sleep(PROBE_EVERY).await;
+    }
+}
+
+/// Why a stream as its `info` describes it cannot commit, if it cannot: no
+/// leader, or fewer than a quorum of its replicas (the leader and those it
+/// heard from within [`PEER_SILENT`]) up.
+fn quorum_lost(info: &stream::Info) -> Option<String> {
+    // A stream on a single server (no cluster) has no replicas to lose.
+    let cluster = info.cluster.as_ref()?;
+    let name = &info.config.name;
+    let Some(leader) = &cluster.leader else {
+        return Some(format!("stream {name} has no leader (an election under way, or its quorum lost)"));
+    };
+    let replicas = info.config.num_replicas.max(1);
+    let up = 1 + cluster.replicas.iter().filter(|p| !p.offline && p.active < PEER_SILENT).count();
+    (2 * up <= replicas)
+        .then(|| format!("stream {name} has {up} of its {replicas} replicas up (leader {leader}), fewer than a quorum"))
+}
+
+/// A claim on a session id whose session never got its snapshot is taken
+/// over by another creation after this long: the creation that made it
+/// died (a creation gives up after the log's timeout, and then releases
+/// its claim if it still can).
+const CLAIM_ABANDONED: Duration = Duration::from_secs(30);
+
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+/// A claim's value: when it was made (milliseconds since the epoch, by the
+/// claimant's clock) and 64 random bits, so that a claim is known as one's
+/// own (a first try stored but not acknowledged) and never as another's.
+fn claim_value() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    let nonce = std::collections::hash_map::RandomState::new().build_hasher().finish();
+    format!("{} {nonce:016x} {}", unix_ms(), std::process::id())
+}
+
+/// When a claim was made, from its value (0 if it is not one of ours: then
+/// it counts as old).
+fn claimed_at(value: &[u8]) -> u64 {
+    std::str::from_utf8(value).ok().and_then(|v| v.split(' ').next()?.parse().ok()).unwrap_or(0)
+}
+
+/// Claim the session id `key` (hex of the session key) in the claims'
+/// bucket: its revision if this creation has it now, `None` if another
+/// has it. A KV `create` is atomic (a publish expecting the key's subject
+/// to be empty, or to end in a delete), so of creations racing for one id
+/// exactly one gets it. A claim older than `abandoned` is taken over by an
+/// update expecting its revision, atomic too.
+///
+/// A try that neither got the claim nor found it held (the create refused
+/// while another creation's claim is still being replicated, JetStream
+/// 10164; no responders during an election; a try cut after [`ATTEMPT`])
+/// is made again until `within` has passed: the value is this creation's
+/// own, so a first try stored but not acknowledged is found as ours.
+async fn claim(
+    claims: &kv::Store,
+    key: &str,
+    value: String,
+    abandoned: Duration,
+    within: Duration,
+) -> Result<Option<u64>, JournalError> {
+    let started = std::time::Instant::now();
+    loop {
+        let why = match claim_once(claims, key, &value, abandoned).await {
+            Ok(Some(answer)) => return Ok(answer),
+            Ok(None) => "neither made nor found held".to_string(),
+            Err(e) => e,
+        };
+        if started.elapsed() >= within {
+            return Err(unavailable("claiming a session id", why));
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+/// One try of [`claim`]: `Some(answer)` if it settled who has the id,
+/// `None` or an error if it must be tried again.
+async fn claim_once(
+    claims: &kv::Store,
+    key: &str,
+    value: &str,
+    abandoned: Duration,
+) -> Result<Option<Option<u64>>, String> {
+    let cut = |what: &str| format!("{what} did not answer within {ATTEMPT:?}");
+    let refused = match tokio::time::timeout(ATTEMPT, claims.create(key, value.to_string().into())).await {
+        Ok(Ok(revision)) => return Ok(Some(Some(revision))),
+        Ok(Err(e)) => e.to_string(),
+        Err(_) => cut("creating the claim"),
+    };
+    // Held (by a session, a creation under way or one that died), or the
+    // create itself failed: the entry tells which.
+    let entry = match tokio::time::timeout(ATTEMPT, claims.entry(key)).await {
+        Ok(Ok(entry)) => entry,
+        Ok(Err(e)) => return Err(format!("{refused}; reading the claim: {e}")),
+        Err(_) => return Err(format!("{refused}; {}", cut("reading the claim"))),
+    };
+    let Some(e) = entry.filter(|e| e.operation == kv::Operation::Put) else {
+        return Err(refused);
+    };
+    if e.value.as_ref() == value.as_bytes() {
+        return Ok(Some(Some(e.revision)));
+    }
+    let age = unix_ms().saturating_sub(claimed_at(&e.value));
+    if u128::from(age) < abandoned.as_millis() {
+        return Ok(Some(None));
+    }
+    match tokio::time::timeout(ATTEMPT, claims.update(key, value.to_string().into(), e.revision)).await {
+        Ok(Ok(revision)) => Ok(Some(Some(revision))),
+        // Another creation took it over first (or this one did, on a try
+        // stored but not acknowledged: the next try finds its value).
+        Ok(Err(x)) if x.kind() == kv::UpdateErrorKind::WrongLastRevision => Ok(None),
+        Ok(Err(x)) => Err(format!("taking over an abandoned claim: {x}")),
+        Err(_) => Err(cut("taking over an abandoned claim")),
+    }
+}
+
+/// Whether a refused publish may be sent again unchanged (it stored nothing,
+/// or what it stored is deduplicated by its id):
 /// - "no responders" (async-nats's StreamNotFound): no server took the
 ///   message into the stream — right after the stream is made, or while
 ///   its leader is being elected, its subjects have no interest yet;
@@ -406,7 +715,11 @@ async fn read_snapshot(
 ///   subject is still being replicated, so its last sequence is not known
 ///   yet; a benchmark at 64 walkers met it). Sent again once the other is
 ///   stored, the message is refused as fenced (10071) if the other was
-///   another writer's, or deduplicated by its id if it was this one.
+///   another writer's, or deduplicated by its id if it was this one;
+/// - JetStream 10158 (duplicate message id in process: a first try of this
+///   very message, cut off, is still being replicated). Sent again with
+///   the same id it is acknowledged once that one is stored (as a
+///   duplicate), or stored if that one was lost: stored once either way.
 fn nothing_stored_yet(e: &async_nats::jetstream::context::PublishError) -> bool {
     use async_nats::jetstream::ErrorCode;
     if e.kind() == PublishErrorKind::StreamNotFound {
@@ -416,7 +729,9 @@ fn nothing_stored_yet(e: &async_nats::jetstream::context::PublishError) -> bool 
     matches!(
         api.map(async_nats::jetstream::Error::error_code),
         Some(
-            ErrorCode::STREAM_EXPECTED_LAST_SEQ_PER_SUBJECT_NOT_READY | ErrorCode::STREAM_WRONG_LAST_SEQUENCE_CONSTANT
+            ErrorCode::STREAM_EXPECTED_LAST_SEQ_PER_SUBJECT_NOT_READY
+                | ErrorCode::STREAM_WRONG_LAST_SEQUENCE_CONSTANT
+                | ErrorCode::STREAM_DUPLICATE_MESSAGE_CONFLICT
         )
     )
 }
@@ -440,7 +755,7 @@ impl StepLog for NatsLog {
         // cloned only when the head must be read (a profile of a localizer
         // at 64 walkers spent 1 % of its CPU cloning and dropping it).
         let js = self.js.clone();
-        let reader = known.is_none().then(|| (self.stream.clone(), self.snapshots.clone()));
+        let reader = known.is_none().then(|| (self.part(stream).stream.clone(), self.part(stream).snapshots.clone()));
         let (subject, name) = (self.subject(stream), stream.to_string());
         let heads = self.heads.clone();
         let durable = self.durable.clone();
@@ -516,7 +831,8 @@ impl StepLog for NatsLog {
 
     fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError> {
         let known = self.heads.lock().unwrap_or_else(|p| p.into_inner()).get(stream).copied();
-        let (handle, snapshots) = (self.stream.clone(), self.snapshots.clone());
+        let p = self.part(stream);
+        let (handle, snapshots) = (p.stream.clone(), p.snapshots.clone());
         let (subject, name, state) = (self.subject(stream), stream.to_string(), state.to_vec());
         let result = self.wait(async move {
             // The chain value at `upto`: this process's own head, the record
@@ -575,9 +891,69 @@ impl StepLog for NatsLog {
         }
     }
 
+    /// Claim the id (`claim`), then make the stream as a snapshot at 0
+    /// does. A session made before ids were claimed has a snapshot and no
+    /// claim: found after claiming, it is there (and keeps the claim).
+    fn create(&self, stream: &str, state: &[u8]) -> Result<bool, JournalError> {
+        let p = self.part(stream);
+        let (handle, snapshots, claims) = (p.stream.clone(), p.snapshots.clone(), p.claims.clone());
+        let (subject, name, state) = (self.subject(stream), stream.to_string(), state.to_vec());
+        let timeout = self.timeout;
+        let abandoned = CLAIM_ABANDONED.max(3 * timeout);
+        let made = self.wait(async move {
+            let key = hex(name.as_bytes());
+            let claimed = claim(&claims, &key, claim_value(), abandoned, timeout).await?;
+            let Some(revision) = claimed else { return Ok(false) };
+            if read_snapshot(&snapshots, &name, timeout).await?.is_some() {
+                return Ok(false);
+            }
+            let write = async {
+                // Nothing of an earlier stream under this name may be left
+                // to be taken for the new one's records.
+                handle
+                    .purge()
+                    .filter(subject.clone())
+                    .await
+                    .map_err(|e| unavailable("clearing a new session's subject", e))?;
+                let object = snapshot_object(0, &chain_start(&name), &state);
+                snapshots
+                    .put(key.as_str(), &mut object.as_slice())
+                    .await
+                    .map_err(|e| unavailable("writing a snapshot", e))?;
+                Ok::<_, JournalError>(())
+            };
+            // Bounded, so that a claim is never older than its creation's
+            // last write when it counts as abandoned.
+            let failed = match tokio::time::timeout(timeout, write).await {
+                Ok(Ok(())) => return Ok(true),
+                Ok(Err(e)) => e,
+                Err(_) => unavailable("writing a new session's snapshot", "timed out"),
+            };
+            // The id is freed at once if the cluster still answers; if not,
+            // the claim is taken over once abandoned.
+            let _ = claims.delete_expect_revision(&key, Some(revision)).await;
+            Err(failed)
+        });
+        let mut heads = self.heads.lock().unwrap_or_else(|p| p.into_inner());
+        match made {
+            Ok(true) => {
+                heads.insert(stream.to_string(), Head { last: 0, chain: chain_start(stream) });
+                Ok(true)
+            }
+            other => {
+                heads.remove(stream);
+                other
+            }
+        }
+    }
+
+    /// The snapshot, then the records, then the claim on the id: a delete
+    /// cut off half-way leaves at worst a claim with no session, which a
+    /// creation takes over once abandoned.
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError> {
         self.forget(stream);
-        let (handle, snapshots) = (self.stream.clone(), self.snapshots.clone());
+        let p = self.part(stream);
+        let (handle, snapshots, claims) = (p.stream.clone(), p.snapshots.clone(), p.claims.clone());
         let (subject, object) = (self.subject(stream), hex(stream.as_bytes()));
         self.wait(async move {
             match snapshots.delete(&object).await {
@@ -586,30 +962,33 @@ impl StepLog for NatsLog {
                 Err(e) => return Err(unavailable("deleting a snapshot", e)),
             }
             handle.purge().filter(subject).await.map_err(|e| unavailable("purging a session's records", e))?;
+            claims.purge(&object).await.map_err(|e| unavailable("releasing a session id's claim", e))?;
             Ok(())
         })
     }
 
     fn heads(&self) -> Result<Vec<Recovered>, JournalError> {
-        let snapshots = self.snapshots.clone();
+        let stores: Vec<object_store::ObjectStore> = self.partitions.iter().map(|p| p.snapshots.clone()).collect();
         let timeout = self.timeout;
         self.wait(async move {
-            let mut list = snapshots.list().await.map_err(|e| unavailable("listing snapshots", e))?;
-            let mut names = Vec::new();
-            while let Some(info) = list.next().await {
-                let info = info.map_err(|e| unavailable("listing snapshots", e))?;
-                if info.deleted {
-                    continue;
+            let mut out = Vec::new();
+            for snapshots in stores {
+                let mut list = snapshots.list().await.map_err(|e| unavailable("listing snapshots", e))?;
+                let mut names = Vec::new();
+                while let Some(info) = list.next().await {
+                    let info = info.map_err(|e| unavailable("listing snapshots", e))?;
+                    if info.deleted {
+                        continue;
+                    }
+                    let name = unhex(&info.name)
+                        .and_then(|b| String::from_utf8(b).ok())
+                        .ok_or_else(|| JournalError::Corrupt(format!("snapshot object {:?}", info.name)))?;
+                    names.push(name);
                 }
-                let name = unhex(&info.name)
-                    .and_then(|b| String::from_utf8(b).ok())
-                    .ok_or_else(|| JournalError::Corrupt(format!("snapshot object {:?}", info.name)))?;
-                names.push(name);
-            }
-            let mut out = Vec::with_capacity(names.len());
-            for name in names {
-                if let Some((upto, _, state)) = read_snapshot(&snapshots, &name, timeout).await? {
-                    out.push(Recovered { stream: name, snapshot: Some((upto, state)), tail: Vec::new() });
+                for name in names {
+                    if let Some((upto, _, state)) = read_snapshot(&snapshots, &name, timeout).await? {
+                        out.push(Recovered { stream: name, snapshot: Some((upto, state)), tail: Vec::new() });
+                    }
                 }
             }
             out.sort_by(|a, b| a.stream.cmp(&b.stream));
@@ -618,7 +997,7 @@ impl StepLog for NatsLog {
     }
 
     fn head(&self, stream: &str) -> Result<Option<Recovered>, JournalError> {
-        let snapshots = self.snapshots.clone();
+        let snapshots = self.part(stream).snapshots.clone();
         let name = stream.to_string();
         let timeout = self.timeout;
         self.wait(async move {
@@ -631,7 +1010,8 @@ impl StepLog for NatsLog {
     }
 
     fn tail(&self, stream: &str, after: Lsn) -> Result<Vec<(Lsn, Vec<u8>)>, JournalError> {
-        let (handle, snapshots) = (self.stream.clone(), self.snapshots.clone());
+        let p = self.part(stream);
+        let (handle, snapshots) = (p.stream.clone(), p.snapshots.clone());
         let (subject, name) = (self.subject(stream), stream.to_string());
         let timeout = self.timeout;
         let (records, head) = self.wait(async move {
@@ -718,6 +1098,14 @@ impl StepLog for NatsLog {
         None
     }
 
+    /// Every partition's outage, joined: the log cannot take the steps of
+    /// some tenants (health does not say which, the message does).
+    fn outage(&self) -> Option<String> {
+        let found: Vec<String> =
+            self.partitions.iter().filter_map(|p| p.outage.lock().unwrap_or_else(|e| e.into_inner()).clone()).collect();
+        (!found.is_empty()).then(|| found.join("; "))
+    }
+
     fn shared(&self) -> bool {
         true
     }
@@ -736,10 +1124,55 @@ mod tests {
     }
 
     #[test]
+    fn a_tenant_stays_in_its_partition_or_moves_to_a_new_one_and_partitions_fill_evenly() {
+        let tenants: Vec<String> = (0..10_000).map(|i| format!("tenant-{i}")).collect();
+        assert!(tenants.iter().all(|t| partition_of(t, 1) == 0 && partition_of(t, 0) == 0));
+        for n in 1..12 {
+            for t in &tenants {
+                let (before, after) = (partition_of(t, n), partition_of(t, n + 1));
+                assert!(before < n && after <= n);
+                assert!(after == before || after == n, "{t}: {before} of {n} moved to {after} of {}", n + 1);
+            }
+        }
+        let mut counts = [0usize; 4];
+        for t in &tenants {
+            counts[partition_of(t, 4)] += 1;
+        }
+        // 2,500 expected each; a binomial's standard deviation is 43.
+        assert!(counts.iter().all(|&c| (2_300..=2_700).contains(&c)), "{counts:?}");
+    }
+
+    /// The partitions of a few tenants as this version computes them:
+    /// every process of a cluster must agree, across versions too, or a
+    /// tenant's sessions are looked for in the wrong stream.
+    #[test]
+    fn partitions_of_tenants_are_the_ones_recorded() {
+        let found: Vec<usize> =
+            ["", "default", "acme", "tenant-1", "tenant-2"].iter().map(|t| partition_of(t, 8)).collect();
+        assert_eq!(found, GOLDEN_PARTITIONS);
+        assert_eq!(tenant_of("acme:walk-1"), "acme");
+        assert_eq!(tenant_of("walk-1"), "");
+    }
+
+    const GOLDEN_PARTITIONS: [usize; 5] = [2, 6, 2, 1, 0];
+
+    /// The published algorithm's answers, as ClickHouse's
+    /// `jumpConsistentHash` tests state them.
+    #[test]
+    fn the_jump_hash_is_lamping_and_veachs() {
+        let cases = [(1, 1, 0), (42, 57, 43), (256, 1024, 520), (3735883980, 1, 0), (3735883980, 666, 361)];
+        for (key, count, bucket) in cases {
+            assert_eq!(jump_hash(key, count), bucket, "key {key} of {count}");
+        }
+        assert_eq!(jump_hash(16045690984833335023, 255), 237);
+    }
+
+    #[test]
     fn only_refusals_that_stored_nothing_are_sent_again() {
         assert!(nothing_stored_yet(&PublishError::new(PublishErrorKind::StreamNotFound)));
         assert!(nothing_stored_yet(&refused(10163)), "a new leader not ready to check the expected sequence");
         assert!(nothing_stored_yet(&refused(10164)), "another message on the subject still being replicated");
+        assert!(nothing_stored_yet(&refused(10158)), "a first try of the same message id still in process");
         // Fenced: another writer's record is stored; final.
         assert!(!nothing_stored_yet(&refused(10071)));
         // Unknown outcome (the record may be stored) and other refusals.

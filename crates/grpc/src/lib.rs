@@ -165,6 +165,11 @@ pub async fn serve(
         if n == 0 { tonic_health::ServingStatus::Serving } else { tonic_health::ServingStatus::NotServing }
     };
     let mut quarantined = hub.quarantined().len();
+    // A shared step log that cannot take steps just now (a cluster without
+    // its quorum): the session service and the server are NOT_SERVING
+    // while it lasts, SERVING again after (ontologies and queries are this
+    // process's own and go on).
+    let mut outage: Option<String> = None;
     health.set_service_status(QUARANTINE_HEALTH, quarantine_status(quarantined)).await;
     tokio::spawn(async move {
         let mut tick = tokio::time::interval(Duration::from_millis(500));
@@ -177,6 +182,23 @@ pub async fn serve(
             if now != quarantined {
                 quarantined = now;
                 reporter.set_service_status(QUARANTINE_HEALTH, quarantine_status(now)).await;
+            }
+            let now = watched.log_outage();
+            if now != outage {
+                let status = match &now {
+                    Some(why) => {
+                        tracing::warn!(%why, "the step log cannot take steps; reporting NOT_SERVING while it lasts");
+                        reporter.set_not_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+                        tonic_health::ServingStatus::NotServing
+                    }
+                    None => {
+                        tracing::info!("the step log takes steps again; reporting SERVING");
+                        reporter.set_serving::<SessionServiceServer<handlers::SessionApi>>().await;
+                        tonic_health::ServingStatus::Serving
+                    }
+                };
+                reporter.set_service_status("", status).await;
+                outage = now;
             }
             if let Some(fault) = watched.write_fault() {
                 tracing::error!(%fault, "storage writes are failing; reporting NOT_SERVING until restarted");

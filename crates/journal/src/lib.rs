@@ -146,6 +146,15 @@ pub trait StepLog: Send + Sync {
     /// of the stream up to `upto`; those records are dropped. Durable on
     /// return.
     fn snapshot(&self, stream: &str, upto: Lsn, state: &[u8]) -> Result<(), JournalError>;
+    /// Make a new stream whose snapshot at LSN 0 is `state`, if no stream
+    /// of that name exists: `Ok(true)` once durable, `Ok(false)` if one
+    /// exists (then nothing is changed). On a shared log this is what keeps
+    /// two processes creating the same session at the same moment from both
+    /// succeeding. A log only this process writes is asked only for names
+    /// its caller knows to be free (this default: the snapshot).
+    fn create(&self, stream: &str, state: &[u8]) -> Result<bool, JournalError> {
+        self.snapshot(stream, 0, state).map(|()| true)
+    }
     /// Remove a stream, its records and its snapshot. Durable on return.
     fn drop_stream(&self, stream: &str) -> Result<(), JournalError>;
     /// Every stream with its snapshot, by name, its `tail` left empty:
@@ -183,6 +192,13 @@ pub trait StepLog: Send + Sync {
     fn durable_lsn(&self) -> Lsn;
     /// Why the log accepts no more writes (a sync failed), if it does not.
     fn fault(&self) -> Option<String>;
+    /// Why the log cannot take writes just now, if it cannot, where that
+    /// may pass without a restart (a shared log that has lost its quorum);
+    /// unlike [`StepLog::fault`], it clears once the log is back. A log
+    /// on this machine's disk has no such state (this default).
+    fn outage(&self) -> Option<String> {
+        None
+    }
 }
 
 /// One write for the committer, in the order the callers made them.

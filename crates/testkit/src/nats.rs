@@ -60,6 +60,13 @@ impl NatsCluster {
     /// Start three nodes with their stores under `dir` and wait (at most
     /// 30 s) until each reports JetStream healthy.
     pub fn start(dir: &Path) -> Result<NatsCluster, String> {
+        NatsCluster::start_limited(dir, None)
+    }
+
+    /// [`NatsCluster::start`], each node's file store limited to
+    /// `max_file_store` bytes (JetStream's `max_file_store`), if given.
+    pub fn start_limited(dir: &Path, max_file_store: Option<u64>) -> Result<NatsCluster, String> {
+        let limit = max_file_store.map(|b| format!(", max_file_store: {b}")).unwrap_or_default();
         let bin = nats_server_bin()?;
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let ports: Vec<(u16, u16, u16)> = (0..3).map(|_| (free_port(), free_port(), free_port())).collect();
@@ -71,7 +78,7 @@ impl NatsCluster {
             let config = dir.join(format!("{name}.conf"));
             let text = format!(
                 "server_name: {name}\nlisten: 127.0.0.1:{client}\nhttp: 127.0.0.1:{monitor}\n\
-                 jetstream {{ store_dir: \"{}\", sync_interval: always }}\n\
+                 jetstream {{ store_dir: \"{}\", sync_interval: always{limit} }}\n\
                  cluster {{ name: semmap-test, listen: 127.0.0.1:{route}, routes: [{}] }}\n",
                 store.display(),
                 routes.join(", ")
@@ -138,6 +145,30 @@ impl NatsCluster {
     pub fn restart(&mut self, i: usize) -> Result<(), String> {
         self.kill(i);
         self.start_node(i)
+    }
+
+    /// Stop every node, set each one's `max_file_store` to `bytes` (what an
+    /// operator does for a store that is full) and start them again on
+    /// their stores, waiting (at most 30 s) until they are healthy.
+    pub fn restart_with_file_store_limit(&mut self, bytes: u64) -> Result<(), String> {
+        for i in 0..self.nodes.len() {
+            self.kill(i);
+            let config = &self.nodes[i].config;
+            let text = std::fs::read_to_string(config).map_err(|e| format!("{}: {e}", config.display()))?;
+            let text = match text.find(", max_file_store: ") {
+                Some(at) => {
+                    let end = at + text[at..].find(" }").ok_or("a jetstream block without its end")?;
+                    format!("{}, max_file_store: {bytes}{}", &text[..at], &text[end..])
+                }
+                None => text
+                    .replace(", sync_interval: always", &format!(", sync_interval: always, max_file_store: {bytes}")),
+            };
+            std::fs::write(config, text).map_err(|e| format!("{}: {e}", config.display()))?;
+        }
+        for i in 0..self.nodes.len() {
+            self.start_node(i)?;
+        }
+        self.wait_healthy(Duration::from_secs(30))
     }
 
     /// CPU time (user + system) of the running nodes together, seconds.
