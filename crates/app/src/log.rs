@@ -5,7 +5,7 @@
 //! session is its snapshot plus the replay of its records, each checked to
 //! decide what it decided when it was taken.
 
-use semmap_core::mapping::{MapState, StateSnapshot, StepRecord, localize};
+use semmap_core::mapping::{EngineParams, MapState, StateSnapshot, StepRecord, localize};
 use semmap_journal::Recovered;
 use semmap_store::rdf::SessionMeta;
 use serde::{Deserialize, Serialize};
@@ -75,17 +75,34 @@ pub(crate) fn snapshot_meta(r: &Recovered) -> Result<SessionMeta, String> {
 pub(crate) fn restore(ontology: Arc<LoadedOntology>, r: &Recovered) -> Result<Session, String> {
     let (upto, snap) = parse_snapshot(r, |s: &SessionSnapshot| &s.meta)?;
     let mut state = MapState::try_from(snap.state).map_err(|e| format!("its snapshot is invalid: {e}"))?;
-    let mut lsn = upto;
-    for (at, bytes) in &r.tail {
+    // Replayed in place (no copy per step): on any error the session is
+    // quarantined, not used.
+    let lsn = replay(&snap.meta.params, &ontology, &mut state, &r.tail)?.unwrap_or(upto);
+    let mut session = Session::new(snap.meta, ontology, state);
+    session.lsn = lsn;
+    session.tail = r.tail.len() as u64;
+    Ok(session)
+}
+
+/// Replay `tail` (a stream's records, in order) onto `state`: each record
+/// must be the state's next step and decide, replayed, what it decided
+/// when it was taken. The LSN of the last record (`None` for no record).
+/// On an error `state` holds the steps before the failing one.
+pub(crate) fn replay(
+    params: &EngineParams,
+    ontology: &LoadedOntology,
+    state: &mut MapState,
+    tail: &[(u64, Vec<u8>)],
+) -> Result<Option<u64>, String> {
+    let relations = ontology.ontology.relations();
+    let mut lsn = None;
+    for (at, bytes) in tail {
         let record: StepRecord =
             serde_json::from_slice(bytes).map_err(|e| format!("step log record {at} is unreadable: {e}"))?;
         if record.step != state.steps + 1 {
             return Err(format!("step log record {at} is step {}, after step {}", record.step, state.steps));
         }
-        // Replayed in place (no copy per step): on any error the session
-        // is quarantined, not used.
-        let relations = ontology.ontology.relations();
-        let outcome = localize(&snap.meta.params, relations, &mut state, &record.input)
+        let outcome = localize(params, relations, state, &record.input)
             .map_err(|e| format!("replaying step {}: {e}", record.step))?;
         if outcome.place != record.place || outcome.created != record.created {
             return Err(format!(
@@ -93,10 +110,7 @@ pub(crate) fn restore(ontology: Arc<LoadedOntology>, r: &Recovered) -> Result<Se
                 record.step, outcome.place, outcome.created, record.place, record.created
             ));
         }
-        lsn = *at;
+        lsn = Some(*at);
     }
-    let mut session = Session::new(snap.meta, ontology, state);
-    session.lsn = lsn;
-    session.tail = r.tail.len() as u64;
-    Ok(session)
+    Ok(lsn)
 }

@@ -78,6 +78,58 @@ impl<'a> SessionSpec<'a> {
     }
 }
 
+/// Bring a stale session (see [`crate::SessionSlot::stale`]) up to the log
+/// in place: the records after its last one, replayed onto a copy of its
+/// state, then taken. Whether it is now current. Not if it was never
+/// replayed, was deleted, or the log has no longer the record it ended at
+/// (a snapshot made elsewhere covers it, or the session was deleted and
+/// made again), cannot be read now, or a record does not replay: then it
+/// is read again whole, snapshot and tail. A session another localizer
+/// stepped, or whose append went unanswered across a leader's election,
+/// so costs one read from the stream's leader (the record it ended at,
+/// the subject's last, and the records since), where reading it whole
+/// needs the snapshot store's leader too and decodes every place.
+fn catch_up(log: &dyn semmap_journal::StepLog, key: &str, slot: &Arc<SessionSlot>) -> bool {
+    use std::sync::atomic::Ordering;
+    let unrestored = lock(&slot.unrestored);
+    if unrestored.is_some() {
+        return false;
+    }
+    let mut s = slot.lock();
+    if s.deleted {
+        return false;
+    }
+    // Another call caught it up while this one waited for the lock.
+    if !slot.stale.load(Ordering::Acquire) {
+        return true;
+    }
+    let tail = match log.tail(key, s.lsn) {
+        Ok(tail) => tail,
+        Err(e) => {
+            tracing::debug!(session = %key, error = %e, "a stale session is read again whole");
+            return false;
+        }
+    };
+    if !tail.is_empty() {
+        let mut state = s.state.clone();
+        let (params, ontology) = (s.meta.params.clone(), s.ontology.clone());
+        match log::replay(&params, &ontology, &mut state, &tail) {
+            Ok(last) => {
+                s.state = state;
+                s.lsn = last.unwrap_or(s.lsn);
+                s.tail += tail.len() as u64;
+                s.graph = None;
+            }
+            Err(why) => {
+                tracing::warn!(session = %key, %why, "a stale session's new records do not replay onto it; it is read again whole");
+                return false;
+            }
+        }
+    }
+    slot.stale.store(false, Ordering::Release);
+    true
+}
+
 impl Hub {
     /// One of the caller's sessions, by the id the caller knows; another
     /// tenant's session is NOT_FOUND, exactly as a missing one.
@@ -108,6 +160,11 @@ impl Hub {
         let Some(log) = self.log.as_ref().filter(|l| l.shared()) else {
             return Ok(stale);
         };
+        if let Some(slot) = &stale
+            && catch_up(log.as_ref(), key, slot)
+        {
+            return Ok(stale);
+        }
         // The placeholder is made before the registry is locked for
         // writing: making it reads the registry (the ontology version).
         let placeholder = match log.head(key)? {

@@ -5,20 +5,28 @@
 //! one; it never quarantines the session, which would refuse it for good.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use semmap_app::{Caller, Hub, HubConfig, HubError, JournalError, MemoryLog, Recovered, SessionSpec, StepLog};
-use semmap_core::mapping::Odometry;
+use semmap_core::mapping::{Odometry, StateSnapshot};
 use semmap_journal::Done;
 use semmap_ontology::RdfFormat;
 use semmap_store::Storage;
 
 /// A log shared with other hubs, whose records cannot be read while
-/// `unreadable` is set.
+/// `unreadable` is set; with `lose_next_ack`, the next append is stored
+/// but answered UNAVAILABLE (an acknowledgement lost with a stream
+/// leader); with `fence_next`, the next append is refused as fenced and
+/// not stored (what JetStream does to a writer behind another one; set
+/// when another hub has appended). `whole_reads` counts the sessions read
+/// whole (`head`).
 #[derive(Default)]
 struct Shared {
     inner: MemoryLog,
     unreadable: AtomicBool,
+    lose_next_ack: AtomicBool,
+    fence_next: AtomicBool,
+    whole_reads: AtomicUsize,
 }
 
 impl StepLog for Shared {
@@ -26,7 +34,14 @@ impl StepLog for Shared {
         self.inner.append(stream, record)
     }
     fn append_then(&self, stream: &str, record: Vec<u8>, done: Done) {
-        done(self.inner.append(stream, &record))
+        if self.fence_next.swap(false, Ordering::SeqCst) {
+            return done(Err(JournalError::Fenced { stream: stream.to_string(), expected: 0 }));
+        }
+        let stored = self.inner.append(stream, &record);
+        if stored.is_ok() && self.lose_next_ack.swap(false, Ordering::SeqCst) {
+            return done(Err(JournalError::Unavailable("appending a step: timed out".into())));
+        }
+        done(stored)
     }
     fn snapshot(&self, stream: &str, upto: u64, state: &[u8]) -> Result<(), JournalError> {
         self.inner.snapshot(stream, upto, state)
@@ -51,6 +66,7 @@ impl StepLog for Shared {
         self.inner.tail(stream, after)
     }
     fn head(&self, stream: &str) -> Result<Option<Recovered>, JournalError> {
+        self.whole_reads.fetch_add(1, Ordering::SeqCst);
         Ok(self.inner.heads()?.into_iter().find(|r| r.stream == stream))
     }
     fn shared(&self) -> bool {
@@ -99,4 +115,40 @@ fn a_log_that_cannot_be_read_now_fails_the_call_and_quarantines_nothing() {
     log.unreadable.store(false, Ordering::SeqCst);
     assert_eq!(step(&b, 80.0, "pharmacy").unwrap(), 3);
     assert_eq!(b.get_session(&Caller::local(), "s").unwrap().steps, 3);
+}
+
+/// A step stored but answered UNAVAILABLE (its acknowledgement lost with a
+/// stream leader), and steps another process took: the session is caught
+/// up from the records after its last one, in place, never read whole
+/// again, and ends as the log has it.
+#[test]
+fn a_stale_session_is_caught_up_from_its_new_records_without_a_whole_read() {
+    let log = Arc::new(Shared::default());
+    let a = hub_on(log.clone());
+    a.create_session(&Caller::local(), SessionSpec { id: "s", ..SessionSpec::on("urban") }).unwrap();
+    assert_eq!(step(&a, 0.0, "bakery").unwrap(), 1);
+    let whole = log.whole_reads.load(Ordering::SeqCst);
+
+    log.lose_next_ack.store(true, Ordering::SeqCst);
+    match step(&a, 80.0, "church") {
+        Err(HubError::Journal(JournalError::Unavailable(_))) => {}
+        other => panic!("expected the lost acknowledgement's UNAVAILABLE, got {other:?}"),
+    }
+    // The step is in the log: the next call finds it there.
+    assert_eq!(a.get_session(&Caller::local(), "s").unwrap().steps, 2);
+    assert_eq!(step(&a, 80.0, "pharmacy").unwrap(), 3);
+
+    // Another hub (another localizer) steps it twice: `a`'s next append is
+    // fenced, and `a` catches up on both and takes its step after them.
+    let b = hub_on(log.clone());
+    assert_eq!(step(&b, 80.0, "school").unwrap(), 4);
+    assert_eq!(step(&b, 80.0, "bakery").unwrap(), 5);
+    let whole_b = log.whole_reads.load(Ordering::SeqCst);
+    log.fence_next.store(true, Ordering::SeqCst);
+    assert_eq!(step(&a, 80.0, "church").unwrap(), 6, "taken after b's two steps");
+    assert_eq!(a.get_session(&Caller::local(), "s").unwrap().steps, 6);
+    assert_eq!(log.whole_reads.load(Ordering::SeqCst), whole_b, "a read nothing whole");
+    assert_eq!(whole_b - whole, 1, "only b's first call read the session whole");
+    let map_of = |hub: &Hub| StateSnapshot::from(&hub.get_map(&Caller::local(), "s").unwrap().state);
+    assert_eq!(map_of(&a), map_of(&hub_on(log.clone())), "the caught-up map is the log's, read whole");
 }

@@ -1015,23 +1015,53 @@ impl StepLog for NatsLog {
         let (subject, name) = (self.subject(stream), stream.to_string());
         let timeout = self.timeout;
         let (records, head) = self.wait(async move {
-            // The chain's value at `after`: the snapshot's, the record's at
-            // `after`, or the start.
-            let anchor = match read_snapshot(&snapshots, &name, timeout).await? {
-                Some((upto, chain, _)) if upto == after => chain,
-                _ if after == 0 => chain_start(&name),
-                _ => {
-                    let m = handle.get_raw_message(after).await.map_err(|e| unavailable("reading a record", e))?;
-                    m.headers.get(CHAIN_HEADER).and_then(|v| chain_of(v.as_str())).ok_or_else(|| {
-                        JournalError::Corrupt(format!("record {after} of {name:?} has no chain header"))
-                    })?
+            // The chain's value at `after`: the start, the record's at
+            // `after` (kept by every purge, so a session caught up from its
+            // last record needs only the stream's leader, not the snapshot
+            // store's), or, that record gone, the snapshot's if it covers
+            // exactly `after`.
+            let anchor = if after == 0 {
+                chain_start(&name)
+            } else {
+                let at = patiently(timeout, "reading a record", || async {
+                    match handle.get_raw_message(after).await {
+                        Ok(m) => Ok(Some(m)),
+                        Err(e) if e.kind() == jetstream::stream::LastRawMessageErrorKind::NoMessageFound => Ok(None),
+                        Err(e) => Err(unavailable("reading a record", e)),
+                    }
+                })
+                .await?;
+                match at {
+                    Some(m) if m.subject.as_str() == subject => {
+                        m.headers.get(CHAIN_HEADER).and_then(|v| chain_of(v.as_str())).ok_or_else(|| {
+                            JournalError::Corrupt(format!("record {after} of {name:?} has no chain header"))
+                        })?
+                    }
+                    Some(m) => {
+                        return Err(JournalError::Corrupt(format!(
+                            "record {after} is on subject {}, not {name:?}'s",
+                            m.subject
+                        )));
+                    }
+                    None => match read_snapshot(&snapshots, &name, timeout).await? {
+                        Some((upto, chain, _)) if upto == after => chain,
+                        _ => {
+                            return Err(JournalError::Unavailable(format!(
+                                "record {after} of {name:?} is no longer in the log (a snapshot covers it, or the \
+                                 session was deleted): read it from its snapshot"
+                            )));
+                        }
+                    },
                 }
             };
-            let last = match handle.get_last_raw_message_by_subject(&subject).await {
-                Ok(m) => m.sequence,
-                Err(e) if e.kind() == jetstream::stream::LastRawMessageErrorKind::NoMessageFound => 0,
-                Err(e) => return Err(unavailable("reading a session's last record", e)),
-            };
+            let last = patiently(timeout, "reading a session's last record", || async {
+                match handle.get_last_raw_message_by_subject(&subject).await {
+                    Ok(m) => Ok(m.sequence),
+                    Err(e) if e.kind() == jetstream::stream::LastRawMessageErrorKind::NoMessageFound => Ok(0),
+                    Err(e) => Err(unavailable("reading a session's last record", e)),
+                }
+            })
+            .await?;
             let mut records = Vec::new();
             let mut chain = anchor;
             if last > after {
