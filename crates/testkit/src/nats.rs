@@ -36,10 +36,6 @@ pub fn nats_server_bin() -> Result<PathBuf, String> {
         .into())
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free loopback port")
-}
-
 /// One node of a [`NatsCluster`].
 struct Node {
     name: String,
@@ -65,17 +61,47 @@ impl NatsCluster {
 
     /// [`NatsCluster::start`], each node's file store limited to
     /// `max_file_store` bytes (JetStream's `max_file_store`), if given.
+    ///
+    /// Tests start clusters side by side, and a port found free may be
+    /// taken by another process (a node's outgoing route, another test's
+    /// client) before its node binds it; a node that cannot is never
+    /// healthy. So a cluster that is not healthy within 30 s is stopped and
+    /// started again on other ports in a directory of its own (at most
+    /// three times); the error names what each node logged last.
     pub fn start_limited(dir: &Path, max_file_store: Option<u64>) -> Result<NatsCluster, String> {
-        let limit = max_file_store.map(|b| format!(", max_file_store: {b}")).unwrap_or_default();
         let bin = nats_server_bin()?;
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let ports: Vec<(u16, u16, u16)> = (0..3).map(|_| (free_port(), free_port(), free_port())).collect();
+        let mut failures = Vec::new();
+        for attempt in 0..3 {
+            let root = if attempt == 0 { dir.to_path_buf() } else { dir.join(format!("retry-{attempt}")) };
+            let mut cluster = NatsCluster::configure(bin.clone(), &root, max_file_store)?;
+            let started = (0..3).try_for_each(|i| cluster.start_node(i));
+            match started.and_then(|()| cluster.wait_healthy(Duration::from_secs(30))) {
+                Ok(()) => return Ok(cluster),
+                Err(e) => {
+                    failures.push(format!("attempt {}: {e}; {}", attempt + 1, cluster.log_tails(3)));
+                    // Dropped: its nodes are killed.
+                }
+            }
+        }
+        Err(failures.join("\n"))
+    }
+
+    /// Three nodes' configurations under `root`, on ports distinct from
+    /// each other (each held until all are chosen), not started.
+    fn configure(bin: PathBuf, root: &Path, max_file_store: Option<u64>) -> Result<NatsCluster, String> {
+        let limit = max_file_store.map(|b| format!(", max_file_store: {b}")).unwrap_or_default();
+        std::fs::create_dir_all(root).map_err(|e| format!("{}: {e}", root.display()))?;
+        let held: Vec<TcpListener> = (0..9)
+            .map(|_| TcpListener::bind("127.0.0.1:0").map_err(|e| format!("a free loopback port: {e}")))
+            .collect::<Result<_, _>>()?;
+        let port = |i: usize| held[i].local_addr().map(|a| a.port()).expect("a bound listener has an address");
+        let ports: Vec<(u16, u16, u16)> = (0..3).map(|n| (port(3 * n), port(3 * n + 1), port(3 * n + 2))).collect();
         let routes: Vec<String> = ports.iter().map(|(_, r, _)| format!("nats-route://127.0.0.1:{r}")).collect();
         let mut nodes = Vec::new();
         for (i, (client, route, monitor)) in ports.iter().enumerate() {
             let name = format!("n{}", i + 1);
-            let store = dir.join(format!("{name}-store"));
-            let config = dir.join(format!("{name}.conf"));
+            let store = root.join(format!("{name}-store"));
+            let config = root.join(format!("{name}.conf"));
             let text = format!(
                 "server_name: {name}\nlisten: 127.0.0.1:{client}\nhttp: 127.0.0.1:{monitor}\n\
                  jetstream {{ store_dir: \"{}\", sync_interval: always{limit} }}\n\
@@ -86,12 +112,21 @@ impl NatsCluster {
             std::fs::write(&config, text).map_err(|e| format!("{}: {e}", config.display()))?;
             nodes.push(Node { name, client_port: *client, monitor_port: *monitor, config, child: None });
         }
-        let mut cluster = NatsCluster { bin, dir: dir.to_path_buf(), nodes };
-        for i in 0..3 {
-            cluster.start_node(i)?;
-        }
-        cluster.wait_healthy(Duration::from_secs(30))?;
-        Ok(cluster)
+        drop(held);
+        Ok(NatsCluster { bin, dir: root.to_path_buf(), nodes })
+    }
+
+    /// The last `lines` lines of each node's log, for an error message.
+    fn log_tails(&self, lines: usize) -> String {
+        self.nodes
+            .iter()
+            .map(|n| {
+                let text = std::fs::read_to_string(self.dir.join(format!("{}.log", n.name))).unwrap_or_default();
+                let tail: Vec<&str> = text.lines().rev().take(lines).collect::<Vec<_>>().into_iter().rev().collect();
+                format!("{} logged: {}", n.name, tail.join(" | "))
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
     }
 
     fn start_node(&mut self, i: usize) -> Result<(), String> {
