@@ -283,6 +283,13 @@ fn a_lost_quorum_is_an_outage_that_clears_when_the_nodes_are_back() {
             Err(JournalError::Unavailable(e)) if started.elapsed() < Duration::from_secs(30) => {
                 eprintln!("not yet: {e}");
             }
+            // "two" was kept by the old leader and committed once the
+            // quorum was back, after this log read the subject's end: the
+            // append is fenced (by this log's own record, of unknown
+            // outcome until now), the end read again at the next one.
+            Err(JournalError::Fenced { .. }) if started.elapsed() < Duration::from_secs(30) => {
+                eprintln!("fenced by the committed \"two\"");
+            }
             other => panic!("an append once the nodes are back: {other:?}"),
         }
     };
