@@ -267,7 +267,7 @@ impl NatsLog {
             Ok::<_, JournalError>((js, partitions))
         })?;
         for p in &partitions {
-            runtime.spawn(probe(p.stream.clone(), p.outage.clone()));
+            runtime.spawn(probe(p.stream.clone(), p.claims.clone(), p.outage.clone()));
         }
         Ok(NatsLog {
             runtime: Some(runtime),
@@ -565,15 +565,32 @@ const PEER_SILENT: Duration = Duration::from_secs(4);
 /// reports (NOT_SERVING) while a cluster has lost its quorum or elects a
 /// leader. Appends do not wait for it: they are tried, and fail
 /// UNAVAILABLE after the log's timeout if the cluster does not take them.
-async fn probe(stream: stream::Stream, outage: Arc<Mutex<Option<String>>>) {
+///
+/// The stream's state can be stale: a node left alone may answer from what
+/// it last knew (a leader, replicas heard from a moment ago) for as long as
+/// it stays alone (a clean-clone CI run saw no outage for 20 s with two of
+/// three nodes down). So the probe also writes: a put of key
+/// [`PROBE_KEY`] in the partition's claims' bucket, which only a quorum of
+/// that bucket's replicas can acknowledge (one small write a second; the
+/// bucket keeps one value per key, so nothing accumulates).
+async fn probe(stream: stream::Stream, claims: kv::Store, outage: Arc<Mutex<Option<String>>>) {
     let name = stream.cached_info().config.name.clone();
     let mut failed = 0u32;
     loop {
-        let found = match tokio::time::timeout(ATTEMPT, stream.get_info()).await {
+        let mut found = match tokio::time::timeout(ATTEMPT, stream.get_info()).await {
             Ok(Ok(info)) => quorum_lost(&info),
             Ok(Err(e)) => Some(format!("the step log's stream {name} does not answer: {e}")),
             Err(_) => Some(format!("the step log's stream {name} did not answer within {ATTEMPT:?}")),
         };
+        if found.is_none() {
+            found = match tokio::time::timeout(ATTEMPT, claims.put(PROBE_KEY, unix_ms().to_string().into())).await {
+                Ok(Ok(_)) => None,
+                Ok(Err(e)) => Some(format!("a write beside the step log's stream {name} is refused: {e}")),
+                Err(_) => {
+                    Some(format!("a write beside the step log's stream {name} is not acknowledged within {ATTEMPT:?}"))
+                }
+            };
+        }
         failed = if found.is_some() { failed + 1 } else { 0 };
         if found.is_none() || failed >= PROBES_TO_REPORT {
             let mut now = outage.lock().unwrap_or_else(|p| p.into_inner());
@@ -588,6 +605,10 @@ async fn probe(stream: stream::Stream, outage: Arc<Mutex<Option<String>>>) {
         tokio::time::sleep(PROBE_EVERY).await;
     }
 }
+
+/// The key the probe writes in a partition's claims' bucket: not the hex of
+/// any session key (it has letters past `f`), so no claim is ever it.
+const PROBE_KEY: &str = "probe";
 
 /// Why a stream as its `info` describes it cannot commit, if it cannot: no
 /// leader, or fewer than a quorum of its replicas (the leader and those it
