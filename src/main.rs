@@ -38,6 +38,12 @@ enum Command {
     },
     /// Run the gRPC service.
     Serve(ServeArgs),
+    /// Run a projector of a cluster (needs --cluster): it follows the
+    /// cluster's step log, holds every session of it in memory as the
+    /// localizers step them, and serves reads (Query, /sparql, GetMap,
+    /// ExportMap, GetSession, ListSessions, WatchSession); writes are
+    /// refused FAILED_PRECONDITION (docs/cluster.md, "Projectors").
+    Project(ServeArgs),
     /// Run the paper's simulation (Table 1) or your own worlds.
     Simulate(Box<simulate::SimulateArgs>),
 }
@@ -267,7 +273,8 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate(args) => simulate::run(*args)?,
-        Command::Serve(args) => serve(args)?,
+        Command::Serve(args) => serve(args, false)?,
+        Command::Project(args) => serve(args, true)?,
         Command::Ontology { command: OntologyCommand::Check { file, format } } => {
             let (o, secs) = load(&file, format.as_deref())?;
             let n = o.class_count();
@@ -357,9 +364,17 @@ fn trim_after_deletes(hub: &std::sync::Arc<semmap_app::Hub>) {
     }
 }
 
-fn serve(args: ServeArgs) -> anyhow::Result<()> {
+/// `semmap serve`, or with `projector` `semmap project`.
+fn serve(args: ServeArgs, projector: bool) -> anyhow::Result<()> {
     use std::sync::Arc;
     use tracing_subscriber::EnvFilter;
+
+    if projector && args.cluster.is_none() {
+        anyhow::bail!(
+            "semmap project follows a cluster's step log: give --cluster NATS_URLS (a lone server's reads are \
+             served by semmap serve itself)"
+        );
+    }
 
     let filter = EnvFilter::try_from_env("SEMMAP_LOG").unwrap_or_else(|_| EnvFilter::new("info"));
     match args.log_format {
@@ -404,6 +419,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         query_max_chain: args.query_max_chain,
         query_max_total: args.query_max_total,
         query_max_parse_work: args.query_max_parse_work,
+        projector,
         ..semmap_app::HubConfig::default()
     };
     let log: Arc<dyn semmap_app::StepLog> = match &args.cluster {
@@ -437,6 +453,9 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         hub.load_ontology(&semmap_app::Caller::local(), name, &bytes, format)
             .with_context(|| format!("loading {file} as {name}"))?;
     }
+    if projector {
+        hub.follow_log().context("following the cluster's step log")?;
+    }
     trim_after_deletes(&hub);
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     let served = runtime.block_on(async move {
@@ -450,7 +469,7 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         use tokio::signal::unix::{SignalKind, signal};
         let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
         let mut interrupt = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
-        tracing::info!(%addr, data_dir = %args.data_dir.display(), "semmap serving");
+        tracing::info!(%addr, data_dir = %args.data_dir.display(), projector, "semmap serving");
         // Printed for scripts and tests that start the server on port 0.
         println!("listening on {addr}");
         let grace = std::time::Duration::from_millis(args.shutdown_grace_ms);

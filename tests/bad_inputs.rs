@@ -111,6 +111,7 @@ fn sparql(q: impl Into<String>, sessions: &[&str], format: pb::ResultFormat) -> 
         format: format as i32,
         timeout_ms: 0,
         row_limit: 0,
+        commit_tokens: Vec::new(),
     }
 }
 

@@ -76,7 +76,7 @@ async fn serial(walk: &[Step]) -> Vec<pb::LocalizeResponse> {
     c.create_session(create_req("w")).await.unwrap();
     let mut out = Vec::new();
     for st in walk {
-        out.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+        out.push(common::answer(c.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     server.stop().await;
     out
@@ -121,7 +121,7 @@ async fn two_localizers_by_turns_answer_as_one_server_alone() {
     let mut answers = Vec::new();
     for (i, st) in walk.iter().enumerate() {
         let c = if i % 2 == 0 { &mut ca } else { &mut cb };
-        answers.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+        answers.push(common::answer(c.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     assert_eq!(answers, expected, "by turns, two localizers must answer as one server walking alone");
     // Reads are a localizer's memory: the last writer shows every step, the
@@ -149,12 +149,12 @@ async fn a_killed_localizer_s_session_goes_on_elsewhere_unchanged() {
     ca.create_session(create_req("w")).await.unwrap();
     let mut answers = Vec::new();
     for st in first {
-        answers.push(ca.localize(localize_req("w", st)).await.unwrap().into_inner());
+        answers.push(common::answer(ca.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     a.kill();
     let mut cb = client(b.url()).await;
     for st in second {
-        answers.push(cb.localize(localize_req("w", st)).await.unwrap().into_inner());
+        answers.push(common::answer(cb.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     assert_eq!(answers, expected, "a session moved after a SIGKILL must answer as if never moved");
     assert_eq!(records_of(&cluster, "w"), walk.len());
@@ -193,7 +193,7 @@ async fn behind_the_router_a_session_stays_on_one_localizer_until_it_dies() {
     // The sessions' steps interleaved, as concurrent walkers' would be.
     for st in first {
         for id in &ids {
-            let r = c.localize(about_session(id, localize_req(id, st))).await.unwrap().into_inner();
+            let r = common::answer(c.localize(about_session(id, localize_req(id, st))).await.unwrap().into_inner());
             assert_eq!(r, expected[r.step as usize - 1], "session {id}, step {}", r.step);
         }
     }
@@ -211,7 +211,7 @@ async fn behind_the_router_a_session_stays_on_one_localizer_until_it_dies() {
     for st in second {
         for id in &ids {
             let r = c.localize(about_session(id, localize_req(id, st))).await.unwrap_or_else(|e| panic!("{id}: {e}"));
-            let r = r.into_inner();
+            let r = common::answer(r.into_inner());
             assert_eq!(r, expected[r.step as usize - 1], "session {id} after the move, step {}", r.step);
         }
     }
@@ -292,7 +292,7 @@ async fn two_localizers_creating_one_id_at_once_make_one_session() {
         let mut answers = Vec::new();
         for (i, st) in walk.iter().enumerate() {
             let c = if i % 2 == 0 { &mut cb } else { &mut ca };
-            answers.push(c.localize(localize_req(&id, st)).await.unwrap().into_inner());
+            answers.push(common::answer(c.localize(localize_req(&id, st)).await.unwrap().into_inner()));
         }
         assert_eq!(answers, expected, "round {round}");
         assert_eq!(records_of(&cluster, &id), walk.len());
@@ -338,7 +338,7 @@ async fn without_its_quorum_the_cluster_refuses_steps_and_health_says_so_until_i
     c.create_session(create_req("w")).await.unwrap();
     let mut answers = Vec::new();
     for st in &walk[..5] {
-        answers.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+        answers.push(common::answer(c.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     until_health(&a.url(), ServingStatus::Serving, Duration::from_secs(10)).await;
 
@@ -366,7 +366,7 @@ async fn without_its_quorum_the_cluster_refuses_steps_and_health_says_so_until_i
         answers.push(expected[5].clone());
     }
     for st in &walk[at..] {
-        answers.push(c.localize(localize_req("w", st)).await.unwrap().into_inner());
+        answers.push(common::answer(c.localize(localize_req("w", st)).await.unwrap().into_inner()));
     }
     assert_eq!(answers, expected, "the walk across the outage answers as a serial run");
     assert_eq!(records_of(&cluster, "w"), walk.len());
@@ -396,4 +396,123 @@ async fn a_localizer_with_another_number_of_partitions_is_refused_at_start() {
     assert!(text.contains("is partition 0 of 2") && text.contains("not 0 of 3"), "{text}");
     // The first one serves on.
     ca.get_session(pb::GetSessionRequest { session_id: "w".into() }).await.unwrap();
+}
+
+fn projector(dir: &std::path::Path, cluster: &NatsCluster) -> Server {
+    semmap_testkit::serve!(dir)
+        .projector()
+        .args(["--cluster", &cluster.urls()])
+        .start()
+        .unwrap_or_else(|e| panic!("a projector on the cluster did not start: {e}"))
+}
+
+/// The steps and places of session `id` as a query on `url` sees them,
+/// waiting for `tokens` first.
+async fn steps_and_places(url: String, id: &str, tokens: Vec<String>) -> Result<(u64, u64), tonic::Status> {
+    use semmap_grpc::pb::query_service_client::QueryServiceClient;
+    let mut q = QueryServiceClient::new(Channel::from_shared(url).unwrap().connect().await.unwrap());
+    let text = "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?steps (COUNT(?p) AS ?places) WHERE { \
+                ?m smm:steps ?steps . OPTIONAL { ?p a smm:Place } } GROUP BY ?steps";
+    let mut stream = q
+        .query(pb::QueryRequest {
+            query: text.into(),
+            sessions: vec![id.into()],
+            format: pb::ResultFormat::Tsv as i32,
+            timeout_ms: 20_000,
+            commit_tokens: tokens,
+            ..Default::default()
+        })
+        .await?
+        .into_inner();
+    let mut data = Vec::new();
+    while let Some(chunk) = stream.message().await? {
+        data.extend(chunk.data);
+    }
+    let text = String::from_utf8(data).unwrap();
+    let row = text.lines().nth(1).unwrap_or_else(|| panic!("no row in {text:?}"));
+    let number = |cell: &str| cell.split('"').nth(1).unwrap_or(cell).parse::<u64>().unwrap();
+    let (steps, places) = row.split_once('\t').unwrap();
+    Ok((number(steps), number(places)))
+}
+
+/// A projector follows what a localizer steps: a query on it carrying a
+/// step's commit token sees that step (read-your-writes across processes),
+/// steps taken after it arrive by themselves (the projector follows the
+/// log, nobody asks it to catch up), it refuses writes, and a projector
+/// started after the walk from the log alone holds the same map.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_projector_follows_the_localizers_and_a_commit_token_reads_its_step() {
+    let walk = walk();
+    let dir = tempfile::tempdir().unwrap();
+    let cluster = NatsCluster::start(&dir.path().join("nats")).expect("a three-node cluster starts");
+    let a = localizer(&dir.path().join("a"), &cluster);
+    let b = localizer(&dir.path().join("b"), &cluster);
+    let p = projector(&dir.path().join("p"), &cluster);
+    let (mut ca, mut cp) = (client(a.url()).await, client(p.url()).await);
+    ca.create_session(create_req("w")).await.unwrap();
+
+    let refused = cp.create_session(create_req("x")).await.expect_err("a projector took a write");
+    assert_eq!(refused.code(), tonic::Code::FailedPrecondition, "{refused:?}");
+    assert!(refused.message().contains("projector"), "{refused:?}");
+    let refused = cp.localize(localize_req("w", &walk[0])).await.expect_err("a projector took a step");
+    assert_eq!(refused.code(), tonic::Code::FailedPrecondition, "{refused:?}");
+
+    // Each step read back through the projector with its token, at once.
+    let half = walk.len() / 2;
+    let mut places = 0;
+    for (i, st) in walk[..half].iter().enumerate() {
+        let r = ca.localize(localize_req("w", st)).await.unwrap().into_inner();
+        places += u64::from(r.created);
+        let seen = steps_and_places(p.url(), "w", vec![r.commit_token.clone()]).await.unwrap();
+        assert_eq!(seen, (i as u64 + 1, places), "the projector's map after step {} ({})", i + 1, r.commit_token);
+        // Another localizer, which follows nothing and read the session at
+        // its first query: only the token brings it up to A's step.
+        let seen = steps_and_places(b.url(), "w", vec![r.commit_token.clone()]).await.unwrap();
+        assert_eq!(seen, (i as u64 + 1, places), "localizer B's map after step {} ({})", i + 1, r.commit_token);
+    }
+
+    // Tokens are checked: of a session the query does not name, or not one.
+    let r = ca.localize(localize_req("w", &walk[half])).await.unwrap().into_inner();
+    let behind = steps_and_places(b.url(), "w", Vec::new()).await.unwrap();
+    assert_eq!(behind, (half as u64, places), "without a token, B shows the session as it last read it");
+    places += u64::from(r.created);
+    let e = steps_and_places(p.url(), "other", vec![r.commit_token.clone()]).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    assert!(e.message().contains("commit_tokens[0]"), "{e:?}");
+    let e = steps_and_places(p.url(), "w", vec!["w@x".into()]).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument, "{e:?}");
+    assert!(e.message().contains("\"w@x\""), "{e:?}");
+
+    // The rest without tokens: the projector has them within seconds.
+    for st in &walk[half + 1..] {
+        let r = ca.localize(localize_req("w", st)).await.unwrap().into_inner();
+        places += u64::from(r.created);
+    }
+    let expected = (walk.len() as u64, places);
+    let until = std::time::Instant::now() + Duration::from_secs(20);
+    loop {
+        let seen = steps_and_places(p.url(), "w", Vec::new()).await.unwrap();
+        if seen == expected {
+            break;
+        }
+        assert!(std::time::Instant::now() < until, "the projector did not follow: it has {seen:?}, not {expected:?}");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+
+    // A projector from scratch, from the log alone: the same map.
+    let fresh = projector(&dir.path().join("q"), &cluster);
+    let export = |url: String| async move {
+        let mut c = client(url).await;
+        let r = c
+            .export_map(pb::ExportMapRequest { session_id: "w".into(), format: pb::MapFormat::Turtle as i32 })
+            .await
+            .unwrap()
+            .into_inner();
+        r.content
+    };
+    let (incremental, rebuilt) = (export(p.url()).await, export(fresh.url()).await);
+    assert!(!incremental.is_empty());
+    assert_eq!(incremental, rebuilt, "a projector rebuilt from the log differs from one that followed it");
+    let on_a = export(a.url()).await;
+    assert_eq!(incremental, on_a, "the projector's map differs from the localizer's");
 }

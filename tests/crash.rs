@@ -143,6 +143,15 @@ pub mod harness {
         tokio::time::timeout(CALL_TIMEOUT, f).await.expect("call timed out").expect("call failed").into_inner()
     }
 
+    /// An answer without its commit token, which names the step's place in
+    /// the log: the reference server's log holds other records than the
+    /// crashed one's, the answers must be equal otherwise.
+    fn without_token(mut r: pb::LocalizeResponse) -> pb::LocalizeResponse {
+        assert!(!r.commit_token.is_empty(), "step {} has no commit token", r.step);
+        r.commit_token.clear();
+        r
+    }
+
     /// One session's progress through a cycle.
     struct Run {
         answers: Vec<pb::LocalizeResponse>,
@@ -163,7 +172,7 @@ pub mod harness {
         for i in from..from + max {
             match tokio::time::timeout(CALL_TIMEOUT, c.localize(step_request(k, i))).await {
                 Ok(Ok(r)) => {
-                    let r = r.into_inner();
+                    let r = without_token(r.into_inner());
                     if r.step != i as u64 + 1 {
                         run.failure = Some(format!("{}: step {} answered as step {}", session_id(k), i + 1, r.step));
                         return run;
@@ -277,7 +286,7 @@ pub mod harness {
                         );
                     }
                     if i < len {
-                        answers.push(call(c.localize(step_request(k, i))).await);
+                        answers.push(without_token(call(c.localize(step_request(k, i))).await));
                     }
                 }
                 (answers, maps)

@@ -83,7 +83,7 @@ async fn create(c: &mut Clients, id: &str) -> pb::SessionInfo {
 async fn walk_all(c: &mut Clients, id: &str, steps: &[Step]) -> Vec<pb::LocalizeResponse> {
     let mut out = Vec::new();
     for st in steps {
-        out.push(c.session.localize(localize_req(id, st)).await.unwrap().into_inner());
+        out.push(common::answer(c.session.localize(localize_req(id, st)).await.unwrap().into_inner()));
     }
     out
 }
@@ -132,7 +132,7 @@ async fn a_whole_walk_through_the_api() {
     let mut stream = c.session.walk(tokio_stream::iter(reqs.clone())).await.unwrap().into_inner();
     let mut walked = Vec::new();
     while let Some(r) = stream.message().await.unwrap() {
-        walked.push(r.step.unwrap());
+        walked.push(common::answer(r.step.unwrap()));
     }
     assert_eq!(walked, steps);
 
@@ -161,7 +161,7 @@ async fn a_whole_walk_through_the_api() {
     let (mut answered, mut refused) = (Vec::new(), Vec::new());
     while let Some(r) = stream.message().await.expect("the stream is not ended by a refused step") {
         match (r.step, r.error) {
-            (Some(s), None) => answered.push(s),
+            (Some(s), None) => answered.push(common::answer(s)),
             (None, Some(e)) => refused.push((answered.len(), Code::from(e.code), e.message)),
             other => panic!("exactly one of step and error: {other:?}"),
         }
@@ -410,6 +410,7 @@ async fn query_text(
             format: format as i32,
             timeout_ms: 0,
             row_limit: 0,
+            commit_tokens: Vec::new(),
         })
         .await?
         .into_inner();
@@ -762,5 +763,59 @@ async fn grpc_web_over_http1_with_cors() {
     let trailer = &body[5 + len..];
     assert_eq!(trailer[0], 0x80, "then the trailers frame");
     assert!(String::from_utf8_lossy(&trailer[5..]).contains("grpc-status:0"));
+    server.stop().await;
+}
+
+/// On a lone server every answered step is in memory: a query carrying a
+/// step's commit token runs at once; a token is checked (its form, that the
+/// query names its session) and one ahead of the session, which this
+/// server's log never had, is FAILED_PRECONDITION, not a wait.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_query_with_a_commit_token_sees_its_step_and_a_bad_token_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::start(dir.path()).await;
+    let mut c = clients(&server).await;
+    create(&mut c, "t").await;
+    create(&mut c, "u").await;
+    let mut tokens = Vec::new();
+    for st in square_walk().iter().take(3) {
+        let r = c.session.localize(localize_req("t", st)).await.unwrap().into_inner();
+        tokens.push(r.commit_token);
+    }
+    let lsn = |t: &str| t.strip_prefix("t@").and_then(|l| l.parse::<u64>().ok()).expect("t@<lsn>");
+    assert!(lsn(&tokens[0]) < lsn(&tokens[1]) && lsn(&tokens[1]) < lsn(&tokens[2]), "{tokens:?}");
+    let query = |tokens: Vec<String>, sessions: Vec<String>| pb::QueryRequest {
+        query: "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?n WHERE { ?m smm:steps ?n }".into(),
+        sessions,
+        format: pb::ResultFormat::Tsv as i32,
+        commit_tokens: tokens,
+        ..Default::default()
+    };
+    let run = |req: pb::QueryRequest| {
+        let mut q = c.query.clone();
+        async move {
+            let mut stream = q.query(req).await?.into_inner();
+            let mut data = Vec::new();
+            while let Some(chunk) = stream.message().await? {
+                data.extend(chunk.data);
+            }
+            Ok::<String, tonic::Status>(String::from_utf8(data).unwrap())
+        }
+    };
+    let out = run(query(tokens.clone(), vec!["t".into()])).await.unwrap();
+    assert!(out.lines().nth(1).is_some_and(|l| l.contains('3')), "{out}");
+
+    let e = run(query(vec![tokens[0].clone()], vec!["u".into()])).await.unwrap_err();
+    assert_eq!(e.code(), Code::InvalidArgument, "{e:?}");
+    assert!(e.message().contains("commit_tokens[0]") && e.message().contains("session \"t\""), "{e:?}");
+    for bad in ["t", "t@", "t@0", "t@-1", "@5", "t u@5"] {
+        let e = run(query(vec![tokens[0].clone(), bad.into()], vec!["t".into()])).await.unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument, "{bad:?}: {e:?}");
+        assert!(e.message().contains("commit_tokens[1]") && e.message().contains(bad), "{bad:?}: {e:?}");
+    }
+    let ahead = format!("t@{}", lsn(&tokens[2]) + 1000);
+    let e = run(query(vec![ahead.clone()], vec!["t".into()])).await.unwrap_err();
+    assert_eq!(e.code(), Code::FailedPrecondition, "{e:?}");
+    assert!(e.message().contains(&ahead), "{e:?}");
     server.stop().await;
 }

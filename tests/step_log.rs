@@ -63,6 +63,7 @@ async fn select_csv(c: &mut Clients, q: &str, session: &str) -> String {
             format: pb::ResultFormat::Csv as i32,
             timeout_ms: 0,
             row_limit: 0,
+            commit_tokens: Vec::new(),
         })
         .await
         .unwrap()

@@ -86,3 +86,14 @@ pub async fn http1(addr: SocketAddr, request: Vec<u8>) -> (String, Vec<u8>) {
     let body = if head.contains("transfer-encoding: chunked") { dechunk(&body) } else { body };
     (head, body)
 }
+
+/// A Localize answer with its commit token checked (`<session id>@<lsn>`,
+/// the LSN at least 1) and taken out: where a step lies in the step log
+/// differs between runs of the same walk (other sessions' records, a
+/// cluster's stream), everything else in the answer must not.
+pub fn answer(mut r: semmap_grpc::pb::LocalizeResponse) -> semmap_grpc::pb::LocalizeResponse {
+    let token = std::mem::take(&mut r.commit_token);
+    let lsn = token.rsplit_once('@').and_then(|(_, lsn)| lsn.parse::<u64>().ok());
+    assert!(lsn.is_some_and(|l| l >= 1), "step {}: commit token {token:?} is not <session id>@<lsn>", r.step);
+    r
+}

@@ -146,6 +146,7 @@ def query(
     format: ResultFormat,
     timeout_ms: int,
     row_limit: int,
+    commit_tokens: Sequence[str] = (),
 ) -> query_pb2.QueryRequest:
     return query_pb2.QueryRequest(
         query=query,
@@ -154,4 +155,5 @@ def query(
         format=pb_enum(format),
         timeout_ms=timeout_ms,
         row_limit=row_limit,
+        commit_tokens=list(commit_tokens),
     )

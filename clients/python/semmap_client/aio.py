@@ -452,9 +452,10 @@ class AsyncClient:
         format: ResultFormat = ResultFormat.UNSPECIFIED,
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> RawResult:
         """Run a read-only SPARQL query and return the serialised result, chunks joined."""
-        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit)
+        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit, commit_tokens)
         data = bytearray()
         media_type = ""
         rows = 0
@@ -476,10 +477,16 @@ class AsyncClient:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> QueryAnswer:
         """Run a SPARQL query and parse the answer by its form (as ``Client.query``)."""
         raw = await self.query_raw(
-            query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit
+            query,
+            sessions=sessions,
+            ontologies=ontologies,
+            timeout_ms=timeout_ms,
+            row_limit=row_limit,
+            commit_tokens=commit_tokens,
         )
         return _answer(raw)
 
@@ -491,10 +498,18 @@ class AsyncClient:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> list[Row]:
         """``query`` for a SELECT: the rows (``TypeError`` if the query is of another form)."""
         return _rows(
-            await self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+            await self.query(
+                query,
+                sessions=sessions,
+                ontologies=ontologies,
+                timeout_ms=timeout_ms,
+                row_limit=row_limit,
+                commit_tokens=commit_tokens,
+            )
         )
 
     async def ask(
@@ -505,10 +520,18 @@ class AsyncClient:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> bool:
         """``query`` for an ASK: the answer."""
         return _boolean(
-            await self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+            await self.query(
+                query,
+                sessions=sessions,
+                ontologies=ontologies,
+                timeout_ms=timeout_ms,
+                row_limit=row_limit,
+                commit_tokens=commit_tokens,
+            )
         )
 
     async def construct(
@@ -519,8 +542,16 @@ class AsyncClient:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> Graph:
         """``query`` for a CONSTRUCT or DESCRIBE: the graph."""
         return _graph(
-            await self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+            await self.query(
+                query,
+                sessions=sessions,
+                ontologies=ontologies,
+                timeout_ms=timeout_ms,
+                row_limit=row_limit,
+                commit_tokens=commit_tokens,
+            )
         )

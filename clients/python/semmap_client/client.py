@@ -559,12 +559,13 @@ class Client:
         format: ResultFormat = ResultFormat.UNSPECIFIED,
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> RawResult:
         """Run a read-only SPARQL query and return the serialised result, chunks joined.
 
         Only the named ``sessions`` (maps) and ``ontologies`` are visible to the query.
         """
-        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit)
+        req = rq.query(query, sessions, ontologies, format, timeout_ms, row_limit, commit_tokens)
         data = bytearray()
         media_type = ""
         rows = 0
@@ -584,6 +585,7 @@ class Client:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> QueryAnswer:
         """Run a SPARQL query and parse the answer by its form.
 
@@ -592,9 +594,18 @@ class Client:
         SELECT gives a list of rows (dicts of rdflib terms), ASK a bool,
         CONSTRUCT / DESCRIBE an rdflib ``Graph``. The server picks the form's
         default serialisation (SPARQL JSON or Turtle), which tells them apart.
+        ``commit_tokens`` (``Step.commit_token`` of steps of the named sessions)
+        make the query see those steps, on any process of a cluster.
         """
         return _answer(
-            self.query_raw(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit)
+            self.query_raw(
+                query,
+                sessions=sessions,
+                ontologies=ontologies,
+                timeout_ms=timeout_ms,
+                row_limit=row_limit,
+                commit_tokens=commit_tokens,
+            )
         )
 
     def select(
@@ -605,9 +616,17 @@ class Client:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> list[Row]:
         """``query`` for a SELECT: the rows (``TypeError`` if the query is of another form)."""
-        return _rows(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))
+        return _rows(self.query(
+            query,
+            sessions=sessions,
+            ontologies=ontologies,
+            timeout_ms=timeout_ms,
+            row_limit=row_limit,
+            commit_tokens=commit_tokens,
+        ))
 
     def ask(
         self,
@@ -617,9 +636,17 @@ class Client:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> bool:
         """``query`` for an ASK: the answer."""
-        return _boolean(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))
+        return _boolean(self.query(
+            query,
+            sessions=sessions,
+            ontologies=ontologies,
+            timeout_ms=timeout_ms,
+            row_limit=row_limit,
+            commit_tokens=commit_tokens,
+        ))
 
     def construct(
         self,
@@ -629,6 +656,14 @@ class Client:
         ontologies: Sequence[str] = (),
         timeout_ms: int = 0,
         row_limit: int = 0,
+        commit_tokens: Sequence[str] = (),
     ) -> Graph:
         """``query`` for a CONSTRUCT or DESCRIBE: the graph."""
-        return _graph(self.query(query, sessions=sessions, ontologies=ontologies, timeout_ms=timeout_ms, row_limit=row_limit))
+        return _graph(self.query(
+            query,
+            sessions=sessions,
+            ontologies=ontologies,
+            timeout_ms=timeout_ms,
+            row_limit=row_limit,
+            commit_tokens=commit_tokens,
+        ))

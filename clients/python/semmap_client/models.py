@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import enum
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .pb import ontology_pb2, query_pb2, session_pb2, types_pb2
@@ -394,6 +394,10 @@ class Step:
     """The places this step's map optimisation moved, as (place id, new position)."""
     closure: ClosureCheck | None = None
     """The test of the loop this step closed, when it optimised the map."""
+    commit_token: str = field(default="", compare=False)
+    """Where the step is in the server's step log: pass it to ``query(..., commit_tokens=[...])``
+    and the query sees this step, on any process of a cluster (read-your-writes). Not part of a
+    step's equality: the same walk in another session or on another server is the same steps."""
 
     @classmethod
     def from_pb(cls, m: session_pb2.LocalizeResponse) -> Step:
@@ -407,6 +411,7 @@ class Step:
             top=tuple(Hypothesis.from_pb(h) for h in m.top),
             moved=tuple((p.place_id, Point.from_pb(p.position)) for p in m.moved),
             closure=ClosureCheck(m.closure.delta_chi2, m.closure.accepted) if m.HasField("closure") else None,
+            commit_token=m.commit_token,
         )
 
 

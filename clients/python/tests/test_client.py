@@ -115,6 +115,19 @@ def test_relate_and_likelihood_follow_the_paper_table(client: Client) -> None:
     assert lk.matched.label == "Bakery"
 
 
+def test_a_query_with_a_step_s_commit_token_sees_the_step(client: Client, session_id: str) -> None:
+    steps = walk_square(client, session_id)
+    token = steps[-1].commit_token
+    assert token.startswith(f"{session_id}@"), token
+    q = "PREFIX smm: <https://w3id.org/semmap/vocab#> SELECT ?n WHERE { ?m smm:steps ?n }"
+    rows = client.select(q, sessions=[session_id], commit_tokens=[s.commit_token for s in steps])
+    assert [int(r["n"]) for r in rows] == [len(steps)]
+    with pytest.raises(SemmapError) as err:
+        client.select(q, sessions=[session_id], commit_tokens=["not a token"])
+    assert err.value.code is grpc.StatusCode.INVALID_ARGUMENT
+    assert "commit_tokens[0]" in err.value.message
+
+
 def test_resolve_label(client: Client) -> None:
     classes = client.resolve_label("urban", "chemist")
     assert classes and classes[0].label == "Pharmacy"

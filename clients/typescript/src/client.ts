@@ -177,6 +177,8 @@ export interface Step {
   moved: { placeId: number; position: Point }[];
   /** The chi-square test (2 dof) of the loop this step closed, when it optimised the map. */
   closure: { deltaChi2: number; accepted: boolean } | undefined;
+  /** Where the step is in the server's step log: a query given it (QueryOptions.commitTokens) sees this step. */
+  commitToken: string;
 }
 
 export interface Place {
@@ -261,6 +263,8 @@ export interface QueryOptions {
   ontologies?: string[];
   timeoutMs?: number;
   rowLimit?: number;
+  /** Commit tokens of steps (Step.commitToken) of the named sessions the query must see, on any process of a cluster. */
+  commitTokens?: string[];
 }
 
 export interface CreateSessionOptions {
@@ -345,6 +349,7 @@ export function stepOf(r: LocalizeResponse): Step {
     newPlaceProbability: r.newPlaceProbability,
     moved: r.moved.map((m) => ({ placeId: Number(m.placeId), position: { x: m.position?.xM ?? 0, y: m.position?.yM ?? 0 } })),
     closure: r.closure ? { deltaChi2: r.closure.deltaChi2, accepted: r.closure.accepted } : undefined,
+    commitToken: r.commitToken,
     top: r.top.map((h) => ({
       placeId: Number(h.placeId),
       posterior: h.posterior,
@@ -640,6 +645,7 @@ export class SemmapClient {
         format: opts.format ?? ResultFormat.UNSPECIFIED,
         timeoutMs: opts.timeoutMs ?? 0,
         rowLimit: opts.rowLimit ?? 0,
+        commitTokens: opts.commitTokens ?? [],
       })) {
         chunks.push(c.data);
         mediaType = c.mediaType;

@@ -351,6 +351,17 @@ for (const [name, makeTransport] of [
       );
     });
 
+    test("a query with a step's commit token sees the step; a bad token is INVALID_ARGUMENT", async () => {
+      await c.createSession("urban", { sessionId: id("tok") });
+      const steps = [await c.localize(id("tok"), { labels: ["bakery"] })];
+      steps.push(await c.localize(id("tok"), { labels: ["church"], displacement: { dx: 0, dy: 100 } }));
+      assert.ok(steps.every((s) => s.commitToken.startsWith(`${id("tok")}@`)), JSON.stringify(steps.map((s) => s.commitToken)));
+      const q = SMM + "SELECT ?n WHERE { ?m smm:steps ?n }";
+      const rows = await c.select(q, { sessions: [id("tok")], commitTokens: steps.map((s) => s.commitToken) });
+      assert.deepEqual(rows.map((r) => Number(r.n?.value)), [2]);
+      await rejectsWith(c.select(q, { sessions: [id("tok")], commitTokens: ["nope"] }), Code.InvalidArgument, "commit_tokens[0]");
+    });
+
     test("map optimisation: a closing step says which places moved, and the stored map follows", async () => {
       // A 100 m square walked twice, the dead-reckoned heading drifting 4° further anticlockwise every leg.
       const corners = ["bakery", "church", "pharmacy", "supermarket"];
@@ -551,7 +562,10 @@ for (const [name, makeTransport] of [
       await c.createSession("urban", { sessionId: id("walk"), language: "en" });
       const got: (Step | SemmapError)[] = [];
       for await (const s of c.walk(id("walk"), SQUARE_WALK)) got.push(s);
-      assert.deepEqual(got, expected);
+      // Equal but for where each step lies in the step log (another session's).
+      const untokened = (steps: (Step | SemmapError)[]) =>
+        steps.map((s) => (s instanceof SemmapError ? s : { ...s, commitToken: s.commitToken ? "<token>" : "" }));
+      assert.deepEqual(untokened(got), untokened(expected));
       // A bad label mid-stream is answered with the server's status in its
       // place, changes nothing, and the walk goes on.
       await c.createSession("urban", { sessionId: id("walk-bad") });
@@ -562,7 +576,7 @@ for (const [name, makeTransport] of [
       assert.ok(refused instanceof SemmapError, `step 4 is refused: ${String(refused)}`);
       assert.equal(refused.code, Code.InvalidArgument);
       assert.match(refused.reason, /bakrey/);
-      assert.deepEqual([...seen.slice(0, 3), ...seen.slice(4)], expected);
+      assert.deepEqual(untokened([...seen.slice(0, 3), ...seen.slice(4)]), untokened(expected));
     });
   });
 }

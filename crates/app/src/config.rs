@@ -46,6 +46,12 @@ pub struct HubConfig {
     /// that is more (so a snapshot costs at most one place's bytes per
     /// step, and a restart replays at most that many steps per session).
     pub snapshot_every: u64,
+    /// A projector (`semmap project`): the hub follows a shared step log,
+    /// holding every session of it as other processes step them, and
+    /// serves reads; every write to a session (create, step, import,
+    /// migrate, delete) is refused FAILED_PRECONDITION and it never writes
+    /// to the log (see [`crate::Hub::follow_log`]).
+    pub projector: bool,
 }
 
 impl Default for HubConfig {
@@ -63,6 +69,7 @@ impl Default for HubConfig {
             query_max_total: query::DEFAULT_MAX_TOTAL,
             query_max_parse_work: query::DEFAULT_MAX_PARSE_WORK,
             snapshot_every: 1_000,
+            projector: false,
         }
     }
 }

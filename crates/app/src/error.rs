@@ -66,6 +66,10 @@ pub enum HubError {
     /// The step log failed: the step is not durable, and was not taken.
     #[error("storage failure: the step log: {0}")]
     Journal(#[from] semmap_journal::JournalError),
+    /// What the call waits for did not happen in its time (a commit token's
+    /// step not yet read from a shared log).
+    #[error("{0}")]
+    DeadlineExceeded(String),
     /// A write path failed earlier: try again after a restart.
     #[error("{0}")]
     Unavailable(String),
@@ -146,6 +150,7 @@ impl HubError {
             HubError::NotFound { .. } => ErrorCode::NotFound,
             HubError::AlreadyExists { .. } => ErrorCode::AlreadyExists,
             HubError::FailedPrecondition(_) => ErrorCode::FailedPrecondition,
+            HubError::DeadlineExceeded(_) => ErrorCode::DeadlineExceeded,
             HubError::Query(q) => match q {
                 Q::Syntax(_) | Q::Format { .. } | Q::Unsupported(_) | Q::TooComplex { .. } => {
                     ErrorCode::InvalidArgument

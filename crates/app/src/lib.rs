@@ -21,6 +21,7 @@
 
 mod config;
 mod error;
+mod follow;
 mod log;
 mod maps;
 mod ontologies;
@@ -31,6 +32,7 @@ mod tenants;
 pub use config::HubConfig;
 pub(crate) use error::invalid;
 pub use error::{ErrorCode, HubError};
+pub use follow::{CommitToken, MAX_COMMIT_TOKENS};
 pub use maps::{MapFormat, MapSnapshot};
 pub use ontologies::{BestMatch, LoadOptions, LoadedOntology, ObservationFactor, OntologySummary, Relatedness};
 pub use semmap_core::shown;
@@ -367,7 +369,8 @@ impl Hub {
             deletions: std::sync::atomic::AtomicU64::new(0),
             observer: RwLock::new(None),
         };
-        if let Some(log) = hub.log.clone() {
+        // A projector never writes to the log: no snapshots.
+        if let Some(log) = hub.log.clone().filter(|_| !hub.config.projector) {
             let (queue, every) = (hub.snapshots.clone(), hub.config.snapshot_every);
             let thread = std::thread::Builder::new()
                 .name("semmap-snapshot".into())
@@ -428,7 +431,8 @@ impl Hub {
         if log.shared() {
             // Many processes serve the sessions of a shared log: each reads
             // a session when a call for it first arrives (`read_shared`),
-            // none reads them all at start.
+            // none reads them all at start (a projector reads them all once
+            // its ontologies are loaded: `Hub::follow_log`).
             return Ok(());
         }
         let started = std::time::Instant::now();
@@ -454,10 +458,16 @@ impl Hub {
             log.snapshot(log::ADOPTED_STREAM, 0, b"every session is in this log")?;
             return self.remove_stored_session_graphs();
         }
-        // Each session is registered now, from its snapshot's metadata, and
-        // replayed later: by the restorer thread, or at once by the first
-        // call that needs it. So the server answers before every session
-        // is replayed (a replay costs ≈ 3 µs per record).
+        self.register_heads(streams, read)?;
+        self.remove_stored_session_graphs()
+    }
+
+    /// Register each stream's session from its snapshot's metadata, to be
+    /// replayed later: by the restorer thread, or at once by the first
+    /// call that needs it. So the server answers before every session is
+    /// replayed (a replay costs ≈ 3 µs per record). A session this process
+    /// holds already is left as it is.
+    pub(crate) fn register_heads(&self, streams: Vec<Recovered>, read: std::time::Duration) -> Result<(), HubError> {
         let mut waiting = Vec::new();
         for r in streams {
             if r.stream == log::ADOPTED_STREAM {
@@ -466,7 +476,11 @@ impl Hub {
             let key = r.stream.clone();
             match self.placeholder(r, None) {
                 Ok(new) => {
-                    self.registry.write().expect("registry lock").sessions.insert(key.clone(), new.clone());
+                    let mut reg = self.registry.write().expect("registry lock");
+                    if reg.sessions.contains_key(&key) {
+                        continue;
+                    }
+                    reg.sessions.insert(key.clone(), new.clone());
                     waiting.push((key, new));
                 }
                 Err(why) => self.quarantine_at_start(key, why),
@@ -503,7 +517,7 @@ impl Hub {
             })
             .map_err(|e| HubError::Internal(format!("starting the restore thread: {e}")))?;
         *lock(&self.restorer) = Some(thread);
-        self.remove_stored_session_graphs()
+        Ok(())
     }
 
     /// A slot for a stream's head, its session registered from the

@@ -70,6 +70,7 @@ impl Hub {
         spec: SessionSpec<'_>,
         start: Option<PlaceId>,
     ) -> Result<SessionSummary, HubError> {
+        self.writable()?;
         let rdf_format = match format {
             MapFormat::Turtle => RdfFormat::Turtle,
             MapFormat::JsonLd => json_ld(),

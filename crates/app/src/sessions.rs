@@ -53,6 +53,9 @@ pub struct StepReport {
     pub language: String,
     /// The session instance stepped (see [`Hub::localize_instance`]).
     pub instance: u64,
+    /// Where the step is in the step log, for a query to wait for (see
+    /// [`crate::CommitToken`]); `None` for a hub without a log.
+    pub commit: Option<crate::CommitToken>,
 }
 
 /// What a new session is made of.
@@ -156,7 +159,11 @@ impl Hub {
     /// another process may have made or stepped it. `None`: it is not
     /// there (or the log is not shared). The new slot replaces the stale
     /// one and is replayed by [`Hub::ready`].
-    fn read_shared(&self, key: &str, stale: Option<Arc<SessionSlot>>) -> Result<Option<Arc<SessionSlot>>, HubError> {
+    pub(crate) fn read_shared(
+        &self,
+        key: &str,
+        stale: Option<Arc<SessionSlot>>,
+    ) -> Result<Option<Arc<SessionSlot>>, HubError> {
         let Some(log) = self.log.as_ref().filter(|l| l.shared()) else {
             return Ok(stale);
         };
@@ -314,6 +321,7 @@ impl Hub {
 
     /// Create a session on the latest version of an ontology.
     pub fn create_session(&self, caller: &Caller, spec: SessionSpec<'_>) -> Result<SessionSummary, HubError> {
+        self.writable()?;
         let (meta, o) = self.new_session_meta(caller, spec)?;
         self.insert_session(meta, o, MapState::new())
     }
@@ -367,6 +375,7 @@ impl Hub {
     /// other localizers would go on stepping on the old version's classes.
     /// Returns the session and the version it was on.
     pub fn migrate_session(&self, caller: &Caller, id: &str, version: u32) -> Result<(SessionSummary, u32), HubError> {
+        self.writable()?;
         if self.log.as_ref().is_some_and(|l| l.shared()) {
             return Err(HubError::FailedPrecondition(
                 "MigrateSession is not available in cluster mode (a shared step log): other localizers would go on \
@@ -429,6 +438,7 @@ impl Hub {
 
     /// Delete a session and its map (a quarantined one too).
     pub fn delete_session(&self, caller: &Caller, id: &str) -> Result<(), HubError> {
+        self.writable()?;
         let key = caller.session_key(id)?;
         // Not yet replayed since start-up: replayed now, so that one that
         // cannot be is deleted as a quarantined one.
@@ -563,6 +573,7 @@ impl Hub {
 
     fn begin_step(&self, step: &Step<'_>, may_wait: bool) -> Result<Begun, HubError> {
         let Step { caller, id, expected_instance, odometry, labels } = step;
+        self.writable()?;
         if labels.len() > MAX_LABELS_PER_STEP {
             return Err(invalid("labels", format!("has {} labels; at most {MAX_LABELS_PER_STEP}", labels.len())));
         }
@@ -637,6 +648,7 @@ impl Hub {
             ontology: session.ontology.clone(),
             language: lang,
             instance: slot.instance,
+            commit: None,
         };
         session.graph = None;
         let Some(record) = taken.record else {
@@ -760,7 +772,7 @@ impl Finish {
     }
 
     fn settle(&mut self, logged: Result<u64, semmap_journal::JournalError>) -> Result<StepReport, HubError> {
-        let Some(report) = self.report.take() else {
+        let Some(mut report) = self.report.take() else {
             return Err(HubError::Internal("a step settled twice".into()));
         };
         let result = {
@@ -769,6 +781,7 @@ impl Finish {
                 Ok(lsn) => {
                     s.lsn = lsn;
                     s.tail += 1;
+                    report.commit = Some(crate::CommitToken { id: crate::public_id(&self.key).to_string(), lsn });
                     if let Some(t) = self.trial.take() {
                         s.state = t;
                     }

@@ -1160,6 +1160,111 @@ impl StepLog for NatsLog {
     fn shared(&self) -> bool {
         true
     }
+
+    /// One follower per partition: an ordered push consumer of the
+    /// stream's records after its last at this call, headers only (the
+    /// subject and sequence are what is told; a follower reads the records
+    /// it needs with [`StepLog::tail`], which checks their chain). If the
+    /// consumer fails for good (the stream gone, the cluster away longer
+    /// than the client's retries) it is made again from the record after
+    /// the last one told.
+    fn follow(&self, appended: semmap_journal::Appended) -> Result<bool, JournalError> {
+        let client = self.js.client();
+        for p in &self.partitions {
+            let (handle, prefix, client) = (p.stream.clone(), p.prefix.clone(), client.clone());
+            let timeout = self.timeout;
+            let start = self.wait({
+                let handle = handle.clone();
+                async move {
+                    let info = patiently(timeout, "reading the step log's stream", || async {
+                        handle.get_info().await.map_err(|e| unavailable("reading the step log's stream", e))
+                    })
+                    .await?;
+                    Ok(info.state.last_sequence + 1)
+                }
+            })?;
+            let first = self.wait({
+                let (handle, prefix, client) = (handle.clone(), prefix.clone(), client.clone());
+                async move { follower(&handle, &client, &prefix, start).await }
+            })?;
+            self.rt().spawn(follow_partition(handle, client, prefix, first, start, appended.clone()));
+        }
+        Ok(true)
+    }
+}
+
+/// An ordered push consumer of the records of `prefix`'s subjects from
+/// `start` on, headers only.
+async fn follower(
+    handle: &stream::Stream,
+    client: &async_nats::Client,
+    prefix: &str,
+    start: Lsn,
+) -> Result<jetstream::consumer::push::Ordered, JournalError> {
+    let consumer = handle
+        .create_consumer(jetstream::consumer::push::OrderedConfig {
+            deliver_subject: client.new_inbox(),
+            filter_subject: format!("{prefix}>"),
+            headers_only: true,
+            deliver_policy: jetstream::consumer::DeliverPolicy::ByStartSequence { start_sequence: start },
+            ..Default::default()
+        })
+        .await
+        .map_err(|e| unavailable("following the step log", e))?;
+    consumer.messages().await.map_err(|e| unavailable("following the step log", e))
+}
+
+/// Tell `appended` of every record the follower delivers, in order, each
+/// once per follower (a consumer made again starts after the last told).
+async fn follow_partition(
+    handle: stream::Stream,
+    client: async_nats::Client,
+    prefix: String,
+    first: jetstream::consumer::push::Ordered,
+    start: Lsn,
+    appended: semmap_journal::Appended,
+) {
+    let mut told = start.saturating_sub(1);
+    let mut messages = Some(first);
+    loop {
+        let mut current = match messages.take() {
+            Some(m) => m,
+            None => match follower(&handle, &client, &prefix, told + 1).await {
+                Ok(m) => m,
+                Err(e) => {
+                    tracing::warn!(error = %e, "following the step log failed; trying again in 1 s");
+                    tokio::time::sleep(Duration::from_secs(1)).await;
+                    continue;
+                }
+            },
+        };
+        while let Some(next) = current.next().await {
+            let m = match next {
+                Ok(m) => m,
+                Err(e) => {
+                    tracing::warn!(error = %e, "the step log's follower failed; it is made again");
+                    break;
+                }
+            };
+            let Ok(info) = m.info() else { continue };
+            let seq = info.stream_sequence;
+            if seq <= told {
+                continue;
+            }
+            told = seq;
+            let stream = m
+                .subject
+                .as_str()
+                .strip_prefix(prefix.as_str())
+                .and_then(unhex)
+                .and_then(|b| String::from_utf8(b).ok());
+            match stream {
+                Some(stream) => appended(&stream, seq),
+                None => tracing::warn!(subject = %m.subject, "a record on a subject that names no session"),
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
 }
 
 #[cfg(test)]

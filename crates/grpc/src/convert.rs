@@ -374,6 +374,7 @@ impl From<&StepReport> for pb::LocalizeResponse {
                 .map(|(id, at)| pb::MovedPlace { place_id: id.0, position: Some(pb::Point { x_m: at.x, y_m: at.y }) })
                 .collect(),
             closure: o.closure.as_ref().map(|c| pb::ClosureCheck { delta_chi2: c.delta_chi2, accepted: c.accepted }),
+            commit_token: r.commit.as_ref().map(ToString::to_string).unwrap_or_default(),
         }
     }
 }

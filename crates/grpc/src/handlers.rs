@@ -508,7 +508,9 @@ impl pb::query_service_server::QueryService for QueryApi {
         // deadline the call ends and frees its slot, even if the worker
         // needs a moment more to notice the cancellation.
         let _permit = admit(&self.admit)?;
+        let deadline = std::time::Instant::now() + timeout;
         let work = tokio::task::spawn_blocking(move || {
+            hub.await_commits(&who, &r.sessions, "commit_tokens", &r.commit_tokens, deadline)?;
             let graphs = hub.query_graphs(&who, &r.sessions, &r.ontologies)?;
             hub.query(&r.query, &graphs, format, limits, token)
         });

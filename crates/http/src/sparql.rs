@@ -27,6 +27,9 @@ struct QueryParams {
     ontologies: Vec<String>,
     timeout_ms: u32,
     row_limit: u32,
+    /// `commit-token`: steps the query must see (LocalizeResponse's
+    /// commit_token), as in the gRPC QueryRequest.
+    commit_tokens: Vec<String>,
 }
 
 fn number(name: &str, value: &str) -> Result<u32, Response> {
@@ -51,6 +54,7 @@ impl QueryParams {
                 "ontology" => self.ontologies.push(v),
                 "timeout-ms" => self.timeout_ms = number(&k, &v)?,
                 "row-limit" => self.row_limit = number(&k, &v)?,
+                "commit-token" => self.commit_tokens.push(v),
                 // Other parameters (a client's cache buster, YASGUI's own)
                 // are not the protocol's: ignored, as the protocol allows.
                 _ => {}
@@ -176,7 +180,19 @@ async fn answer_query(
     };
     let limits = face.hub.query_limits(p.timeout_ms, p.row_limit);
     let hub = face.hub.clone();
+    let deadline = std::time::Instant::now() + limits.timeout;
     run(&face, limits, StatusCode::BAD_REQUEST, move |token| {
+        if !p.commit_tokens.is_empty() {
+            // The sessions the query reads, by name or by graph IRI.
+            let mut named = p.sessions.clone();
+            named.extend(
+                p.graph_iris
+                    .iter()
+                    .filter_map(|iri| iri.strip_prefix("urn:semmap:session:"))
+                    .map(|key| semmap_app::public_id(key).to_string()),
+            );
+            hub.await_commits(&who, &named, "commit-token", &p.commit_tokens, deadline)?;
+        }
         let graphs = hub.query_graphs_named(&who, &p.sessions, &p.ontologies, "default-graph-uri", &p.graph_iris)?;
         hub.query(&text, &graphs, formats, limits, token)
     })

@@ -229,3 +229,46 @@ async fn the_console_is_served_from_the_binary() {
     assert!(a.body.len() > 100_000, "YASGUI is bundled");
     assert_eq!(send(&f, get("/console/nope.js", None, None)).await.status, StatusCode::NOT_FOUND);
 }
+
+/// `commit-token` as the gRPC query's `commit_tokens`: a step's token is met
+/// at once (every answered step is in memory here), one of a session the
+/// query does not read is 400 naming the parameter, and so is one ahead of
+/// what this server's log holds (its step is not in this log: gRPC's
+/// FAILED_PRECONDITION, which this face answers 400 as every other).
+#[tokio::test]
+async fn a_commit_token_is_met_and_a_bad_one_is_refused() {
+    let log: Arc<dyn semmap_app::StepLog> = Arc::new(semmap_app::MemoryLog::new());
+    let hub = Arc::new(Hub::open_with_log(Storage::in_memory().unwrap(), Some(log), HubConfig::default()).unwrap());
+    let ttl = semmap_ontology::bundled("urban").unwrap();
+    hub.load_ontology(&Caller::local(), "urban", ttl.as_bytes(), RdfFormat::Turtle).unwrap();
+    hub.create_session(&alice(), SessionSpec { id: "walk", ..SessionSpec::on("urban") }).unwrap();
+    hub.create_session(&alice(), SessionSpec { id: "other", ..SessionSpec::on("urban") }).unwrap();
+    let mut token = String::new();
+    for (dx, word) in [(0.0, "bakery"), (40.0, "church")] {
+        let odo = Odometry::Displacement { dx_m: dx, dy_m: 0.0 };
+        let report = hub.localize(&alice(), "walk", odo, &[word.to_string()]).unwrap();
+        token = report.commit.expect("a hub with a step log gives a commit token").to_string();
+    }
+    let tokens = Tokens::parse(&format!("{ALICE} alice\n")).unwrap();
+    let f = HttpFace { hub, tokens: Some(Arc::new(tokens)), admit: Arc::new(tokio::sync::Semaphore::new(4)) };
+    let ask = |session: &str, token: &str| {
+        format!("/sparql?session={session}&commit-token={}&query={}", enc(token), enc(PLACES))
+    };
+    let a = send(&f, get(&ask("walk", &token), Some(ALICE), Some("text/csv"))).await;
+    assert_eq!((a.status, a.body.trim()), (StatusCode::OK, "n\r\n2"), "{}", a.body);
+    // Named by graph IRI instead of by session: the same.
+    let by_iri = format!(
+        "/sparql?default-graph-uri={}&commit-token={}&query={}",
+        enc("urn:semmap:session:alice:walk"),
+        enc(&token),
+        enc(PLACES)
+    );
+    let a = send(&f, get(&by_iri, Some(ALICE), Some("text/csv"))).await;
+    assert_eq!((a.status, a.body.trim()), (StatusCode::OK, "n\r\n2"), "{}", a.body);
+    let a = send(&f, get(&ask("other", &token), Some(ALICE), Some("text/csv"))).await;
+    assert_eq!(a.status, StatusCode::BAD_REQUEST, "{}", a.body);
+    assert!(a.body.contains("commit-token[0]"), "{}", a.body);
+    let a = send(&f, get(&ask("walk", "walk@999999"), Some(ALICE), Some("text/csv"))).await;
+    assert_eq!(a.status, StatusCode::BAD_REQUEST, "{}", a.body);
+    assert!(a.body.contains("walk@999999") && a.body.contains("ahead"), "{}", a.body);
+}

@@ -199,7 +199,20 @@ pub trait StepLog: Send + Sync {
     fn outage(&self) -> Option<String> {
         None
     }
+    /// Tell `appended` the stream and LSN of every record other processes
+    /// append from now on, as the log learns of them (a projector follows
+    /// a shared log so; records may be told more than once, and are told
+    /// in LSN order per partition of the log). `Ok(false)`: this log has
+    /// no other writers, so there is nothing to follow (this default).
+    fn follow(&self, _appended: Appended) -> Result<bool, JournalError> {
+        Ok(false)
+    }
 }
+
+/// What [`StepLog::follow`] tells of each record appended: its stream and
+/// LSN. It runs on the log's own thread: it must be quick and must not
+/// call back into the log.
+pub type Appended = std::sync::Arc<dyn Fn(&str, Lsn) + Send + Sync>;
 
 /// One write for the committer, in the order the callers made them.
 enum Op {

@@ -57,6 +57,8 @@ pub struct Serve {
     stderr: Stderr,
     file_size_limit: Option<u64>,
     start_timeout: Duration,
+    /// The subcommand: `serve` or `project`.
+    command: &'static str,
 }
 
 /// Why a server did not start.
@@ -102,7 +104,15 @@ impl Serve {
             stderr: Stderr::Inherit,
             file_size_limit: None,
             start_timeout: Duration::from_secs(120),
+            command: "serve",
         }
+    }
+
+    /// `bin project …` instead of `bin serve …`: a projector (it needs
+    /// `--cluster`).
+    pub fn projector(mut self) -> Serve {
+        self.command = "project";
+        self
     }
 
     /// One more flag or value.
@@ -152,7 +162,7 @@ impl Serve {
     /// Start it and wait for its address.
     pub fn start(self) -> Result<Server, StartError> {
         let mut cmd = Command::new(&self.bin);
-        cmd.args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+        cmd.args([self.command, "--listen", "127.0.0.1:0", "--data-dir"])
             .arg(&self.data_dir)
             .args(&self.args)
             .env("SEMMAP_LOG", &self.log_level)

@@ -24,19 +24,19 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x15semmap/v1/query.proto\x12\tsemmap.v1\"\x93\x01\n\x0cQueryRequest\x12\r\n\x05query\x18\x01 \x01(\t\x12\x10\n\x08sessions\x18\x02 \x03(\t\x12\x12\n\nontologies\x18\x03 \x03(\t\x12\'\n\x06\x66ormat\x18\x04 \x01(\x0e\x32\x17.semmap.v1.ResultFormat\x12\x12\n\ntimeout_ms\x18\x05 \x01(\r\x12\x11\n\trow_limit\x18\x06 \x01(\r\"R\n\rQueryResponse\x12\x0c\n\x04\x64\x61ta\x18\x01 \x01(\x0c\x12\x12\n\nmedia_type\x18\x02 \x01(\t\x12\x11\n\trow_count\x18\x03 \x01(\x04\x12\x0c\n\x04last\x18\x04 \x01(\x08*\xf7\x01\n\x0cResultFormat\x12\x1d\n\x19RESULT_FORMAT_UNSPECIFIED\x10\x00\x12\x16\n\x12RESULT_FORMAT_JSON\x10\x01\x12\x15\n\x11RESULT_FORMAT_XML\x10\x02\x12\x15\n\x11RESULT_FORMAT_CSV\x10\x03\x12\x15\n\x11RESULT_FORMAT_TSV\x10\x04\x12\x18\n\x14RESULT_FORMAT_TURTLE\x10\x05\x12\x1b\n\x17RESULT_FORMAT_N_TRIPLES\x10\x06\x12\x19\n\x15RESULT_FORMAT_JSON_LD\x10\x07\x12\x19\n\x15RESULT_FORMAT_RDF_XML\x10\x08\x32L\n\x0cQueryService\x12<\n\x05Query\x12\x17.semmap.v1.QueryRequest\x1a\x18.semmap.v1.QueryResponse0\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x15semmap/v1/query.proto\x12\tsemmap.v1\"\xaa\x01\n\x0cQueryRequest\x12\r\n\x05query\x18\x01 \x01(\t\x12\x10\n\x08sessions\x18\x02 \x03(\t\x12\x12\n\nontologies\x18\x03 \x03(\t\x12\'\n\x06\x66ormat\x18\x04 \x01(\x0e\x32\x17.semmap.v1.ResultFormat\x12\x12\n\ntimeout_ms\x18\x05 \x01(\r\x12\x11\n\trow_limit\x18\x06 \x01(\r\x12\x15\n\rcommit_tokens\x18\x07 \x03(\t\"R\n\rQueryResponse\x12\x0c\n\x04\x64\x61ta\x18\x01 \x01(\x0c\x12\x12\n\nmedia_type\x18\x02 \x01(\t\x12\x11\n\trow_count\x18\x03 \x01(\x04\x12\x0c\n\x04last\x18\x04 \x01(\x08*\xf7\x01\n\x0cResultFormat\x12\x1d\n\x19RESULT_FORMAT_UNSPECIFIED\x10\x00\x12\x16\n\x12RESULT_FORMAT_JSON\x10\x01\x12\x15\n\x11RESULT_FORMAT_XML\x10\x02\x12\x15\n\x11RESULT_FORMAT_CSV\x10\x03\x12\x15\n\x11RESULT_FORMAT_TSV\x10\x04\x12\x18\n\x14RESULT_FORMAT_TURTLE\x10\x05\x12\x1b\n\x17RESULT_FORMAT_N_TRIPLES\x10\x06\x12\x19\n\x15RESULT_FORMAT_JSON_LD\x10\x07\x12\x19\n\x15RESULT_FORMAT_RDF_XML\x10\x08\x32L\n\x0cQueryService\x12<\n\x05Query\x12\x17.semmap.v1.QueryRequest\x1a\x18.semmap.v1.QueryResponse0\x01\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'semmap.v1.query_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_RESULTFORMAT']._serialized_start=271
-  _globals['_RESULTFORMAT']._serialized_end=518
+  _globals['_RESULTFORMAT']._serialized_start=294
+  _globals['_RESULTFORMAT']._serialized_end=541
   _globals['_QUERYREQUEST']._serialized_start=37
-  _globals['_QUERYREQUEST']._serialized_end=184
-  _globals['_QUERYRESPONSE']._serialized_start=186
-  _globals['_QUERYRESPONSE']._serialized_end=268
-  _globals['_QUERYSERVICE']._serialized_start=520
-  _globals['_QUERYSERVICE']._serialized_end=596
+  _globals['_QUERYREQUEST']._serialized_end=207
+  _globals['_QUERYRESPONSE']._serialized_start=209
+  _globals['_QUERYRESPONSE']._serialized_end=291
+  _globals['_QUERYSERVICE']._serialized_start=543
+  _globals['_QUERYSERVICE']._serialized_end=619
 # @@protoc_insertion_point(module_scope)

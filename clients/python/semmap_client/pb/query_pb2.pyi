@@ -29,20 +29,22 @@ RESULT_FORMAT_JSON_LD: ResultFormat
 RESULT_FORMAT_RDF_XML: ResultFormat
 
 class QueryRequest(_message.Message):
-    __slots__ = ("query", "sessions", "ontologies", "format", "timeout_ms", "row_limit")
+    __slots__ = ("query", "sessions", "ontologies", "format", "timeout_ms", "row_limit", "commit_tokens")
     QUERY_FIELD_NUMBER: _ClassVar[int]
     SESSIONS_FIELD_NUMBER: _ClassVar[int]
     ONTOLOGIES_FIELD_NUMBER: _ClassVar[int]
     FORMAT_FIELD_NUMBER: _ClassVar[int]
     TIMEOUT_MS_FIELD_NUMBER: _ClassVar[int]
     ROW_LIMIT_FIELD_NUMBER: _ClassVar[int]
+    COMMIT_TOKENS_FIELD_NUMBER: _ClassVar[int]
     query: str
     sessions: _containers.RepeatedScalarFieldContainer[str]
     ontologies: _containers.RepeatedScalarFieldContainer[str]
     format: ResultFormat
     timeout_ms: int
     row_limit: int
-    def __init__(self, query: _Optional[str] = ..., sessions: _Optional[_Iterable[str]] = ..., ontologies: _Optional[_Iterable[str]] = ..., format: _Optional[_Union[ResultFormat, str]] = ..., timeout_ms: _Optional[int] = ..., row_limit: _Optional[int] = ...) -> None: ...
+    commit_tokens: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, query: _Optional[str] = ..., sessions: _Optional[_Iterable[str]] = ..., ontologies: _Optional[_Iterable[str]] = ..., format: _Optional[_Union[ResultFormat, str]] = ..., timeout_ms: _Optional[int] = ..., row_limit: _Optional[int] = ..., commit_tokens: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class QueryResponse(_message.Message):
     __slots__ = ("data", "media_type", "row_count", "last")

@@ -222,7 +222,7 @@ class Hypothesis(_message.Message):
     def __init__(self, place_id: _Optional[int] = ..., posterior: _Optional[float] = ..., motion_factor: _Optional[float] = ..., observation_factor: _Optional[float] = ..., matches: _Optional[_Iterable[_Union[LabelMatch, _Mapping]]] = ...) -> None: ...
 
 class LocalizeResponse(_message.Message):
-    __slots__ = ("place_id", "position", "created", "loop_closed", "new_place_probability", "top", "step", "moved", "closure")
+    __slots__ = ("place_id", "position", "created", "loop_closed", "new_place_probability", "top", "step", "moved", "closure", "commit_token")
     PLACE_ID_FIELD_NUMBER: _ClassVar[int]
     POSITION_FIELD_NUMBER: _ClassVar[int]
     CREATED_FIELD_NUMBER: _ClassVar[int]
@@ -232,6 +232,7 @@ class LocalizeResponse(_message.Message):
     STEP_FIELD_NUMBER: _ClassVar[int]
     MOVED_FIELD_NUMBER: _ClassVar[int]
     CLOSURE_FIELD_NUMBER: _ClassVar[int]
+    COMMIT_TOKEN_FIELD_NUMBER: _ClassVar[int]
     place_id: int
     position: _types_pb2.Point
     created: bool
@@ -241,7 +242,8 @@ class LocalizeResponse(_message.Message):
     step: int
     moved: _containers.RepeatedCompositeFieldContainer[MovedPlace]
     closure: ClosureCheck
-    def __init__(self, place_id: _Optional[int] = ..., position: _Optional[_Union[_types_pb2.Point, _Mapping]] = ..., created: _Optional[bool] = ..., loop_closed: _Optional[bool] = ..., new_place_probability: _Optional[float] = ..., top: _Optional[_Iterable[_Union[Hypothesis, _Mapping]]] = ..., step: _Optional[int] = ..., moved: _Optional[_Iterable[_Union[MovedPlace, _Mapping]]] = ..., closure: _Optional[_Union[ClosureCheck, _Mapping]] = ...) -> None: ...
+    commit_token: str
+    def __init__(self, place_id: _Optional[int] = ..., position: _Optional[_Union[_types_pb2.Point, _Mapping]] = ..., created: _Optional[bool] = ..., loop_closed: _Optional[bool] = ..., new_place_probability: _Optional[float] = ..., top: _Optional[_Iterable[_Union[Hypothesis, _Mapping]]] = ..., step: _Optional[int] = ..., moved: _Optional[_Iterable[_Union[MovedPlace, _Mapping]]] = ..., closure: _Optional[_Union[ClosureCheck, _Mapping]] = ..., commit_token: _Optional[str] = ...) -> None: ...
 
 class MovedPlace(_message.Message):
     __slots__ = ("place_id", "position")

@@ -12,7 +12,7 @@ import type { Message } from "@bufbuild/protobuf";
  * Describes the file semmap/v1/query.proto.
  */
 export const file_semmap_v1_query: GenFile = /*@__PURE__*/
-  fileDesc("ChVzZW1tYXAvdjEvcXVlcnkucHJvdG8SCXNlbW1hcC52MSKTAQoMUXVlcnlSZXF1ZXN0Eg0KBXF1ZXJ5GAEgASgJEhAKCHNlc3Npb25zGAIgAygJEhIKCm9udG9sb2dpZXMYAyADKAkSJwoGZm9ybWF0GAQgASgOMhcuc2VtbWFwLnYxLlJlc3VsdEZvcm1hdBISCgp0aW1lb3V0X21zGAUgASgNEhEKCXJvd19saW1pdBgGIAEoDSJSCg1RdWVyeVJlc3BvbnNlEgwKBGRhdGEYASABKAwSEgoKbWVkaWFfdHlwZRgCIAEoCRIRCglyb3dfY291bnQYAyABKAQSDAoEbGFzdBgEIAEoCCr3AQoMUmVzdWx0Rm9ybWF0Eh0KGVJFU1VMVF9GT1JNQVRfVU5TUEVDSUZJRUQQABIWChJSRVNVTFRfRk9STUFUX0pTT04QARIVChFSRVNVTFRfRk9STUFUX1hNTBACEhUKEVJFU1VMVF9GT1JNQVRfQ1NWEAMSFQoRUkVTVUxUX0ZPUk1BVF9UU1YQBBIYChRSRVNVTFRfRk9STUFUX1RVUlRMRRAFEhsKF1JFU1VMVF9GT1JNQVRfTl9UUklQTEVTEAYSGQoVUkVTVUxUX0ZPUk1BVF9KU09OX0xEEAcSGQoVUkVTVUxUX0ZPUk1BVF9SREZfWE1MEAgyTAoMUXVlcnlTZXJ2aWNlEjwKBVF1ZXJ5Ehcuc2VtbWFwLnYxLlF1ZXJ5UmVxdWVzdBoYLnNlbW1hcC52MS5RdWVyeVJlc3BvbnNlMAFiBnByb3RvMw");
+  fileDesc("ChVzZW1tYXAvdjEvcXVlcnkucHJvdG8SCXNlbW1hcC52MSKqAQoMUXVlcnlSZXF1ZXN0Eg0KBXF1ZXJ5GAEgASgJEhAKCHNlc3Npb25zGAIgAygJEhIKCm9udG9sb2dpZXMYAyADKAkSJwoGZm9ybWF0GAQgASgOMhcuc2VtbWFwLnYxLlJlc3VsdEZvcm1hdBISCgp0aW1lb3V0X21zGAUgASgNEhEKCXJvd19saW1pdBgGIAEoDRIVCg1jb21taXRfdG9rZW5zGAcgAygJIlIKDVF1ZXJ5UmVzcG9uc2USDAoEZGF0YRgBIAEoDBISCgptZWRpYV90eXBlGAIgASgJEhEKCXJvd19jb3VudBgDIAEoBBIMCgRsYXN0GAQgASgIKvcBCgxSZXN1bHRGb3JtYXQSHQoZUkVTVUxUX0ZPUk1BVF9VTlNQRUNJRklFRBAAEhYKElJFU1VMVF9GT1JNQVRfSlNPThABEhUKEVJFU1VMVF9GT1JNQVRfWE1MEAISFQoRUkVTVUxUX0ZPUk1BVF9DU1YQAxIVChFSRVNVTFRfRk9STUFUX1RTVhAEEhgKFFJFU1VMVF9GT1JNQVRfVFVSVExFEAUSGwoXUkVTVUxUX0ZPUk1BVF9OX1RSSVBMRVMQBhIZChVSRVNVTFRfRk9STUFUX0pTT05fTEQQBxIZChVSRVNVTFRfRk9STUFUX1JERl9YTUwQCDJMCgxRdWVyeVNlcnZpY2USPAoFUXVlcnkSFy5zZW1tYXAudjEuUXVlcnlSZXF1ZXN0Ghguc2VtbWFwLnYxLlF1ZXJ5UmVzcG9uc2UwAWIGcHJvdG8z");
 
 /**
  * Request of Query.
@@ -63,6 +63,18 @@ export type QueryRequest = Message<"semmap.v1.QueryRequest"> & {
    * @generated from field: uint32 row_limit = 6;
    */
   rowLimit: number;
+
+  /**
+   * Commit tokens of steps (LocalizeResponse.commit_token) the query must
+   * see: each names one of `sessions`, and the query waits (within its
+   * timeout) until this process has that step, reading it from the
+   * cluster's step log if another process took it (read-your-writes
+   * across processes). DEADLINE_EXCEEDED if it does not arrive in time;
+   * FAILED_PRECONDITION for a token this server's log never had.
+   *
+   * @generated from field: repeated string commit_tokens = 7;
+   */
+  commitTokens: string[];
 };
 
 /**
