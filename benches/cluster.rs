@@ -8,12 +8,17 @@
 //! 1. **Throughput**: K = 16 and 64 sessions walking concurrently for 10 s:
 //!    committed steps/s, latency, and CPU per committed step of the two
 //!    localizers, of the three NATS nodes and of HAProxy.
-//! 2. **Leader loss**: 16 walkers; after 3 s the node leading the step
+//! 2. **Projection lag**: a `semmap project` beside the localizers, 16
+//!    walkers through the router for 10 s; a sampler polls the projector
+//!    for each walker's last answered step in turn: the time from the
+//!    answer until the projector shows it, and the projector's CPU per
+//!    step.
+//! 3. **Leader loss**: 16 walkers; after 3 s the node leading the step
 //!    log's stream is SIGKILLed. Unavailability is the longest time in
 //!    which no step was answered; afterwards a fresh localizer reads every
 //!    session from the log, and none may have fewer steps than the last
 //!    step answered to its walker (no acknowledged step lost).
-//! 3. **Replica loss**: a session of 1,000 places on one localizer, which
+//! 4. **Replica loss**: a session of 1,000 places on one localizer, which
 //!    is SIGKILLed: the time from the kill to the session's first answer
 //!    through the router (HAProxy sends the call to the other localizer,
 //!    which reads the session from the log).
@@ -140,6 +145,82 @@ fn line(name: &str, k: usize, r: &Run, cpu: &[(&str, f64)]) {
     );
 }
 
+/// What the projection-lag phase measured.
+struct Lag {
+    /// Steps answered to the walkers.
+    steps: u64,
+    /// Sampled lags, ms, sorted.
+    lags: Vec<f64>,
+    /// The projector's CPU seconds over the phase.
+    projector_cpu: f64,
+}
+
+/// A walker's last answered step and when it was answered.
+type Acked = Option<(u64, Instant)>;
+
+/// `k` walkers through the router on sessions `lag-{task}` for `duration`;
+/// beside them a sampler takes the walkers in turn, and for each one's last
+/// answered step polls the projector's GetSession (every 2 ms) until it
+/// shows that step: the lag is from the walker's answer to that moment
+/// (the poll's own period included, so it is an upper bound within 2 ms).
+async fn projection_lag(channels: &[Channel], projector: String, k: usize, duration: Duration, p: &Server) -> Lag {
+    let mut c = SessionServiceClient::new(channels[0].clone());
+    for s in 0..k {
+        let id = format!("lag-{s}");
+        c.create_session(about_session(&id, create(&id))).await.expect("create");
+    }
+    let acked: Arc<Vec<Mutex<Acked>>> = Arc::new((0..k).map(|_| Mutex::new(None)).collect());
+    let cpu_before = p.cpu_seconds();
+    let start = Instant::now();
+    let walkers: Vec<_> = (0..k)
+        .map(|task| {
+            let (chan, acked) = (channels[task % channels.len()].clone(), acked.clone());
+            tokio::spawn(async move {
+                let mut c = SessionServiceClient::new(chan);
+                let id = format!("lag-{task}");
+                let mut i = 0;
+                while start.elapsed() < duration {
+                    let r = c.localize(about_session(&id, step_request(&id, task, i))).await.expect("localize");
+                    *acked[task].lock().unwrap() = Some((r.into_inner().step, Instant::now()));
+                    i += 1;
+                }
+                i as u64
+            })
+        })
+        .collect();
+    let mut on_projector = SessionServiceClient::new(channel(projector).await);
+    let mut lags = Vec::new();
+    let mut task = 0;
+    while start.elapsed() < duration {
+        task = (task + 1) % k;
+        let Some((step, at)) = *acked[task].lock().unwrap() else {
+            tokio::time::sleep(Duration::from_millis(2)).await;
+            continue;
+        };
+        let id = format!("lag-{task}");
+        loop {
+            let seen = match on_projector.get_session(pb::GetSessionRequest { session_id: id.clone() }).await {
+                Ok(r) => r.into_inner().session.map_or(0, |s| s.steps),
+                Err(e) if e.code() == tonic::Code::NotFound => 0,
+                Err(e) => panic!("the projector's GetSession {id}: {e}"),
+            };
+            if seen >= step {
+                lags.push(at.elapsed().as_secs_f64() * 1e3);
+                break;
+            }
+            assert!(at.elapsed() < Duration::from_secs(30), "the projector is 30 s behind on {id}");
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+    }
+    let mut steps = 0;
+    for w in walkers {
+        steps += w.await.unwrap();
+    }
+    lags.sort_by(f64::total_cmp);
+    assert!(!lags.is_empty(), "no lag was sampled");
+    Lag { steps, lags, projector_cpu: p.cpu_seconds() - cpu_before }
+}
+
 /// The ids of the sessions a localizer holds.
 async fn held(url: String) -> BTreeSet<String> {
     let mut c = SessionServiceClient::new(channel(url).await);
@@ -228,6 +309,28 @@ fn main() {
             );
         }
 
+        println!("== projection lag: a projector beside, {} walkers through the router", sizes.leader_k);
+        let projector = semmap_testkit::serve!(&dir.path().join("projector"))
+            .projector()
+            .args(["--cluster", &cluster.urls()])
+            .log_level("warn")
+            .start()
+            .expect("the projector starts");
+        let lag = projection_lag(&routed, projector.url(), sizes.leader_k, sizes.duration, &projector).await;
+        println!(
+            "{:<22} K={:<3} {} steps answered, {} sampled: lag p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms; projector \
+             CPU {:.0} µs per step",
+            "projector",
+            sizes.leader_k,
+            lag.steps,
+            lag.lags.len(),
+            percentile(&lag.lags, 0.5),
+            percentile(&lag.lags, 0.99),
+            lag.lags.last().copied().unwrap_or(0.0),
+            lag.projector_cpu * 1e6 / lag.steps.max(1) as f64
+        );
+        drop(projector);
+
         println!("== leader loss: the step log's stream leader SIGKILLed under {} walkers", sizes.leader_k);
         let k = sizes.leader_k;
         let mut c = SessionServiceClient::new(routed[0].clone());
@@ -273,7 +376,17 @@ fn main() {
         let mut kills = Vec::new();
         for c in 0..sizes.leader_kills {
             tokio::time::sleep_until((start + cycle * c as u32 + sizes.before_kill).into()).await;
-            let leader = cluster.stream_leader("SEMMAP_P0").expect("the step log's stream has a leader");
+            // Asked again for a while: a node's monitoring endpoint once
+            // answered without the stream's leader (a run here, just after
+            // the projection phase).
+            let asked = Instant::now();
+            let leader = loop {
+                if let Some(l) = cluster.stream_leader("SEMMAP_P0") {
+                    break l;
+                }
+                assert!(asked.elapsed() < Duration::from_secs(15), "the step log's stream has no leader for 15 s");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            };
             kills.push((leader, Instant::now()));
             cluster.kill(leader);
             tokio::time::sleep_until((start + cycle * (c + 1) as u32 - Duration::from_secs(1).min(sizes.after_kill / 4)).into())

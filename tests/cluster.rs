@@ -102,9 +102,26 @@ fn records_in_log(cluster: &NatsCluster, key: &str) -> usize {
         ..semmap_cluster::ClusterConfig::from_urls(&cluster.urls())
     })
     .unwrap();
-    let head = log.head(key).unwrap().expect("the session's snapshot is in the log");
-    let after = head.snapshot.as_ref().map_or(0, |(l, _)| *l);
-    log.tail(key, after).unwrap().len()
+    // After nodes were killed and restarted, the snapshot store (a Raft
+    // group of its own) may still be electing its leader when the stream
+    // already takes steps again (a clean-clone CI run, eight cluster tests
+    // at once on two cores, timed out reading it once): asked again while
+    // the log says it cannot answer yet, for up to a minute.
+    let until = std::time::Instant::now() + Duration::from_secs(60);
+    loop {
+        let read = log.head(key).and_then(|head| {
+            let head = head.expect("the session's snapshot is in the log");
+            let after = head.snapshot.as_ref().map_or(0, |(l, _)| *l);
+            log.tail(key, after)
+        });
+        match read {
+            Ok(tail) => return tail.len(),
+            Err(semmap_app::JournalError::Unavailable(why)) if std::time::Instant::now() < until => {
+                eprintln!("reading {key:?} from the log: {why}; again");
+            }
+            Err(e) => panic!("reading {key:?} from the log: {e}"),
+        }
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
