@@ -67,7 +67,7 @@ impl Hub {
         if self.config.projector {
             return Err(HubError::FailedPrecondition(
                 "this process is a projector (semmap project): it serves reads (queries, maps, sessions) of the \
-                 cluster's sessions; send writes (CreateSession, Localize, Walk, ImportMap, DeleteSession) to a \
+                 cluster's sessions; send writes (CreateSession, Localize, Walk, ImportMap, MigrateSession, DeleteSession) to a \
                  localizer (semmap serve --cluster)"
                     .into(),
             ));
